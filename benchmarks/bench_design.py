@@ -4,7 +4,7 @@ Run as ``python benchmarks/bench_design.py`` (prints; not a test: the suite neve
 asserts wall-clock time, because a loaded machine makes any bound fail). For
 each weights preset and formulation it times the console command (median of
 ``--repeat`` runs, Python start-up and imports included) and the in-process
-:func:`pygen.design.run_design`, against the start-up baseline
+:func:`pygen.design.pipeline.run_design`, against the start-up baseline
 ``pygen --version`` (start-up and every import, no design) measured the same way
 in the same run.
 """
@@ -22,8 +22,8 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from pygen.config import config_from_dict  # noqa: E402
-from pygen.design import run_design  # noqa: E402
+from pygen.core.config import config_from_dict  # noqa: E402
+from pygen.design.pipeline import run_design  # noqa: E402
 
 CASES = [(p, f) for p in ("paper", "authors-code") for f in ("paper", "disturbance")]
 
@@ -41,14 +41,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3, help="runs per measurement (median)")
     args = parser.parse_args()
-    startup = _median_seconds([sys.executable, "-m", "pygen.cli", "--version"], args.repeat)
+    startup = _median_seconds([sys.executable, "-m", "pygen.cli.main", "--version"], args.repeat)
     print(f"baseline: pygen --version  {startup:.2f} s (median of {args.repeat})")
     print(f"{'weights':<13} {'formulation':<12} {'pygen design':>12} {'x start-up':>10} {'run_design':>10}")
     with tempfile.TemporaryDirectory() as tmp:
         for preset, form in CASES:
             cfg = Path(tmp) / f"{preset}-{form}.toml"
             cfg.write_text(f'[weights]\npreset = "{preset}"\n[synthesis]\nformulation = "{form}"\n')
-            cli = _median_seconds([sys.executable, "-m", "pygen.cli", "design", "--config", str(cfg)], args.repeat)
+            cli = _median_seconds([sys.executable, "-m", "pygen.cli.main", "design", "--config", str(cfg)], args.repeat)
             start = time.perf_counter()
             run_design(config_from_dict({"weights": {"preset": preset}, "synthesis": {"formulation": form}}))
             inside = time.perf_counter() - start

@@ -12,7 +12,7 @@ paired with a baseline measured in the same process:
    at Ts = 1 ms: the C loop with the C controller, the same loop calling a
    Python float64 controller back, and two baselines on the same closed loop
    (shorter horizons, extrapolated as periods/s): a numpy RK4 with
-   ``pygen.model.state_derivative`` and ``scipy.integrate.solve_ivp`` (RK45)
+   ``pygen.core.model.state_derivative`` and ``scipy.integrate.solve_ivp`` (RK45)
    restarted every period.
 """
 from __future__ import annotations
@@ -36,10 +36,10 @@ from host_sim.plant_fast import nonlinear_plant  # noqa: E402
 from host_sim.reference import Float32Reference  # noqa: E402
 from host_sim.scenarios import get_scenario, scenario_signals  # noqa: E402
 from host_sim.simulate import CController, DoubleController, simulate  # noqa: E402
-from pygen.codegen import generate, spec_from_design  # noqa: E402
-from pygen.config import config_from_dict  # noqa: E402
-from pygen.design import run_design  # noqa: E402
-from pygen.model import state_derivative  # noqa: E402
+from pygen.codegen.render import generate, spec_from_design  # noqa: E402
+from pygen.core.config import config_from_dict  # noqa: E402
+from pygen.design.pipeline import run_design  # noqa: E402
+from pygen.core.model import state_derivative  # noqa: E402
 
 HARNESS = Path(__file__).with_name("step_timer.c")
 

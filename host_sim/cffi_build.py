@@ -19,8 +19,8 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from pygen.codegen import HOST_CFLAGS
-from pygen.errors import BuildError
+from pygen.codegen.render import HOST_CFLAGS
+from pygen.core.errors import BuildError
 
 # HOST_CFLAGS is re-exported: the strict flags every host build of generated C uses.
 __all__ = ["HOST_CFLAGS", "HostController", "build_host_module", "cache_dir", "compile_cached"]

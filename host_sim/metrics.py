@@ -20,10 +20,10 @@ from typing import Any
 
 import numpy as np
 
-from pygen.model import PlantParams, hover_force
+from pygen.core.model import PlantParams, hover_force
 
-from .scenarios import AXES
-from .simulate import SimResult, SimulationError
+from host_sim.scenarios import AXES
+from host_sim.simulate import SimResult, SimulationError
 
 __all__ = [
     "SETTLING_BAND",

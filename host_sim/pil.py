@@ -1,7 +1,7 @@
 """Processor-in-the-loop: run a target's controller object in the unicorn emulator.
 
 The object the firmware links (``pygen build --out DIR`` leaves it at
-``DIR/<target>/obj/controller/NAME.o``, compiled by :func:`pygen.firmware.compile_object`)
+``DIR/<target>/obj/controller/NAME.o``, compiled by :func:`pygen.toolchain.firmware.compile_object`)
 is linked with a small harness, libgcc and newlib-nano's ``libc_nano`` into an
 ELF at the target's own flash and RAM addresses, with no startup code. The ELF's
 segments are loaded into unicorn (ARM state on an ARMv4T TI925T core for the
@@ -42,10 +42,14 @@ from typing import Any
 
 import numpy as np
 
-from pygen.errors import PygenError
+from host_sim.cffi_build import compile_cached
+from host_sim.plant_fast import nonlinear_plant
+from host_sim.scenarios import get_scenario
+from host_sim.simulate import CController, simulate
+from host_sim.timing import COND_ALWAYS, InsnTiming, TIMING_MODELS, TimingModel, time_instructions
+from pygen.core.errors import PygenError
+from pygen.toolchain.firmware import compile_object, cross_compiler, load_target
 
-from .cffi_build import compile_cached
-from .timing import COND_ALWAYS, TIMING_MODELS, InsnTiming, TimingModel, time_instructions
 
 __all__ = [
     "PilError",
@@ -282,8 +286,7 @@ class PilImage:
 
 
 def compile_controller(target: str, controller_dir: Path, name: str, out_dir: Path) -> Path:
-    """Compile ``controller_dir/NAME.c`` exactly as :func:`pygen.firmware.build_firmware` does."""
-    from pygen.firmware import compile_object
+    """Compile ``controller_dir/NAME.c`` exactly as :func:`pygen.toolchain.firmware.build_firmware` does."""
 
     controller_dir = Path(controller_dir)
     return compile_object(target, controller_dir / f"{name}.c", Path(out_dir), [controller_dir])
@@ -346,7 +349,6 @@ def build_image(target: str, controller_object: Path, include_dir: Path, name: s
     -------
     PilImage
     """
-    from pygen.firmware import compile_object, cross_compiler, load_target
 
     spec = load_target(target)
     out_dir = Path(out_dir)
@@ -929,9 +931,6 @@ class RecordedInputs:
 def paper_inputs(design: Any, code: Any, scenario: str = "paper") -> RecordedInputs:
     """Run ``scenario`` in closed loop (:func:`host_sim.simulate.simulate`, nonlinear
     plant, host C build of ``code``) and record what the controller was fed."""
-    from .plant_fast import nonlinear_plant
-    from .scenarios import get_scenario
-    from .simulate import CController, simulate
 
     res = simulate(CController.from_code(code), nonlinear_plant(design.config.plant), get_scenario(scenario))
     status = None if res.status is None else np.asarray(res.status, dtype=np.int32)

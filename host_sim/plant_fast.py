@@ -1,11 +1,11 @@
-"""C twin of :func:`pygen.model.state_derivative`, fixed-step RK4 and the closed loop.
+"""C twin of :func:`pygen.core.model.state_derivative`, fixed-step RK4 and the closed loop.
 
 The simulator spends almost all of its time in the plant: a 60 s run at 1 ms
 with RK4 is 240,000 derivative evaluations, far too many for numpy with a 5x5
 ``np.linalg.solve`` each. This module compiles (cffi, cached by content hash)
 a small C library:
 
-``pg_derivative``  the corrected Kane model of :mod:`pygen.model` in closed form, or a
+``pg_derivative``  the corrected Kane model of :mod:`pygen.core.model` in closed form, or a
                    linear model ``ds = A s + B (F - trim + f_e)`` (10 states).
 ``pg_rk4``         ``nsub`` classical RK4 sub-steps with force and f_e held.
 ``pg_run``         the sampled loop: measure v (delay, noise), e = r - v_meas, call the
@@ -35,11 +35,11 @@ from typing import Any
 
 import numpy as np
 
-from pygen.errors import BuildError
-from pygen.linearise import LinearPlant
-from pygen.model import PlantParams
+from pygen.core.errors import BuildError
+from pygen.core.linearise import LinearPlant
+from pygen.core.model import PlantParams
 
-from .cffi_build import HOST_CFLAGS, compile_cached
+from host_sim.cffi_build import HOST_CFLAGS, compile_cached
 
 __all__ = [
     "PLANT_KINDS",
@@ -78,7 +78,7 @@ _CORE = r"""
 #include <string.h>
 #include "pg_plant.h"
 
-/* pygen.model.state_derivative in closed form; s = [x y z phi theta vx vy vz dphi dtheta]. */
+/* pygen.core.model.state_derivative in closed form; s = [x y z phi theta vx vy vz dphi dtheta]. */
 static void nonlinear(const pg_plant_t *p, const double *s, const double *force,
                       const double *f_env, double *ds)
 {
@@ -369,7 +369,7 @@ class FastPlant:
 
 
 def nonlinear_plant(params: PlantParams) -> FastPlant:
-    """The corrected Kane model of :mod:`pygen.model`."""
+    """The corrected Kane model of :mod:`pygen.core.model`."""
     return FastPlant(kind="nonlinear", params=params)
 
 

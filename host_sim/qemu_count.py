@@ -27,9 +27,10 @@ from pathlib import Path
 
 import numpy as np
 
-from pygen.errors import BuildError
+from host_sim.pil import PilError, read_elf
+from pygen.core.errors import BuildError
+from pygen.toolchain.firmware import cross_compiler, load_target
 
-from .pil import PilError, read_elf
 
 __all__ = ["QemuCounts", "QEMU_MACHINES", "qemu_available", "qemu_instruction_counts"]
 
@@ -225,7 +226,6 @@ def qemu_instruction_counts(
     -------
     QemuCounts
     """
-    from pygen.firmware import cross_compiler, load_target
 
     program, machine = QEMU_MACHINES[target]
     if shutil.which(program) is None:

@@ -1,6 +1,6 @@
 """Host references for the generated step: float32 twin and float64 design.
 
-:class:`Float32Reference` executes the same :class:`pygen.realise.StepProgram`
+:class:`Float32Reference` executes the same :class:`pygen.codegen.realise.StepProgram`
 (and its safety sums) that the templates render: each sum starts with its first
 product and adds the others left to right, every product and sum rounded to
 float32 (numpy float32 scalars; no ``@``, ``dot`` or ``sum``, whose summation
@@ -16,13 +16,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pygen.float32 import f32_bits, f32_key
-from pygen.realise import Realisation, StepProgram
-from pygen.safety import Safety
+from pygen.codegen.float32 import f32_bits, f32_key
+from pygen.codegen.realise import Realisation, StepProgram
+from pygen.codegen.safety import Safety
 
 __all__ = ["Float32Reference", "Float64Controller", "STATUS"]
 
-# Status codes of the generated C (pygen.codegen.STATUSES).
+# Status codes of the generated C (pygen.codegen.render.STATUSES).
 STATUS = {"OK": 0, "SATURATED": 1, "INVALID_INPUT": 2, "FAULT": 3, "STATE_RESET": 4}
 _F32 = np.float32
 
@@ -38,7 +38,7 @@ class Float32Reference:
         r = self.realisation
         sp = self.program.safety
         if sp is None:
-            raise ValueError("program has no safety data; build it with pygen.codegen.program_of(..., safety)")
+            raise ValueError("program has no safety data; build it with pygen.codegen.render.program_of(..., safety)")
         lim: Safety = sp.limits
         f32 = lambda m: np.asarray(m, dtype=np.float64).astype(np.float32)  # noqa: E731
         self._tables = {k: f32(getattr(r, k)) for k in "FBCD"}
@@ -201,7 +201,7 @@ class Float64Controller:
 
     @classmethod
     def from_generated(cls, code) -> "Float64Controller":
-        """The float64 design of a :class:`pygen.codegen.GeneratedCode`, with its safety logic."""
+        """The float64 design of a :class:`pygen.codegen.render.GeneratedCode`, with its safety logic."""
         K = code.manifest["controller"]
         mats = [np.asarray(K[k], dtype=float) for k in "ABCD"]
         return cls(*mats, np.asarray(code.manifest["trim"]["float64"], float),

@@ -6,7 +6,7 @@ does it: the float -> Q conversion on the IEEE bits, the same sums in the
 same order, the same rounding shifts (``(acc + 2^(k-1)) >> k``, arithmetic),
 the same clamps and the same guard / fault / freeze / state-bound logic. With
 ``check=True`` (the default) it also checks that every intermediate stays
-inside the bounds of the overflow argument of :mod:`pygen.q31`: each product
+inside the bounds of the overflow argument of :mod:`pygen.codegen.q31`: each product
 and partial sum at most 2^62 in magnitude (so the next addition cannot leave
 int64), each view at most 2^30, each input at most ``max_error_q``.
 :class:`Q31OverflowError` names the first violation.
@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pygen.q31 import ACC_LIMIT, VIEW_LIMIT, VIEW_SHIFT, Q31Program, QSum
+from pygen.codegen.q31 import ACC_LIMIT, VIEW_LIMIT, VIEW_SHIFT, Q31Program, QSum
 
 __all__ = ["Q31Reference", "Q31OverflowError", "q_from_f32", "f32_from_q"]
 
@@ -54,7 +54,7 @@ class Q31Reference:
 
     Parameters
     ----------
-    program : pygen.q31.Q31Program
+    program : pygen.codegen.q31.Q31Program
         The formats and sums of the generated code (``GeneratedCode.q31``).
     fault_after : int
         Rejected samples in a row before ``FAULT``.

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import lfilter
 
-from pygen.errors import ConfigError
+from pygen.core.errors import ConfigError
 
 __all__ = [
     "AXES",

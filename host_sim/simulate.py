@@ -28,12 +28,13 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from pygen.errors import PygenError
+from host_sim import reference
+from host_sim.cffi_build import HostController, build_host_module
+from host_sim.plant_fast import FastPlant, PlantModule, load_plant_module
+from host_sim.reference import Float32Reference, Float64Controller
+from host_sim.scenarios import Scenario, ScenarioSignals, scenario_signals
+from pygen.core.errors import PygenError
 
-from .cffi_build import HostController, build_host_module
-from .plant_fast import FastPlant, PlantModule, load_plant_module
-from .reference import Float32Reference, Float64Controller
-from .scenarios import Scenario, ScenarioSignals, scenario_signals
 
 __all__ = [
     "CONTROLLER_KINDS",
@@ -98,7 +99,7 @@ class CController:
 
     @classmethod
     def from_code(cls, code: Any) -> "CController":
-        """Build from a :class:`pygen.codegen.GeneratedCode`."""
+        """Build from a :class:`pygen.codegen.render.GeneratedCode`."""
         name = code.manifest["name"]
         dims = code.manifest["dims"]
         host = build_host_module(code.files, name, dims["nx"], dims["ne"], dims["nu"])
@@ -178,7 +179,7 @@ class DoubleController:
 
     @classmethod
     def from_code(cls, code: Any) -> "DoubleController":
-        """The float64 twin of a :class:`pygen.codegen.GeneratedCode`: its matrices and,
+        """The float64 twin of a :class:`pygen.codegen.render.GeneratedCode`: its matrices and,
         where :class:`Float64Controller` provides ``from_generated``, the same
         output limits and guards as the C, so C and float64 are compared like for like."""
         make = getattr(Float64Controller, "from_generated", None)
@@ -213,7 +214,6 @@ def _step_status(reference: Any, e: np.ndarray) -> tuple[np.ndarray, int]:
 
 
 def _status_name(code: int) -> str:
-    from . import reference
 
     names = {v: k for k, v in getattr(reference, "STATUS", {"OK": 0}).items()}
     return names.get(int(code), str(code))

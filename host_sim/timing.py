@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import capstone
 from capstone import arm_const as _arm
 
-from pygen.errors import BuildError
+from pygen.core.errors import BuildError
 
 __all__ = [
     "TIMING_MODELS",

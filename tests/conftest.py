@@ -39,8 +39,8 @@ class CliResult:
 
 @pytest.fixture
 def cli(capsys):
-    """Run ``pygen.cli.main(argv)`` in this process; argparse's exits count as exit codes."""
-    from pygen.cli import main
+    """Run ``pygen.cli.main.main(argv)`` in this process; argparse's exits count as exit codes."""
+    from pygen.cli.main import main
 
     def run(*argv):
         capsys.readouterr()

@@ -1,7 +1,7 @@
 """Independent Kane's-method derivation of the UAV + suspended-payload plant.
 
 Built with ``sympy.physics.mechanics.KanesMethod`` from first principles
-(particles, a rigid body, loads), sharing no code with ``pygen.model``.
+(particles, a rigid body, loads), sharing no code with ``pygen.core.model``.
 Used only as a reference by ``tests/test_model_sympy.py``.
 """
 from __future__ import annotations

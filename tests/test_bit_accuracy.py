@@ -16,9 +16,9 @@ from host_sim.plant_fast import nonlinear_plant
 from host_sim.reference import Float32Reference
 from host_sim.scenarios import get_scenario
 from host_sim.simulate import CController, simulate
-from pygen.codegen import generate, spec_from_design
-from pygen.config import config_from_dict
-from pygen.design import run_design
+from pygen.codegen.render import generate, spec_from_design
+from pygen.core.config import config_from_dict
+from pygen.design.pipeline import run_design
 
 DTS = (0.01, 0.001)
 F32_TINY = np.finfo(np.float32).tiny  # smallest normal, 1.1754944e-38

@@ -7,12 +7,12 @@ import pytest
 
 from host_sim.cffi_build import build_host_module
 from host_sim.reference import STATUS, Float32Reference
-from pygen.cli import main
-from pygen.codegen import STYLES, generate, spec_from_design, spec_from_json, spec_from_matrices
-from pygen.config import config_from_dict, load_config
-from pygen.design import design_to_json, run_design
-from pygen.errors import PygenError
-from pygen.realise import REALISATIONS
+from pygen.cli.main import main
+from pygen.codegen.render import STYLES, generate, spec_from_design, spec_from_json, spec_from_matrices
+from pygen.core.config import config_from_dict, load_config
+from pygen.design.pipeline import design_to_json, run_design
+from pygen.core.errors import PygenError
+from pygen.codegen.realise import REALISATIONS
 from user_controllers import large_coefficients, unstable_with_limits
 
 CODES = [(r, s) for r in REALISATIONS for s in STYLES]

@@ -170,7 +170,7 @@ def test_wheel_installs_and_builds_outside_the_repo(tmp_path):
     subprocess.run([str(py), "-m", "pip", "install", "-q", "--no-deps", "--force-reinstall", str(wheel)], check=True)
     outside = tmp_path / "elsewhere"
     outside.mkdir()
-    where = subprocess.run([str(py), "-c", "import pygen, pygen.codegen as c; print(pygen.__file__); print(c.templates_root())"],
+    where = subprocess.run([str(py), "-c", "import pygen, pygen.codegen.render as c; print(pygen.__file__); print(c.templates_root())"],
                            cwd=outside, capture_output=True, text=True, check=True).stdout.split()
     assert str(env_dir) in where[0] and str(env_dir) in where[1], where
     r = subprocess.run([str(env_dir / "bin" / "pygen"), "build", "--out", "b"], cwd=outside, capture_output=True, text=True)

@@ -12,10 +12,10 @@ import pytest
 
 from host_sim.cffi_build import build_host_module
 from host_sim.reference import Float64Controller
-from pygen.codegen import STYLES, generate, spec_from_json, spec_from_matrices, spec_from_statespace
-from pygen.errors import BuildError
-from pygen.float32 import f32_bits
-from pygen.realise import REALISATIONS
+from pygen.codegen.render import STYLES, generate, spec_from_json, spec_from_matrices, spec_from_statespace
+from pygen.core.errors import BuildError
+from pygen.codegen.float32 import f32_bits
+from pygen.codegen.realise import REALISATIONS
 
 GOLDEN = Path(__file__).parent / "golden"
 STRICT = [
@@ -44,14 +44,14 @@ def tiny_spec(realisation="delta", style="straight", limited=True):
 
 @pytest.fixture(scope="module")
 def paper_code(paper_design):
-    return {(r, s): generate(__import__("pygen.codegen", fromlist=["x"]).spec_from_design(paper_design, realisation=r, style=s))
+    return {(r, s): generate(__import__("pygen.codegen.render", fromlist=["x"]).spec_from_design(paper_design, realisation=r, style=s))
             for r in REALISATIONS for s in STYLES}
 
 
 @pytest.fixture(scope="module")
 def paper_design():
-    from pygen.config import load_config
-    from pygen.design import run_design
+    from pygen.core.config import load_config
+    from pygen.design.pipeline import run_design
 
     return run_design(load_config())
 
@@ -74,7 +74,7 @@ def test_golden_files(request, realisation, style, limited):
 
 
 def test_generation_is_reproducible(paper_design):
-    from pygen.codegen import spec_from_design
+    from pygen.codegen.render import spec_from_design
 
     a = generate(spec_from_design(paper_design))
     b = generate(spec_from_design(paper_design))

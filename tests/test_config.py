@@ -5,8 +5,8 @@ from pathlib import Path
 
 import pytest
 
-from pygen.config import DesignConfig, config_from_dict, config_hash, load_config
-from pygen.errors import ConfigError
+from pygen.core.config import DesignConfig, config_from_dict, config_hash, load_config
+from pygen.core.errors import ConfigError
 
 
 def test_default_is_the_paper():

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 import scipy.signal as sig
 
-from pygen.config import config_from_dict
-from pygen.design import design_to_json, format_summary, run_design
-from pygen.errors import DesignError
+from pygen.core.config import config_from_dict
+from pygen.design.pipeline import design_to_json, format_summary, run_design
+from pygen.core.errors import DesignError
 
 CASES = [(p, f) for p in ("paper", "authors-code") for f in ("paper", "disturbance")]
 
@@ -197,7 +197,7 @@ def test_reduction_orders_follow_the_hankel_values(designs):
     """Order 7 keeps the seven largest Hankel values overall (one horizontal axis gets
     the tied third state, as a 3x3 balanced truncation would); order 8 keeps the
     symmetric x/y pair whole, and no reduced controller has a pole above 1e4 rad/s."""
-    from pygen.weights import ss_freqresp
+    from pygen.core.ss import ss_freqresp
 
     d = designs["paper", "paper"]
     assert d.reduction.controller.nstates == 7

@@ -17,11 +17,11 @@ import pytest
 from host_sim.fil.images import SlowStep
 from host_sim.fil.protocol import FrameParser, crc16, setpoint_frame
 from host_sim.fil.run import run_fil
-from pygen import firmware as fw
-from pygen.cli import main
-from pygen.codegen import generate, spec_from_design
-from pygen.config import config_from_dict
-from pygen.design import run_design
+from pygen.toolchain import firmware as fw
+from pygen.cli.main import main
+from pygen.codegen.render import generate, spec_from_design
+from pygen.core.config import config_from_dict
+from pygen.design.pipeline import run_design
 
 TARGETS = ("lpc2148", "cortex-m3", "cortex-m4f")
 

@@ -1,4 +1,4 @@
-"""Tests for pygen.firmware and the firmware/ tree.
+"""Tests for pygen.toolchain.firmware and the firmware/ tree.
 
 Every target is built from the hand-written stand-in controller in
 tests/fixtures/dummy_ctrl.  Tests that need arm-none-eabi-gcc fail when it
@@ -17,8 +17,8 @@ from pathlib import Path
 
 import pytest
 
-from pygen.errors import BuildError, ConfigError
-from pygen import firmware as fw
+from pygen.core.errors import BuildError, ConfigError
+from pygen.toolchain import firmware as fw
 
 FIXTURE = Path(__file__).resolve().parent / "fixtures" / "dummy_ctrl"
 TICK_HZ = 100.0  # dummy controller: HINF_DT = 0.01f

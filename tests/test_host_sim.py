@@ -1,6 +1,6 @@
 """Closed-loop host simulation: plant twin, loop semantics, design agreement, CLI, speed.
 
-Independent references: :func:`pygen.model.state_derivative` (numpy, 5x5 solve),
+Independent references: :func:`pygen.core.model.state_derivative` (numpy, 5x5 solve),
 a plain Python RK4 + sampled loop written here from the definitions, the
 float64 design, closed-form metric values for synthetic traces.
 """
@@ -22,11 +22,11 @@ from host_sim.scenarios import (
 from host_sim.simulate import (
     CController, DoubleController, Float32Controller, SimResult, SimState, SimulationError, simulate,
 )
-from pygen.cli import main
-from pygen.codegen import generate, spec_from_design
-from pygen.config import config_from_dict
-from pygen.design import run_design
-from pygen.model import PlantParams, hover_force, state_derivative
+from pygen.cli.main import main
+from pygen.codegen.render import generate, spec_from_design
+from pygen.core.config import config_from_dict
+from pygen.design.pipeline import run_design
+from pygen.core.model import PlantParams, hover_force, state_derivative
 
 PARAMS = PlantParams()
 
@@ -127,7 +127,7 @@ def test_fast_rk4_matches_numpy_rk4():
 
 
 def _python_loop(controller, signals, nsub, n):
-    """The sampled loop written out from the definitions, with pygen.model in numpy."""
+    """The sampled loop written out from the definitions, with pygen.core.model in numpy."""
     s = np.zeros(10)
     d = signals.delay_periods
     history = [np.zeros(3)] * d

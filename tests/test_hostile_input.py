@@ -1,6 +1,6 @@
 """Hostile input: every case is one line on stderr, exit code 2, no traceback.
 
-The cases run ``pygen.cli.main`` in-process (the ``cli`` fixture of
+The cases run ``pygen.cli.main.main`` in-process (the ``cli`` fixture of
 conftest.py). Config cases are TOML files given to ``pygen design``;
 controller cases are JSON files given to ``pygen build --controller``; name
 cases are ``pygen build --name``; flag cases are the other commands' options.
@@ -11,8 +11,8 @@ import os
 
 import pytest
 
-from pygen.config import config_from_dict
-from pygen.design import design_to_json, run_design
+from pygen.core.config import config_from_dict
+from pygen.design.pipeline import design_to_json, run_design
 
 
 # --------------------------------------------------------------------- config files
@@ -265,12 +265,12 @@ def test_hostile_flag(tmp_path, cli, argv, needle):
 
 def test_report_out_file_is_refused_before_any_work(tmp_path, cli, monkeypatch):
     """`pygen report --out FILE` fails at once: the report is never started."""
-    import pygen.report
+    import pygen.analysis.report
 
     def never(*args, **kwargs):
         raise AssertionError("the report was started")
 
-    monkeypatch.setattr(pygen.report, "build_report", never)
+    monkeypatch.setattr(pygen.analysis.report, "build_report", never)
     blocker = tmp_path / "file"
     blocker.write_text("mine")
     cli("report", "--out", blocker).assert_one_line_error("report", "exists and is not a directory")

@@ -4,14 +4,14 @@ import dataclasses
 import numpy as np
 import pytest
 
-from pygen.errors import DesignError
-from pygen.linearise import (
+from pygen.core.errors import DesignError
+from pygen.core.linearise import (
     check_minimal,
     hover_linearisation,
     numeric_jacobians,
     reduce_to_velocity_model,
 )
-from pygen.model import PlantParams, hover_force, state_derivative
+from pygen.core.model import PlantParams, hover_force, state_derivative
 
 
 @pytest.fixture(scope="module")

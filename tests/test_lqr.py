@@ -3,7 +3,7 @@
 Independent references: python-control's ``dlqr`` (SLICOT SB02OD) for the
 gain, a matrix exponential written here for the ZOH model, a closed-form
 first-order rise time, and a plain Python RK4 loop over
-:func:`pygen.model.state_derivative` for the simulated loop.
+:func:`pygen.core.model.state_derivative` for the simulated loop.
 """
 import dataclasses
 import functools
@@ -16,14 +16,14 @@ import scipy.linalg as sla
 
 from host_sim.plant_fast import linear_plant, nonlinear_plant
 from host_sim.scenarios import ForceStep, Pulse, Scenario, get_scenario, scenario_signals
-from pygen.config import config_from_dict
-from pygen.errors import DesignError
-from pygen.linearise import hover_linearisation, reduce_to_velocity_model
-from pygen.lqr import (
+from pygen.core.config import config_from_dict
+from pygen.core.errors import DesignError
+from pygen.core.linearise import hover_linearisation, reduce_to_velocity_model
+from pygen.analysis.lqr import (
     StateFeedback, bryson_weights, dlqr, force_scale, rise_time, simulate_state_feedback, step_response, tune_lqr,
 )
-from pygen.model import PlantParams, state_derivative
-from pygen.safety import force_limits
+from pygen.core.model import PlantParams, state_derivative
+from pygen.core.limits import force_limits
 
 PARAMS = PlantParams()
 CFG = config_from_dict({})
@@ -108,7 +108,7 @@ def test_state_feedback_clamps_to_the_force_limits():
 
 
 def _python_loop(sf, scenario, nsub=10):
-    """The sampled loop written out with pygen.model and a plain RK4."""
+    """The sampled loop written out with pygen.core.model and a plain RK4."""
     sig = scenario_signals(scenario, sf.dt)
     s = np.zeros(10)
     h = sf.dt / nsub

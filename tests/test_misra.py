@@ -14,8 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from pygen.codegen import STYLES, generate, spec_from_design, spec_from_matrices
-from pygen.realise import REALISATIONS
+from pygen.codegen.render import STYLES, generate, spec_from_design, spec_from_matrices
+from pygen.codegen.realise import REALISATIONS
 from user_controllers import large_coefficients, unstable_with_limits
 
 CATEGORIES_FILE = Path(__file__).parent / "misra" / "misra_c2012_categories.txt"
@@ -55,8 +55,8 @@ def blocking(findings, categories):
 
 @pytest.fixture(scope="module")
 def paper_design():
-    from pygen.config import load_config
-    from pygen.design import run_design
+    from pygen.core.config import load_config
+    from pygen.design.pipeline import run_design
 
     return run_design(load_config())
 

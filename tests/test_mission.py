@@ -12,14 +12,14 @@ from host_sim.metrics import compute_metrics
 from host_sim.plant_fast import linear_plant, nonlinear_plant
 from host_sim.scenarios import Pulse, Scenario, get_scenario
 from host_sim.simulate import CController, simulate
-from pygen.block_reduction import reduce_blocks_symmetric, tie_groups
-from pygen.codegen import generate, spec_from_design
-from pygen.config import DesignConfig, config_from_dict
-from pygen.design import run_design
-from pygen.errors import DesignError
-from pygen.reduction import loop_poles
-from pygen.structure import plant_blocks, sub_plant
-from pygen.weights import SS
+from pygen.design.block_reduction import reduce_blocks_symmetric, tie_groups
+from pygen.codegen.render import generate, spec_from_design
+from pygen.core.config import DesignConfig, config_from_dict
+from pygen.design.pipeline import run_design
+from pygen.core.errors import DesignError
+from pygen.design.reduction import loop_poles
+from pygen.design.structure import plant_blocks, sub_plant
+from pygen.core.ss import SS
 
 
 @pytest.fixture(scope="module")

@@ -1,11 +1,11 @@
-"""Cross-check pygen.model against an independent sympy KanesMethod derivation."""
+"""Cross-check pygen.core.model against an independent sympy KanesMethod derivation."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
 from kane_reference import derive
-from pygen.model import (
+from pygen.core.model import (
     PlantParams,
     accelerations,
     energy,

@@ -3,9 +3,9 @@ import re
 
 import pytest
 
-from pygen.codegen import generate, spec_from_matrices
-from pygen.firmware import firmware_root
-from pygen.names import FUNCTION_SUFFIXES, MACRO_SUFFIXES, generated_identifiers, name_problem
+from pygen.codegen.render import generate, spec_from_matrices
+from pygen.toolchain.firmware import firmware_root
+from pygen.core.names import FUNCTION_SUFFIXES, MACRO_SUFFIXES, generated_identifiers, name_problem
 
 
 @pytest.mark.parametrize("realisation", ["modal", "dense", "delta"])

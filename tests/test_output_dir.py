@@ -9,9 +9,9 @@ from pathlib import Path
 
 import pytest
 
-from pygen.cli import main
-from pygen.errors import BuildError
-from pygen.output_dir import MARKER, prepare_output_dir, write_output_dir
+from pygen.cli.main import main
+from pygen.core.errors import BuildError
+from pygen.core.output_dir import MARKER, prepare_output_dir, write_output_dir
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -264,20 +264,20 @@ def test_build_into_the_users_working_directory_is_refused(tmp_path, monkeypatch
 
 
 def test_report_into_a_users_directory_is_refused_before_any_work(tmp_path, capsys, monkeypatch):
-    import pygen.report
+    import pygen.analysis.report
 
     before = user_project(tmp_path / "proj")
-    monkeypatch.setattr(pygen.report, "build_report", lambda *a, **k: pytest.fail("ran the report"))
+    monkeypatch.setattr(pygen.analysis.report, "build_report", lambda *a, **k: pytest.fail("ran the report"))
     assert main(["report", "--out", str(tmp_path / "proj"), "--mc", "1"]) == 2
     one_error_line(capsys, "not a pygen output directory")
     assert tree(tmp_path / "proj") == before
 
 
 def test_report_refuses_a_file_as_out_before_any_work(tmp_path, capsys, monkeypatch):
-    import pygen.report
+    import pygen.analysis.report
 
     (tmp_path / "r").write_bytes(b"x")
-    monkeypatch.setattr(pygen.report, "build_report", lambda *a, **k: pytest.fail("ran the report"))
+    monkeypatch.setattr(pygen.analysis.report, "build_report", lambda *a, **k: pytest.fail("ran the report"))
     assert main(["report", "--out", str(tmp_path / "r"), "--mc", "1"]) == 2
     one_error_line(capsys, "exists and is not a directory")
 
@@ -390,7 +390,7 @@ def test_signal_during_the_firmware_build_leaves_nothing_behind(tmp_path, sig, c
 
 
 def test_plot_replaces_only_a_png_pygen_drew(tmp_path, capsys):
-    from pygen.output_dir import prepare_output_png
+    from pygen.core.output_dir import prepare_output_png
 
     users = tmp_path / "holiday.png"
     users.write_bytes(b"\x89PNG\r\n\x1a\n" + b"\x00" * 100)  # a PNG, but not pygen's

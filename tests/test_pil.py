@@ -28,10 +28,10 @@ import unicorn  # noqa: E402,F401
 from host_sim.pil import PilRunner, build_image, compile_controller, first_difference, paper_inputs  # noqa: E402
 from host_sim.reference import Float32Reference  # noqa: E402
 from host_sim.timing import TIMING_MODELS, mul_early_termination, time_instructions  # noqa: E402
-from pygen.codegen import generate, spec_from_design  # noqa: E402
-from pygen.commands.bench import dc_gain_error, host_outputs, measure_code  # noqa: E402
-from pygen.config import config_from_dict  # noqa: E402
-from pygen.design import run_design  # noqa: E402
+from pygen.codegen.render import generate, spec_from_design  # noqa: E402
+from pygen.cli.bench import dc_gain_error, host_outputs, measure_code  # noqa: E402
+from pygen.core.config import config_from_dict  # noqa: E402
+from pygen.design.pipeline import run_design  # noqa: E402
 
 TARGETS = ("lpc2148", "cortex-m3", "cortex-m4f")
 NAME = "hinf"
@@ -160,7 +160,7 @@ def test_paper_scenario_bit_identical(default, paper, target):
 def test_firmware_controller_object(default, random_run, tmp_path, target):
     """PIL runs the object build_firmware links; it is the object compile_controller makes."""
     from host_sim.pil import read_elf
-    from pygen.firmware import build_firmware
+    from pygen.toolchain.firmware import build_firmware
 
     code, root, images = default
     fw = build_firmware(target, root, NAME, tmp_path / "fw", tick_hz=1.0 / code.manifest["dt"])
@@ -287,7 +287,7 @@ tiny_step:
 
 
 def test_it_block_costs_follow_the_flags(tmp_path):
-    from pygen.firmware import compile_object
+    from pygen.toolchain.firmware import compile_object
 
     (tmp_path / "tiny.h").write_text(_TINY_H)
     (tmp_path / "tiny.S").write_text(_TINY_S)

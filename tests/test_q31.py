@@ -1,6 +1,6 @@
 """The Q31 fixed-point step (issue 15): scaling proof, integer twin, bit identity, safety, cycles, accuracy.
 
-* the overflow argument of :mod:`pygen.q31` checked on its own numbers, the reach bounds
+* the overflow argument of :mod:`pygen.codegen.q31` checked on its own numbers, the reach bounds
   against worst-case input sequences, and 1,000,000 fuzzed steps of the integer twin with
   every intermediate checked (:class:`host_sim.reference_q31.Q31OverflowError`);
 * the twin against the host C build bit for bit (random, hostile and paper inputs), and the
@@ -27,12 +27,12 @@ import unicorn  # noqa: F401  (installed by scripts/setup: missing is a failure)
 from host_sim.cffi_build import build_host_module
 from host_sim.pil import PilRunner, build_image, compile_controller, first_difference, paper_inputs
 from host_sim.reference_q31 import STATUS, Q31OverflowError, Q31Reference, f32_from_q, q_from_f32
-from pygen.codegen import generate, spec_from_design
-from pygen.commands.bench import closed_loop_accuracy, dc_gain_error_q31, measure_code, measure_q31
-from pygen.config import config_from_dict
-from pygen.design import run_design
-from pygen.errors import BuildError, ConfigError
-from pygen.q31 import ACC_LIMIT, INT32_MAX, STATE_LIMIT, VIEW_LIMIT, VIEW_SHIFT, reach_bounds
+from pygen.codegen.render import generate, spec_from_design
+from pygen.cli.bench import closed_loop_accuracy, dc_gain_error_q31, measure_code, measure_q31
+from pygen.core.config import config_from_dict
+from pygen.design.pipeline import run_design
+from pygen.core.errors import BuildError, ConfigError
+from pygen.codegen.q31 import ACC_LIMIT, INT32_MAX, STATE_LIMIT, VIEW_LIMIT, VIEW_SHIFT, reach_bounds
 
 NAME = "hinf"
 ROOT = Path(__file__).resolve().parents[1]
@@ -162,7 +162,7 @@ def test_manifest_records_formats_and_their_bounds(pair):
 def test_reach_bounds_are_attained_by_worst_case_inputs(code10):
     """The bounds are the sup over accepted inputs: the sign sequence that maximises each
     state's convolution gets within 0.5 % of it (1x1 blocks in closed form, 2x2 by l1 sum)."""
-    from pygen.q31 import quantised_realisation
+    from pygen.codegen.q31 import quantised_realisation
 
     p = code10.q31
     q = quantised_realisation(p, 7, 3, 3)
@@ -509,7 +509,7 @@ def test_dc_gain_error_at_1ms_below_1e_6():
 
 
 def test_build_q31_for_every_fpu_less_target(tmp_path):
-    from pygen.cli import main
+    from pygen.cli.main import main
 
     assert main(["build", "--arithmetic", "q31", "--out", str(tmp_path / "out")]) == 0
     import json
@@ -527,7 +527,7 @@ def test_build_q31_for_every_fpu_less_target(tmp_path):
     (["--arithmetic", "fixed"], "unknown arithmetic"),
 ])
 def test_build_q31_bad_arguments_one_line_exit_2(argv, message, tmp_path, capsys):
-    from pygen.cli import main
+    from pygen.cli.main import main
 
     out = tmp_path / "out"
     assert main(["build", *argv, "--out", str(out)]) == 2
@@ -555,11 +555,11 @@ def test_q31_with_limits_derived_from_the_coefficients():
 
 
 def test_q31_identifiers_are_in_the_name_lists():
-    """The firmware-clash check of pygen.names sees every identifier the q31 files form."""
+    """The firmware-clash check of pygen.core.names sees every identifier the q31 files form."""
     import re
 
-    from pygen.codegen import spec_from_matrices
-    from pygen.names import generated_identifiers
+    from pygen.codegen.render import spec_from_matrices
+    from pygen.core.names import generated_identifiers
 
     spec = spec_from_matrices("zq", [[0.5, 0.1], [0.0, 0.9]], [[1.0], [0.5]], [[1.0, 0.0]], [[0.1]], 0.01,
                               u_min=[-1.0], u_max=[1.0])
@@ -570,7 +570,7 @@ def test_q31_identifiers_are_in_the_name_lists():
 
 
 def test_sim_arithmetic_q31_prints_its_deviation(capsys, tmp_path):
-    from pygen.cli import main
+    from pygen.cli.main import main
 
     cfg = tmp_path / "paper.toml"
     cfg.write_text('[synthesis]\nformulation = "paper"\n')  # the design q31 is validated on

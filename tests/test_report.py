@@ -24,18 +24,19 @@ from host_sim.metrics import compute_metrics
 from host_sim.plant_fast import linear_plant, nonlinear_plant
 from host_sim.scenarios import get_scenario
 from host_sim.simulate import CController, simulate
-from pygen.cli import main
-from pygen.codegen import generate, spec_from_design
-from pygen.config import DesignConfig, config_from_dict
-from pygen.design import run_design
-from pygen.errors import DesignError
-from pygen.frequency import (
+from pygen.cli.main import main
+from pygen.codegen.render import generate, spec_from_design
+from pygen.core.config import DesignConfig, config_from_dict
+from pygen.design.pipeline import run_design
+from pygen.core.errors import DesignError
+from pygen.analysis.frequency import (
     discrete_freqresp, frequency_grid, loop_response, slope_db_per_decade, weight_diagonal,
 )
-from pygen.lqr import StateFeedback, rise_time, simulate_state_feedback
-from pygen.report import FIGURES, recovery_time
-from pygen.robustness import _init_worker, draw_samples, run_monte_carlo, run_sample
-from pygen.weights import build_weights, ss_freqresp
+from pygen.analysis.lqr import StateFeedback, rise_time, simulate_state_feedback
+from pygen.analysis.report import FIGURES, recovery_time
+from pygen.analysis.robustness import _init_worker, draw_samples, run_monte_carlo, run_sample
+from pygen.design.weights import build_weights
+from pygen.core.ss import ss_freqresp
 
 ROOT = Path(__file__).resolve().parents[1]
 MC, SEED, JOBS = 6, 5, 2
@@ -227,7 +228,7 @@ def test_discrete_freqresp_and_zoh_against_independent_forms():
     dt = 0.05
     # first-order ZOH: x+ = a x + (1 - a) u, a = exp(-dt)
     a = math.exp(-dt)
-    from pygen.weights import SS
+    from pygen.core.ss import SS
 
     sysd = SS(np.array([[a]]), np.array([[1 - a]]), np.array([[1.0]]), np.array([[0.0]]))
     w = np.array([0.1, 1.0, 10.0])
@@ -276,7 +277,7 @@ def test_lqr_rise_time_matches_hinf_and_gain_stabilises(report):
 def test_lqr_table_matches_fresh_runs(report):
     lq = report["data"]["lqr"]
     d = _design()
-    from pygen.lqr import LqrDesign
+    from pygen.analysis.lqr import LqrDesign
 
     _, rows = _table(report["md"], "scenario")
     K = np.array(lq["K"])
@@ -381,7 +382,7 @@ def test_unwritable_out_is_one_line_and_exit_2(tmp_path, capsys):
 
 
 def test_failed_report_leaves_existing_output_untouched(tmp_path, capsys, monkeypatch):
-    import pygen.report
+    import pygen.analysis.report
 
     out = tmp_path / "r"
     out.mkdir()
@@ -390,7 +391,7 @@ def test_failed_report_leaves_existing_output_untouched(tmp_path, capsys, monkey
     def boom(*a, **k):
         raise DesignError("synthetic failure halfway")
 
-    monkeypatch.setattr(pygen.report, "build_report", boom)
+    monkeypatch.setattr(pygen.analysis.report, "build_report", boom)
     assert main(["report", "--out", str(out), "--mc", "1", "--force"]) == 2
     assert "synthetic failure halfway" in capsys.readouterr().err
     assert (out / "keep.txt").read_text() == "previous report"

@@ -13,9 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from pygen.cli import main
-from pygen.errors import BuildError
-from pygen.output_dir import MARKER, prepare_output_dir, write_output_dir
+from pygen.cli.main import main
+from pygen.core.errors import BuildError
+from pygen.core.output_dir import MARKER, prepare_output_dir, write_output_dir
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -103,7 +103,7 @@ def test_force_does_not_delete_an_edited_file_the_new_run_does_not_write(tmp_pat
 
 def test_bench_keep_refuses_a_users_directory_before_any_work(tmp_path, capsys, monkeypatch):
     # expected: --keep follows the output-directory rules (today: writes into it, overwriting user files)
-    import pygen.commands.bench as bench
+    import pygen.cli.bench as bench
 
     keep = tmp_path / "keep"
     (keep / "dt0.01" / "modal-straight").mkdir(parents=True)
@@ -120,7 +120,7 @@ def test_bench_keep_refuses_a_users_directory_before_any_work(tmp_path, capsys, 
 
 def test_bench_keep_on_a_file_is_one_line_before_any_work(tmp_path, capsys, monkeypatch):
     # expected: one line, exit 2, before the design (today: NotADirectoryError traceback after the work)
-    import pygen.commands.bench as bench
+    import pygen.cli.bench as bench
 
     (tmp_path / "f").write_text("user")
     monkeypatch.setattr(bench, "measure", lambda *a, **k: (_ for _ in ()).throw(AssertionError("work started")))

@@ -11,10 +11,10 @@ from hypothesis import strategies as st
 
 from host_sim.cffi_build import build_host_module
 from host_sim.reference import STATUS, Float32Reference, Float64Controller
-from pygen.codegen import generate, spec_from_design
-from pygen.cli import main
-from pygen.config import load_config
-from pygen.design import design_to_json, run_design
+from pygen.codegen.render import generate, spec_from_design
+from pygen.cli.main import main
+from pygen.core.config import load_config
+from pygen.design.pipeline import design_to_json, run_design
 from user_controllers import large_coefficients, unstable_with_limits
 
 
@@ -150,7 +150,7 @@ def test_saturation_clamps_and_freezes_the_integrator_modes(code, host):
 
 def test_saturation_scenario_recovers_without_windup():
     """12 m/s against an 8 N head wind, nonlinear plant, C controller (integral-action design)."""
-    from host_sim.antiwindup import saturation_run
+    from pygen.analysis.antiwindup import saturation_run
 
     with_aw = saturation_run("disturbance", "conditional")
     without = saturation_run("disturbance", "none")

@@ -9,11 +9,11 @@ import math
 import numpy as np
 import pytest
 
-from pygen.config import config_from_dict
-from pygen.design import run_design
-from pygen.discretise import discrete_loop_poles
-from pygen.errors import DesignError
-from pygen.shaper import ShaperSpec, _toeplitz, design_shaper, loop_step_responses
+from pygen.core.config import config_from_dict
+from pygen.design.pipeline import run_design
+from pygen.design.discretise import discrete_loop_poles
+from pygen.core.errors import DesignError
+from pygen.design.shaper import ShaperSpec, _toeplitz, design_shaper, loop_step_responses
 
 
 def _lateral_limit(d):

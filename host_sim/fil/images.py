@@ -1,7 +1,7 @@
 """The firmware-in-the-loop builds: ``pygen build``'s images with the fewest changes an
 emulator needs, and a check that the controller and main-loop objects are the shipped ones.
 
-What differs from the shipped image (:func:`pygen.firmware.build_firmware` with the
+What differs from the shipped image (:func:`pygen.toolchain.firmware.build_firmware` with the
 target's own ``target.json``):
 
 ========== ============ ==================================================================
@@ -26,8 +26,8 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
-from pygen.errors import ConfigError
-from pygen.firmware import FirmwareImage, TargetSpec, build_firmware, load_target
+from pygen.core.errors import ConfigError
+from pygen.toolchain.firmware import FirmwareImage, TargetSpec, build_firmware, load_target
 
 __all__ = ["TRANSPORTS", "SlowStep", "FilImage", "fil_spec", "build_fil_image"]
 

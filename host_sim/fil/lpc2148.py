@@ -34,11 +34,11 @@ from collections import deque
 from pathlib import Path
 from typing import Any
 
-from ..cffi_build import compile_cached
-from ..pil import read_elf
-from .plant import HostLoop
-from .protocol import BootFrame, ForceFrame, FrameParser
-from .qemu import EmulatorRun, FilRunError
+from host_sim.cffi_build import compile_cached
+from host_sim.pil import read_elf
+from host_sim.fil.plant import HostLoop
+from host_sim.fil.protocol import BootFrame, ForceFrame, FrameParser
+from host_sim.fil.qemu import EmulatorRun, FilRunError
 
 __all__ = ["run_unicorn"]
 

@@ -13,10 +13,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..plant_fast import FastPlant, load_plant_module
-from ..scenarios import ScenarioSignals
-from ..simulate import SimulationError, default_substeps
-from .protocol import ForceFrame, setpoint_frame
+from host_sim.plant_fast import FastPlant, load_plant_module
+from host_sim.scenarios import ScenarioSignals
+from host_sim.simulate import SimulationError, default_substeps
+from host_sim.fil.protocol import ForceFrame, setpoint_frame
 
 __all__ = ["LinkFault", "HostLoop", "LoopRecord"]
 

@@ -23,10 +23,10 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from pygen.errors import BuildError
+from pygen.core.errors import BuildError
 
-from .plant import HostLoop
-from .protocol import BootFrame, ForceFrame, FrameParser
+from host_sim.fil.plant import HostLoop
+from host_sim.fil.protocol import BootFrame, ForceFrame, FrameParser
 
 __all__ = ["QEMU_MACHINES", "ICOUNT_SHIFT", "TIMER_HZ", "EmulatorRun", "run_qemu", "FilRunError"]
 

@@ -13,15 +13,16 @@ from typing import Any
 
 import numpy as np
 
-from pygen.errors import ConfigError
-from pygen.firmware import TARGETS
+from pygen.core.errors import ConfigError
+from pygen.toolchain.firmware import TARGETS
 
-from ..plant_fast import nonlinear_plant
-from ..scenarios import get_scenario, scenario_signals
-from ..simulate import CController
-from .images import TRANSPORTS, FilImage, SlowStep, build_fil_image
-from .plant import HostLoop, LinkFault, LoopRecord
-from .qemu import EmulatorRun, run_qemu
+from host_sim.plant_fast import nonlinear_plant
+from host_sim.scenarios import get_scenario, scenario_signals
+from host_sim.simulate import CController
+from host_sim.fil.lpc2148 import run_unicorn
+from host_sim.fil.images import TRANSPORTS, FilImage, SlowStep, build_fil_image
+from host_sim.fil.plant import HostLoop, LinkFault, LoopRecord
+from host_sim.fil.qemu import EmulatorRun, run_qemu
 
 __all__ = ["FilResult", "run_fil", "write_controller", "trace_digest", "host_forces"]
 
@@ -101,8 +102,6 @@ def host_forces(code: Any, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _run_emulator(target: str, image: FilImage, loop: HostLoop, workdir: Path, pll_locks: bool) -> EmulatorRun:
     if target == "lpc2148":
-        from .lpc2148 import run_unicorn
-
         return run_unicorn(image.image.elf, image.transport, loop, pll_locks=pll_locks)
     return run_qemu(target, image.image.elf, image.transport, loop, workdir)
 
@@ -116,9 +115,9 @@ def run_fil(target: str, code: Any, design: Any, workdir: Path, *, transport: st
     ----------
     target : str
         ``lpc2148``, ``cortex-m3`` or ``cortex-m4f``.
-    code : pygen.codegen.GeneratedCode
+    code : pygen.codegen.render.GeneratedCode
         The generated controller (as ``pygen build`` emits it).
-    design : pygen.design.Design
+    design : pygen.design.pipeline.Design
         Its design (plant parameters for the host nonlinear plant).
     workdir : pathlib.Path
         Build and run folder.

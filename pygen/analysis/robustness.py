@@ -1,0 +1,331 @@
+"""Monte Carlo robustness of the generated C controller against payload and cable uncertainty.
+
+One controller, designed for the nominal plant, is flown on sampled plants:
+``m_L ~ U(0.1, 0.4)`` kg, ``L ~ U(1.5, 2.5)`` m and ``d ~ U(0.5, 1.5) d_nom``
+(with the paper's ``d_nom = 2``: +-50 %). Each sample runs the ``wind``
+scenario (the paper's pulses plus Gauss-Markov wind force and velocity sensor
+noise) with a fresh seed on the nonlinear plant.
+
+Two verdicts per sample (:data:`STABILITY_RULE`, :data:`TRACKING_RULE`):
+
+**stable** when both
+
+1. the sampled plant's hover linearisation in closed loop with the discrete
+   design (``pygen.design.discretise.discrete_loop_poles``: ZOH plant, float64
+   controller) has every pole inside the unit circle, and
+2. the nonlinear run completes with finite states, load angles below 80 deg,
+   velocities below 20 m/s throughout, and the controller never reports
+   ``FAULT`` or ``STATE_RESET`` (bounded states);
+
+**tracking** when stable and the true velocity error ``max_i |r_i - v_i|``
+stays below 0.1 m/s over the last 5 s of the run (the error is back down by
+the end). The wind keeps blowing until the end, so this is also a measure of
+wind rejection, not of stability alone.
+
+Samples are drawn from ``numpy.random.default_rng(seed)``, so a seed gives the
+same samples and outcomes whatever the number of worker processes. Each
+worker process builds (or loads from the content-hash cache) its own cffi
+modules of the generated C. Several controllers share one batch and fly the
+same samples (common random numbers), so their distributions compare
+sample by sample.
+"""
+from __future__ import annotations
+
+import concurrent.futures as cf
+import contextlib
+import dataclasses
+import multiprocessing
+import os
+import signal
+import threading
+import types
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+from host_sim.plant_fast import nonlinear_plant
+from host_sim.scenarios import get_scenario
+from host_sim.simulate import CController, SimulationError, simulate
+from pygen.core.errors import ConfigError
+from pygen.core.linearise import hover_linearisation, reduce_to_velocity_model
+from pygen.core.model import PlantParams
+from pygen.core.ss import SS
+from pygen.design.discretise import discrete_loop_poles
+
+__all__ = [
+    "RANGES",
+    "STABILITY_RULE",
+    "TRACKING_RULE",
+    "FINAL_WINDOW",
+    "ERROR_BOUND",
+    "McSample",
+    "McOutcome",
+    "McResult",
+    "draw_samples",
+    "evaluate_run",
+    "run_sample",
+    "run_monte_carlo",
+    "percentiles",
+]
+
+#: Uniform ranges: absolute for m_L [kg] and L [m], relative to the nominal for d.
+RANGES = {"m_L": (0.1, 0.4), "L": (1.5, 2.5), "d_factor": (0.5, 1.5)}
+FINAL_WINDOW = 5.0  # s
+ERROR_BOUND = 0.1  # m/s
+MAX_ANGLE_DEG = 80.0
+MAX_SPEED = 20.0  # m/s
+STABILITY_RULE = (
+    "hover linearisation of the sampled plant in closed loop with the discrete design has all poles "
+    f"inside |z| = 1, and the nonlinear run stays bounded (|load angle| < {MAX_ANGLE_DEG:g} deg, "
+    f"|v| < {MAX_SPEED:g} m/s, no FAULT or STATE_RESET status)"
+)
+TRACKING_RULE = f"stable, and max |r - v| < {ERROR_BOUND:g} m/s over the last {FINAL_WINDOW:g} s of the run"
+
+
+@dataclass(frozen=True)
+class McSample:
+    index: int
+    m_L: float
+    L: float
+    d: float
+    seed: int  # scenario seed (wind and noise)
+
+
+@dataclass(frozen=True)
+class McOutcome:
+    sample: McSample
+    stable: bool
+    tracking: bool
+    reason: str  # why not stable / not tracking ("" when tracking)
+    max_abs_z: float  # largest closed-loop pole magnitude of the linearised sampled loop
+    peak_swing_deg: float  # max over the run of max(|phi_L|, |theta_L|)
+    rms_swing_deg: float  # RMS of sqrt(phi_L^2 + theta_L^2)
+    final_error: float  # m/s, max |r - v| over the last FINAL_WINDOW s
+    rms_error: float  # m/s, RMS over the run of max_i |r_i - v_i|
+    peak_force: float  # N
+
+
+@dataclass(frozen=True)
+class McResult:
+    outcomes: tuple[McOutcome, ...]
+    seed: int
+    jobs: int
+    scenario: str
+    nominal: PlantParams
+    seconds: float  # wall time of the whole batch (all controllers run together)
+
+    @property
+    def n(self) -> int:
+        return len(self.outcomes)
+
+    @property
+    def fraction_stable(self) -> float:
+        return sum(o.stable for o in self.outcomes) / self.n
+
+    @property
+    def fraction_tracking(self) -> float:
+        return sum(o.tracking for o in self.outcomes) / self.n
+
+    def column(self, name: str, stable_only: bool = False) -> np.ndarray:
+        rows = [o for o in self.outcomes if o.stable or not stable_only]
+        if name in ("m_L", "L", "d"):
+            return np.array([getattr(o.sample, name) for o in rows], float)
+        return np.array([getattr(o, name) for o in rows], float)
+
+
+def draw_samples(n: int, seed: int, nominal: PlantParams) -> list[McSample]:
+    """``n`` plants and scenario seeds from ``default_rng(seed)``."""
+    if n < 1:
+        raise ConfigError(f"--mc: need at least 1 sample, got {n}")
+    rng = np.random.default_rng(seed)
+    m_L = rng.uniform(*RANGES["m_L"], n)
+    L = rng.uniform(*RANGES["L"], n)
+    d = nominal.d * rng.uniform(*RANGES["d_factor"], n)
+    seeds = rng.integers(0, 2**31 - 1, n)
+    return [McSample(i, float(m_L[i]), float(L[i]), float(d[i]), int(seeds[i])) for i in range(n)]
+
+
+def evaluate_run(sample: McSample, result: Any, max_abs_z: float) -> McOutcome:
+    """Apply both rules to one :class:`host_sim.simulate.SimResult` and the linear loop's ``max |z|``."""
+    ang = np.abs(result.angles_deg)
+    err = np.abs(result.reference - result.velocity).max(axis=1)
+    final = err[result.time >= result.time[-1] - FINAL_WINDOW + 0.5 * result.dt]
+    reasons = []
+    if not max_abs_z < 1.0:
+        reasons.append(f"linearised loop |z| = {max_abs_z:.6f}")
+    if ang.max() >= MAX_ANGLE_DEG:
+        reasons.append(f"load angle {ang.max():.1f} deg")
+    if np.abs(result.velocity).max() >= MAX_SPEED:
+        reasons.append(f"speed {np.abs(result.velocity).max():.1f} m/s")
+    bad = {c: n for c, n in result.status_names.items() if n in ("FAULT", "STATE_RESET")}
+    if bad and np.isin(result.status, list(bad)).any():
+        reasons.append("status " + "/".join(sorted(bad.values())))
+    stable = not reasons
+    if final.max() >= ERROR_BOUND:
+        reasons.append(f"final error {final.max():.3g} m/s")
+    return McOutcome(
+        sample=sample,
+        stable=stable,
+        tracking=not reasons,
+        reason="; ".join(reasons),
+        max_abs_z=float(max_abs_z),
+        peak_swing_deg=float(ang.max()),
+        rms_swing_deg=float(np.sqrt(np.mean(np.sum(result.angles_deg**2, axis=1)))),
+        final_error=float(final.max()),
+        rms_error=float(np.sqrt(np.mean(err**2))),
+        peak_force=float(np.linalg.norm(result.force, axis=1).max()),
+    )
+
+
+# Per-process state of a worker: the loaded C controllers and the run setup.
+_WORKER: dict[str, Any] = {}
+
+
+def _init_worker(cases: dict[str, tuple[dict[str, str], dict[str, Any], SS, float]],
+                 nominal: PlantParams, scenario: Any) -> None:
+
+    _WORKER.clear()
+    _WORKER["cases"] = {
+        name: (CController.from_code(types.SimpleNamespace(files=files, manifest=manifest)), Kd, dt)
+        for name, (files, manifest, Kd, dt) in cases.items()
+    }
+    _WORKER["nominal"] = nominal
+    _WORKER["scenario"] = scenario
+
+
+def run_sample(case: str, sample: McSample) -> McOutcome:
+    """Fly the worker's controller ``case`` (fresh state) on the sampled plant.
+
+    See :data:`STABILITY_RULE` and :data:`TRACKING_RULE`.
+    """
+
+    template, Kd, dt = _WORKER["cases"][case]
+    ctrl = CController(host=template.host, header=template.header, dt=template.dt)  # new, initialised state
+    params = dataclasses.replace(_WORKER["nominal"], m_L=sample.m_L, L=sample.L, d=sample.d)
+    scenario = dataclasses.replace(_WORKER["scenario"], seed=sample.seed)
+    plant = reduce_to_velocity_model(*hover_linearisation(params), params)
+    max_z = float(np.abs(discrete_loop_poles(plant, Kd, dt)).max())
+    try:
+        result = simulate(ctrl, nonlinear_plant(params), scenario)
+    except SimulationError as exc:
+        nan = float("nan")
+        return McOutcome(sample, False, False, f"diverged ({exc})", max_z, nan, nan, nan, nan, nan)
+    return evaluate_run(sample, result, max_z)
+
+
+def run_monte_carlo(
+    cases: Mapping[str, tuple[Any, Any]],
+    nominal: PlantParams,
+    n: int,
+    seed: int,
+    jobs: int = 2,
+    scenario: Any = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> dict[str, McResult]:
+    """Fly every controller of ``cases`` on the same ``n`` sampled plants and seeds.
+
+    Parameters
+    ----------
+    cases : mapping
+        ``name -> (code, discrete)``: a :class:`pygen.codegen.render.GeneratedCode`
+        and the :class:`pygen.design.discretise.DiscreteController` it was generated
+        from (``design.discrete``, for the linearised check).
+    nominal : PlantParams
+        The plant the controllers were designed for; ``d`` scales the damping range.
+    n, seed : int
+        Samples per controller and the seed they are drawn from.
+    jobs : int
+        Worker processes (spawned; each loads its own cffi modules). 1 runs here.
+    scenario : Scenario, optional
+        Default: the built-in ``wind`` scenario; its seed is replaced per sample.
+    progress : callable, optional
+        ``progress(done, total)`` after every run (``total = n * len(cases)``).
+
+    Returns
+    -------
+    dict
+        ``name -> McResult``, samples in draw order whatever ``jobs`` is.
+    """
+    import time
+
+
+    if jobs < 1:
+        raise ConfigError(f"--jobs: need at least 1 worker, got {jobs}")
+    scenario = scenario or get_scenario("wind")
+    samples = draw_samples(n, seed, nominal)
+    start = time.perf_counter()
+    setup = {name: (dict(code.files), code.manifest, discrete.sys, float(discrete.dt))
+             for name, (code, discrete) in cases.items()}
+    tasks = [(name, s) for name in cases for s in samples]
+    outcomes: dict[str, list[McOutcome | None]] = {name: [None] * n for name in cases}
+    total = len(tasks)
+    if progress:
+        progress(0, total)
+    if jobs == 1:
+        _init_worker(setup, nominal, scenario)
+        for done, (name, s) in enumerate(tasks, 1):
+            outcomes[name][s.index] = run_sample(name, s)
+            if progress:
+                progress(done, total)
+    else:
+        ctx = multiprocessing.get_context("spawn")
+        pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_init_worker,
+                                      initargs=(setup, nominal, scenario))
+        try:
+            # Workers start while the pool is fed; they inherit an ignored SIGINT, so Ctrl-C
+            # reaches this process alone and ends the run with one line, not a traceback each.
+            with _single_threaded_blas(), _sigint_ignored():
+                futures = {pool.submit(run_sample, name, s): (name, s.index) for name, s in tasks}
+            for done, fut in enumerate(cf.as_completed(futures), 1):
+                name, i = futures[fut]
+                outcomes[name][i] = fut.result()
+                if progress:
+                    progress(done, total)
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+    seconds = time.perf_counter() - start
+    return {
+        name: McResult(outcomes=tuple(outs), seed=seed, jobs=jobs, scenario=scenario.name,  # type: ignore[arg-type]
+                       nominal=nominal, seconds=seconds)
+        for name, outs in outcomes.items()
+    }
+
+
+@contextlib.contextmanager
+def _sigint_ignored():
+    """SIGINT ignored while worker processes are started (an ignored signal survives exec)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield  # only the main thread may change signal handlers (and it alone gets SIGINT)
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+@contextlib.contextmanager
+def _single_threaded_blas():
+    """Spawned workers inherit the environment: one BLAS thread each (the matrices are tiny)."""
+    keys = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+    saved = {k: os.environ.get(k) for k in keys}
+    os.environ.update({k: "1" for k in keys})
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def percentiles(values: np.ndarray, q: tuple[float, ...] = (5, 50, 95, 100)) -> tuple[float, ...]:
+    """Percentiles of the finite ``values`` (``nan`` for none)."""
+    v = np.asarray(values, float)
+    v = v[np.isfinite(v)]
+    if len(v) == 0:
+        return tuple(float("nan") for _ in q)
+    return tuple(float(x) for x in np.percentile(v, q))

@@ -1,0 +1,104 @@
+"""Command-line entry point: ``pygen design | build | sim | bench | report``.
+
+Each sub-command lives in its own ``pygen.cli.<name>`` module exposing
+``add_arguments(parser)`` and ``run(args) -> int``. Any :class:`PygenError`,
+and any argument argparse refuses, becomes one line on stderr (cut to a
+readable length) and exit code 2. SIGINT, SIGTERM and SIGHUP, at any point
+(imports included), end the run with one line ``interrupted`` and exit code
+128 + the signal's number (130, 143, 129), after the command's cleanup ran.
+Nothing else is caught, so real bugs still show a traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import signal
+import sys
+import warnings
+
+from pygen import __version__
+
+from pygen.core import interrupts
+from pygen.core.errors import Interrupted, PygenError, one_line
+
+__all__ = ["main", "COMMANDS"]
+
+COMMANDS = {
+    "design": "design the controller and print a summary (or --json)",
+    "build": "design, emit C and cross-compile firmware",
+    "sim": "closed-loop simulation of the generated C on the nonlinear plant",
+    "report": "reproduce the paper's figures and tables, LQR comparison, robustness",
+    "bench": "realisation table: instructions, cycles, flash and float32 error per target",
+    "fil": "firmware in the loop: boot the images in emulators and fly a scenario against the host plant",
+}
+
+
+class _OneLineParser(argparse.ArgumentParser):
+    """argparse, but a refused argument is one line (``PROG: error: ...``), not usage plus error."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {one_line(message)} (see {self.prog} --help)\n")
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = _OneLineParser(prog="pygen", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"pygen {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_OneLineParser)
+    for name, help_text in COMMANDS.items():
+        module = importlib.import_module(f"pygen.cli.{name}")
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        module.add_arguments(p)
+        p.set_defaults(_run=module.run, _parser=p)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    with interrupts.handled():
+        return _main(argv)
+
+
+def _main(argv: list[str] | None) -> int:
+    # python-control emits FutureWarnings about its own API; users cannot act on them.
+    warnings.filterwarnings("ignore", category=FutureWarning)
+    words = sys.argv[1:] if argv is None else argv
+    command = " ".join(["pygen", *[w for w in words if w in COMMANDS][:1]])
+    try:
+        with interrupts.held():  # the imports: a signal there would surface as an ImportError
+            parser = _parser()
+        args, unknown = parser.parse_known_args(argv)
+        if unknown:  # named by the sub-command, like every other refused argument
+            args._parser.error(f"unrecognized arguments: {' '.join(unknown)}")
+        command = f"pygen {args.command}"
+        interrupts.check()
+        code = int(args._run(args) or 0)
+        interrupts.check()
+        return code
+    except PygenError as exc:
+        print(one_line(f"{command}: error: {exc}"), file=sys.stderr)
+        return 2
+    except (Interrupted, KeyboardInterrupt) as exc:
+        print(f"{command}: interrupted", file=sys.stderr)
+        return 128 + getattr(exc, "signum", signal.SIGINT)
+    except Exception as exc:
+        cause = _interruption_inside(exc)
+        signum = cause.signum if cause is not None else interrupts.pending()
+        if signum is None:
+            raise  # a real bug: keep its traceback
+        print(f"{command}: interrupted", file=sys.stderr)
+        return 128 + signum
+
+
+def _interruption_inside(exc: BaseException) -> Interrupted | None:
+    """The Interrupted that some code wrapped in another exception (Python 3.11 turns one
+    raised during class creation into 'RuntimeError: Error calling __set_name__')."""
+    seen: set[int] = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, Interrupted):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,106 @@
+"""``pygen report``: reproduce the paper's figures and tables, LQR comparison, robustness.
+
+Writes PNG figures, ``report.md``, ``report.html`` and ``report.json`` into
+``--out`` (default ``report``). Everything goes to a temporary directory beside
+``--out`` first and is renamed into place only when the whole report
+succeeded (:mod:`pygen.core.output_dir`), so a failed run never leaves a
+half-written report, and only files pygen wrote are ever replaced. The Monte Carlo prints a progress bar on
+stderr; the elapsed time is printed at the end.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import TextIO
+
+from pygen.analysis.report import FIGURES, build_report, write_report
+from pygen.core.config import load_config
+from pygen.core.errors import ConfigError, shown
+from pygen.core.output_dir import prepare_output_dir, write_output_dir
+
+__all__ = ["add_arguments", "run", "ProgressBar", "DEFAULT_MC"]
+
+DEFAULT_MC = 200
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    # Values are checked in run() so bad input is one line and exit 2.
+    p.add_argument("--config", metavar="FILE", help="design TOML file (default: the paper's design)")
+    p.add_argument("--out", default="report", metavar="DIR", help="output directory (default: report)")
+    p.add_argument("--force", action="store_true",
+                   help="write into an existing directory that is not a pygen output directory, or over "
+                        "files edited since pygen wrote them (other files are always kept)")
+    p.add_argument("--mc", default=str(DEFAULT_MC), metavar="N",
+                   help=f"Monte Carlo samples per controller (default: {DEFAULT_MC})")
+    p.add_argument("--seed", default="0", metavar="S", help="Monte Carlo seed (default: 0)")
+    p.add_argument("--jobs", default="2", metavar="J", help="Monte Carlo worker processes (default: 2)")
+
+
+# Upper bounds: a Monte Carlo of a million samples per controller takes days, more worker
+# processes than this only thrash, and numpy seeds are at most 2**128 - 1.
+_MAX_MC = 1_000_000
+_MAX_JOBS = 256
+_MAX_SEED = 2**128 - 1
+
+
+def _whole(flag: str, text: str, minimum: int, maximum: int) -> int:
+    try:
+        value = int(text)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{flag}: expected a whole number, got {shown(text)}") from None
+    if not minimum <= value <= maximum:
+        top = f"2**{maximum.bit_length()} - 1" if maximum > 10**9 else str(maximum)
+        raise ConfigError(f"{flag}: must be in [{minimum}, {top}], got {shown(value)}")
+    return value
+
+
+class ProgressBar:
+    """``label [#####.....] done/total`` on one stderr line, redrawn in place."""
+
+    def __init__(self, label: str, stream: TextIO = sys.stderr, width: int = 30) -> None:
+        self.label, self.stream, self.width = label, stream, width
+        self._last = -1
+
+    def __call__(self, done: int, total: int) -> None:
+        filled = int(self.width * done / total) if total else self.width
+        if filled == self._last and done not in (0, total):
+            return
+        self._last = filled
+        bar = "#" * filled + "." * (self.width - filled)
+        self.stream.write(f"\r  {self.label} [{bar}] {done}/{total}")
+        if done >= total:
+            self.stream.write("\n")
+            self._last = -1
+        self.stream.flush()
+
+
+def run(args: argparse.Namespace) -> int:
+
+    start = time.perf_counter()
+    mc = _whole("--mc", args.mc, 1, _MAX_MC)
+    seed = _whole("--seed", args.seed, 0, _MAX_SEED)
+    jobs = _whole("--jobs", args.jobs, 1, _MAX_JOBS)
+    target = prepare_output_dir(args.out, "report", force=args.force)  # now, not after minutes of work
+    cfg = load_config(args.config)
+    out = Path(args.out)
+    written: list[str] = []
+
+    def log(section: str) -> None:
+        print(f"pygen report: {section} ({time.perf_counter() - start:.1f} s)", file=sys.stderr, flush=True)
+
+    def fill(tmp: Path) -> None:
+        report = build_report(cfg, tmp, mc=mc, seed=seed, jobs=jobs, log=log, progress=ProgressBar("monte carlo"))
+        written.extend(report.figures)
+        written.extend(write_report(report, tmp))
+
+    write_output_dir(target, fill)
+    missing = [f for f in FIGURES if f not in written]
+    print(f"pygen report: wrote {len(written)} files to {out}")
+    for name in written:
+        print(f"  {out / name}")
+    if missing:
+        print(f"  (not drawn: {', '.join(missing)})")
+    print(f"  elapsed     {time.perf_counter() - start:.1f} s")
+    return 0

@@ -1,0 +1,393 @@
+"""Q31 fixed-point scaling of the modal controller, with the bounds that justify it.
+
+The integer step (``templates/controller_q31.c.j2``, twin
+:mod:`host_sim.reference_q31`) works on these formats:
+
+* input ``e``: int32, value ``e_q 2^-e_frac``, ``e_frac`` the largest with
+  ``max_error 2^e_frac < 2^31`` (the input guard makes ``|e| <= max_error``);
+* output ``u``: int32, value ``u_q 2^-u_frac``, from the largest force limit;
+* state ``x_i``: int64, value ``X_i 2^-(31 + g_i)``. Its top bits, rounded
+  (``v_i = (X_i + 2^30) >> 31``, value ``v_i 2^-g_i``), are the 32-bit *view*
+  that multiplies coefficients; the low bits keep the increments, so a
+  near-integrator mode (pole 1 - 2.4e-7 at 1 ms) still integrates an input
+  of one ``e`` quantum exactly.
+
+Every sum (an output, a state increment, the two sums of the bumpless
+``set_output``) is ``acc = sum m_j var_j + constant`` in int64 with one
+accumulator scale ``2^-S``: each coefficient ``c_j`` becomes the int32
+mantissa ``m_j = round(c_j 2^(S - f_j))`` (``f_j`` the variable's format) and
+``S`` is the largest scale at which every mantissa fits int32 and
+``sum |m_j| max|var_j| + |constant| <= 2^62``. Then ``acc`` is shifted (rounding
+half up) into the destination format. So: products are 32 x 32 -> 64
+(``SMULL``/``SMLAL``), no sum can exceed 2^62 (one bit of headroom below
+int64), no view leaves int32 and no stored state exceeds 2^62.
+
+The bounds come from the realisation: every state of the modal form is in a
+1x1 real block or a 2x2 rotation block of ``A = I + F``. A state's reachable
+range under every input sequence the guard accepts (``|e_k| <= max_error``),
+with the anti-windup's conditional integration (a frozen state keeps its
+value), is bounded by
+
+* 1x1 block ``x+ = a x + b.e + w``: ``|x| <= (sum|b| E + w) / (1 - |a|)``, an
+  invariant interval whether or not the step freezes it. This is how the
+  near-integrator (W_S) modes are bounded: by their own leak ``1 - a``, not
+  by the saturation (their output gain is so small that saturation bounds
+  them far more loosely);
+* 2x2 block (never frozen: anti-windup freezes only integrator-like modes):
+  the l1 norm of its impulse response, ``sum_n |(A^n [B I])_i| [E; w]``,
+  summed to ``N`` terms with the rigorous tail
+  ``p / (1 - p) sum_{n<N} ||A^n [B I]||`` (``p = ||A^N||_2 < 1``);
+
+evaluated with the *quantised* coefficients and ``w`` the worst rounding of
+one step (view rounding through ``F``, final shift). The state bound used by
+the step's corruption check is ``max(reach, set_output reach)`` times
+``STATE_HEADROOM`` (1 + 2^-8, covering quantisation and rounding), checked on
+the state's high word against a 7-significant-bit constant (two ARM
+immediates); the formats are chosen from it. Stored states never leave that
+bound (the step resets instead of keeping a state outside it, and
+``set_output`` only produces states inside it by the same bounds), which is
+the invariant every accumulator bound uses.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from pygen.core.errors import BuildError
+from pygen.codegen.float32 import f32_bits
+from pygen.codegen.realise import Realisation
+from pygen.codegen.safety import Safety
+
+__all__ = [
+    "ACC_LIMIT",
+    "VIEW_LIMIT",
+    "INT32_MAX",
+    "QTerm",
+    "QSum",
+    "Q31Program",
+    "q31_program",
+    "block_structure",
+    "reach_bounds",
+    "quantised_realisation",
+]
+
+INT32_MAX = 2**31 - 1
+ACC_LIMIT = 2**62  # every int64 accumulator and state magnitude stays at or below this
+VIEW_SHIFT = 31  # view v_i = (X_i + 2^30) >> 31
+VIEW_LIMIT = 2**31 - 1  # every 32-bit state view stays at or below this
+STATE_LIMIT = VIEW_LIMIT * 2**VIEW_SHIFT - 2**(VIEW_SHIFT - 1) - 1  # |X_i| <= this keeps the view in int32
+STATE_HEADROOM = 1.0 + 2.0**-8  # x_bound = this x the exact-arithmetic reach (covers quantisation and rounding)
+_TAIL_TERMS = 20000
+
+
+@dataclass(frozen=True)
+class QTerm:
+    """One product ``mantissa * var[index]`` of a sum."""
+
+    var: str  # "v" state view, "e" input, "u" set_output target, "d" set_output residual
+    index: int
+    mantissa: int
+    value: float  # the float64 coefficient it stands for
+
+
+@dataclass(frozen=True)
+class QSum:
+    """``acc = sum(terms) + constant`` at scale ``2^-scale``; then ``acc`` shifted by ``shift``
+    (right with rounding when positive, left when negative) into the destination format."""
+
+    target: str  # "u", "x", "d" or "xset"
+    index: int
+    scale: int
+    terms: tuple[QTerm, ...]
+    constant: int
+    bound: int  # proven max |acc| (and of every partial sum)
+    shift: int
+
+
+@dataclass(frozen=True)
+class Q31Program:
+    """Everything the q31 templates and the integer twin need (plain data)."""
+
+    e_frac: int
+    u_frac: int
+    view_frac: tuple[int, ...]  # g_i: view v_i has value v_i 2^-g_i; state X_i is at 2^-(31 + g_i)
+    d_frac: tuple[int, ...]  # set_output residual formats
+    outputs: tuple[QSum, ...]
+    states: tuple[QSum, ...]
+    feedthrough: tuple[QSum, ...]  # set_output: d_i = u0_i - trim_i - D e0
+    set_state: tuple[QSum, ...]  # set_output: X = P d
+    freeze: tuple[int, ...]
+    max_error_q: int
+    max_error_bits: int  # float32 bits of max_error (the float API's guard)
+    u_min_q: tuple[int, ...]
+    u_max_q: tuple[int, ...]
+    u_safe_q: tuple[int, ...]
+    u_abs_bits: int  # float32 bits of the largest |u0| set_output converts (inside the u format)
+    x_bound_q: tuple[int, ...]  # int64 bound on |X_i| the proof needs (reach, rounded)
+    bound_hi: tuple[int, ...]  # the step resets when the high word of X_i leaves [-B-1, B]
+    view_bound: tuple[int, ...]  # max |v_i|
+    d_bound_q: tuple[int, ...]
+    reach: tuple[float, ...]  # proven reachable |x_i| under the accepted inputs (quantised step)
+    set_reach: tuple[float, ...]  # largest |x_i| set_output can produce
+    x_bound: tuple[float, ...]
+    blocks: tuple[tuple[int, ...], ...]
+    proof: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def state_frac(self) -> tuple[int, ...]:
+        return tuple(VIEW_SHIFT + g for g in self.view_frac)
+
+
+def block_structure(F: np.ndarray) -> tuple[tuple[int, ...], ...]:
+    """The 1x1 and 2x2 diagonal blocks of a modal ``F``; :class:`BuildError` if it is not block diagonal."""
+    n = len(F)
+    blocks = []
+    j = 0
+    while j < n:
+        width = 2 if j + 1 < n and (F[j, j + 1] != 0.0 or F[j + 1, j] != 0.0) else 1
+        blocks.append(tuple(range(j, j + width)))
+        j += width
+    mask = np.zeros_like(F, dtype=bool)
+    for b in blocks:
+        mask[np.ix_(b, b)] = True
+    if np.any(F[~mask] != 0.0):
+        raise BuildError("q31 arithmetic needs a block-diagonal modal realisation")
+    return tuple(blocks)
+
+
+def _frac_for(bound: float, limit: float) -> int:
+    """Largest f with ``bound 2^f <= limit``."""
+    if not (bound > 0 and math.isfinite(bound)):
+        raise BuildError(f"q31 arithmetic: cannot scale a range of {bound!r}")
+    f = math.floor(math.log2(limit / bound))
+    while bound * 2.0**f > limit:
+        f -= 1
+    while bound * 2.0 ** (f + 1) <= limit:
+        f += 1
+    return f
+
+
+def _seven_bits(n: int) -> int:
+    """The smallest integer >= n with at most 7 significant bits."""
+    drop = max(0, n.bit_length() - 7)
+    return -(-n >> drop) << drop
+
+
+def _mantissa(c: float, exponent: int) -> int:
+    """``round(c 2^exponent)`` (half away from zero), exact for the float64 ``c``."""
+    scaled = math.ldexp(abs(c), exponent)
+    m = math.floor(scaled + 0.5)
+    return -m if c < 0 else m
+
+
+def _round_shift(value: int, shift: int) -> int:
+    """The C's ``(acc + 2^(k-1)) >> k`` for k > 0, ``acc * 2^-k`` for k < 0 (Python ints)."""
+    if shift > 0:
+        return (value + (1 << (shift - 1))) >> shift
+    return value << -shift
+
+
+def _make_sum(target: str, index: int, coefs, constant: float, dest_frac: int, name: str,
+              min_scale: int | None = None, exact_within: int = 0) -> QSum:
+    """Choose the accumulator scale of one sum (see the module docstring).
+
+    ``coefs`` is a list of (var, index, value, var_frac, var_bound) with var_bound
+    the largest |var| in its integer format. With ``exact_within`` > 0 the
+    destination's own scale is used (no shift, no rounding) when that costs at
+    most ``exact_within`` bits of coefficient precision.
+    """
+    live = [c for c in coefs if c[2] != 0.0]
+    if live:
+        hi = min(math.floor(math.log2(INT32_MAX / abs(v))) + f for _var, _i, v, f, _b in live)
+    else:
+        hi = dest_frac
+    for scale in range(hi + 1, hi - 200, -1):
+        if exact_within and dest_frac < scale <= dest_frac + exact_within + 1:
+            continue
+        mants = [_mantissa(v, scale - f) for _var, _i, v, f, _b in live]
+        if any(abs(m) > INT32_MAX for m in mants):
+            continue
+        const_q = _mantissa(constant, scale) if constant else 0
+        bound = sum(abs(m) * b for m, (_v, _i, _c, _f, b) in zip(mants, live)) + abs(const_q)
+        if bound > ACC_LIMIT:
+            continue
+        if min_scale is not None and scale < min_scale:
+            break
+        shift = scale - dest_frac
+        if shift < 0 and (bound << -shift) > ACC_LIMIT:
+            continue
+        terms = tuple(QTerm(var, i, m, float(v)) for m, (var, i, v, _f, _b) in zip(mants, live))
+        return QSum(target, index, scale, terms, const_q, bound, shift)
+    raise BuildError(f"q31 arithmetic: no accumulator scale fits {name} in 64 bits")
+
+
+def quantised_realisation(prog: Q31Program, nx: int, ne: int, nu: int) -> dict[str, np.ndarray]:
+    """The coefficients the integer step actually uses, as float64 matrices F, B, C, D."""
+    F, B, C, D = np.zeros((nx, nx)), np.zeros((nx, ne)), np.zeros((nu, nx)), np.zeros((nu, ne))
+    for s in prog.states:
+        for t in s.terms:
+            f = prog.view_frac[t.index] if t.var == "v" else prog.e_frac
+            (F if t.var == "v" else B)[s.index, t.index] = math.ldexp(t.mantissa, -(s.scale - f))
+    for s in prog.outputs:
+        for t in s.terms:
+            f = prog.view_frac[t.index] if t.var == "v" else prog.e_frac
+            (C if t.var == "v" else D)[s.index, t.index] = math.ldexp(t.mantissa, -(s.scale - f))
+    return {"F": F, "B": B, "C": C, "D": D}
+
+
+def reach_bounds(F: np.ndarray, B: np.ndarray, blocks, freeze, e_bound: float, w: np.ndarray) -> np.ndarray:
+    """Largest |x_i| reachable from x = 0 under ``x+ = x + F x + B e + r`` (``|e_k| <= e_bound``,
+    ``|r_i| <= w_i``), states of ``freeze`` optionally held each step (see the module docstring)."""
+    n = len(F)
+    reach = np.zeros(n)
+    for blk in blocks:
+        idx = list(blk)
+        A = np.eye(len(idx)) + F[np.ix_(idx, idx)]
+        Bb = B[idx, :]
+        drive = np.abs(Bb).sum(axis=1) * e_bound + w[idx]
+        if len(idx) == 1:
+            a = abs(A[0, 0])
+            if a >= 1.0:
+                raise BuildError(f"q31 arithmetic: state {idx[0]} has |pole| {A[0, 0]:.17g} >= 1; its range is unbounded")
+            reach[idx[0]] = drive[0] / (1.0 - a)
+            continue
+        if any(i in freeze for i in idx):
+            raise BuildError("q31 arithmetic: anti-windup freezes part of a 2x2 modal block")
+        G = np.hstack([Bb, np.diag(w[idx])])
+        amp = np.concatenate([np.full(Bb.shape[1], e_bound), np.ones(len(idx))])
+        total = np.zeros(len(idx))
+        norms = 0.0
+        P = np.eye(len(idx))
+        for _n in range(_TAIL_TERMS):
+            R = P @ G
+            total += np.abs(R) @ amp
+            norms += float(np.abs(R).sum(axis=0) @ amp)
+            P = A @ P
+        p = float(np.linalg.norm(P, 2))
+        if p >= 1.0:
+            raise BuildError(f"q31 arithmetic: states {idx} do not decay fast enough to be bounded")
+        reach[idx] = total + p / (1.0 - p) * norms
+    return reach
+
+
+def q31_program(r: Realisation, safety: Safety) -> Q31Program:
+    """Formats, mantissas and the overflow argument for the integer step of ``r``."""
+    if r.kind != "modal":
+        raise BuildError(f"q31 arithmetic needs realisation 'modal', got {r.kind!r}")
+    if getattr(safety, "unstable", False):
+        raise BuildError("q31 arithmetic needs a stable controller: an unstable or marginal mode has no bounded range")
+    if not (np.all(np.isfinite(safety.u_min)) and np.all(np.isfinite(safety.u_max))):
+        raise BuildError("q31 arithmetic needs finite output limits: the output format comes from them")
+    if safety.anti_windup != "none" and not safety.freeze and np.any(safety.Q):
+        raise BuildError("q31 arithmetic supports anti-windup by freezing modal states only")
+    n, ne = r.B.shape
+    nu = r.C.shape[0]
+    blocks = block_structure(r.F)
+    freeze = tuple(safety.freeze)
+    E = float(np.float32(safety.max_error))  # the largest |e| the float guard accepts
+    e_frac = _frac_for(E, INT32_MAX - 1)
+    max_error_q = _mantissa(E, e_frac)  # what NAME_q_from_bits makes of it
+    max_error_bits = f32_bits(E)
+    u_abs = float(max(np.max(np.abs(safety.u_min)), np.max(np.abs(safety.u_max))))
+    u_frac = _frac_for(u_abs, INT32_MAX)
+    u_min_q = tuple(int(math.ceil(math.ldexp(v, u_frac))) for v in safety.u_min)
+    u_max_q = tuple(int(math.floor(math.ldexp(v, u_frac))) for v in safety.u_max)
+    u_safe_q = tuple(min(max(_mantissa(v, u_frac), lo), hi) for v, lo, hi in zip(safety.u_safe, u_min_q, u_max_q))
+    u_abs_f32 = np.float32(u_abs)
+    if float(u_abs_f32) > u_abs:
+        u_abs_f32 = np.nextafter(u_abs_f32, np.float32(0))
+    u_abs_bits = f32_bits(float(u_abs_f32))
+    u_q_bound = max(max(abs(v) for v in u_min_q), max(abs(v) for v in u_max_q))
+
+    # set_output: d = u0 - trim - D e0 with u0 inside the limits, then x = P d
+    dmax = np.maximum(np.abs(safety.u_min - r.trim), np.abs(safety.u_max - r.trim)) + np.abs(r.D).sum(axis=1) * E
+    set_reach = np.abs(safety.P) @ dmax
+    # first pass: exact coefficients, no rounding, to size the formats
+    reach0 = reach_bounds(r.F, r.B, blocks, freeze, E, np.zeros(n))
+    x_bound = STATE_HEADROOM * np.maximum(reach0, set_reach)
+    x_bound = np.where(x_bound > 0, x_bound, 1.0)
+    # the step checks the high word of a state: |x| is kept inside [-(B+1) 2^32, (B+1) 2^32 - 1]
+    view_frac = tuple(_frac_for(float(b), (VIEW_LIMIT - 3) * (1.0 - 2.0**-6)) for b in x_bound)
+    x_bound_q = tuple(int(math.floor(math.ldexp(float(b), VIEW_SHIFT + g))) for b, g in zip(x_bound, view_frac))
+    # C = B + 1 rounded up to 7 significant bits, so C and 2C are ARM / Thumb-2 immediates
+    bound_hi = tuple(_seven_bits(((xb + 1) >> 32) + 1) - 1 for xb in x_bound_q)
+    stored_max = tuple((bh + 1) << 32 for bh in bound_hi)
+    if any(m > STATE_LIMIT for m in stored_max):
+        raise BuildError("q31 arithmetic: a state bound leaves no room for its view")
+    view_bound = tuple((m + 2 ** (VIEW_SHIFT - 1)) >> VIEW_SHIFT for m in stored_max)
+    if any(v > VIEW_LIMIT for v in view_bound):
+        raise BuildError("q31 arithmetic: a state view exceeds its bound")
+
+    def var(kind: str, i: int):
+        if kind == "v":
+            return view_frac[i], view_bound[i]
+        return e_frac, max_error_q
+
+    outputs = []
+    for i in range(nu):
+        coefs = [("v", j, float(r.C[i, j]), *var("v", j)) for j in range(n)]
+        coefs += [("e", k, float(r.D[i, k]), *var("e", k)) for k in range(ne)]
+        outputs.append(_make_sum("u", i, coefs, float(r.trim[i]), u_frac, f"output {i}", min_scale=u_frac))
+    states = []
+    for i in range(n):
+        coefs = [("v", j, float(r.F[i, j]), *var("v", j)) for j in range(n)]
+        coefs += [("e", k, float(r.B[i, k]), *var("e", k)) for k in range(ne)]
+        states.append(_make_sum("x", i, coefs, 0.0, VIEW_SHIFT + view_frac[i], f"state {i}", exact_within=4))
+    # the residual's accumulator bound is |u0| + |trim| + |D| E (looser than dmax); size d from it
+    d_range = u_abs + np.abs(r.trim) + np.abs(r.D).sum(axis=1) * E
+    d_frac = tuple(_frac_for(float(b), 2.0**30) for b in d_range)
+    feed = []
+    d_bound_q = []
+    for i in range(nu):
+        coefs = [("u", i, 1.0, u_frac, u_q_bound)]
+        coefs += [("e", k, -float(r.D[i, k]), e_frac, max_error_q) for k in range(ne)]
+        s = _make_sum("d", i, coefs, -float(r.trim[i]), d_frac[i], f"set_output residual {i}")
+        feed.append(s)
+        d_bound_q.append(_round_shift(s.bound, s.shift) if s.shift > 0 else s.bound << -s.shift)
+        if d_bound_q[-1] > INT32_MAX:
+            raise BuildError(f"q31 arithmetic: set_output residual {i} does not fit int32")
+    setx = []
+    for j in range(n):
+        coefs = [("d", i, float(safety.P[j, i]), d_frac[i], d_bound_q[i]) for i in range(nu)]
+        s = _make_sum("xset", j, coefs, 0.0, VIEW_SHIFT + view_frac[j], f"set_output state {j}")
+        reach_q = _round_shift(s.bound, s.shift) if s.shift > 0 else s.bound << -s.shift
+        if reach_q > x_bound_q[j]:
+            raise BuildError(f"q31 arithmetic: set_output could leave the bound of state {j}")
+        setx.append(s)
+
+    # second pass, the proof: the quantised step with its worst rounding stays inside x_bound
+    nxq = quantised_realisation(
+        Q31Program(e_frac, u_frac, view_frac, d_frac, tuple(outputs), tuple(states), (), (), freeze,
+                   max_error_q, max_error_bits, u_min_q, u_max_q, u_safe_q, u_abs_bits, x_bound_q, bound_hi, view_bound, tuple(d_bound_q),
+                   (), (), (), blocks), n, ne, nu)
+    half_view = np.array([math.ldexp(0.5, -g) for g in view_frac])
+    w = np.abs(nxq["F"]) @ half_view
+    for s in states:  # final rounding shift: at most half a state quantum (or none for left shifts)
+        if s.shift > 0:
+            w[s.index] += math.ldexp(0.5, -(VIEW_SHIFT + view_frac[s.index]))
+    e_max = math.ldexp(max_error_q, -e_frac)
+    reach = reach_bounds(nxq["F"], nxq["B"], blocks, freeze, e_max, w)
+    x_bound_real = np.array([math.ldexp(xb, -(VIEW_SHIFT + g)) for xb, g in zip(x_bound_q, view_frac)])
+    if np.any(reach > x_bound_real):
+        bad = int(np.argmax(reach / x_bound_real))
+        raise BuildError(f"q31 arithmetic: state {bad} can reach {reach[bad]:.6g} beyond its bound {x_bound_real[bad]:.6g}")
+    proof = {
+        "acc_limit": "2^62",
+        "view_limit": "2^31 - 1",
+        "state_headroom": STATE_HEADROOM,
+        "input_bound": E,
+        "rounding_per_step": [float(v) for v in w],
+        "argument": "states stay within x_bound (checked before storing); every sum's bound is "
+                    "sum |mantissa| * max|var| + |constant| <= 2^62 with |view| <= 2^31 - 1 and |e_q| <= max_error_q",
+    }
+    return Q31Program(
+        e_frac=e_frac, u_frac=u_frac, view_frac=view_frac, d_frac=d_frac,
+        outputs=tuple(outputs), states=tuple(states), feedthrough=tuple(feed), set_state=tuple(setx),
+        freeze=freeze, max_error_q=max_error_q, max_error_bits=max_error_bits, u_min_q=u_min_q, u_max_q=u_max_q, u_safe_q=u_safe_q, u_abs_bits=u_abs_bits,
+        x_bound_q=x_bound_q, bound_hi=bound_hi, view_bound=view_bound, d_bound_q=tuple(d_bound_q),
+        reach=tuple(float(v) for v in reach), set_reach=tuple(float(v) for v in set_reach),
+        x_bound=tuple(float(v) for v in x_bound_real), blocks=blocks, proof=proof,
+    )

@@ -1,0 +1,173 @@
+"""Template context and manifest record of the q31 (fixed-point) step.
+
+:func:`pygen.codegen.render.generate` calls :func:`render_q31` for ``arithmetic =
+"q31"``: the scaling of :func:`pygen.codegen.q31.q31_program` is formatted here into
+C expressions, and ``templates/controller_q31.{c,h}.j2`` only loop over them.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import jinja2
+
+from pygen.core.config import ARITHMETICS
+from pygen.codegen.q31 import Q31Program, QSum, q31_program
+from pygen.codegen.realise import Realisation
+from pygen.codegen.safety import Safety
+
+__all__ = ["ARITHMETICS", "Q31_TARGETS", "render_q31", "q31_manifest", "sum_expression", "shifted_expression"]
+
+# targets the q31 step is built for: the FPU-less parts (cortex-m4f has an FPU: use float32)
+Q31_TARGETS = ("lpc2148", "cortex-m3", "host")
+_C_VARS = {"v": "v", "e": "e", "u": "uq", "d": "d"}
+
+
+def _int64(value: int) -> str:
+    return f"INT64_C({value})"
+
+
+def sum_expression(s: QSum) -> str:
+    """``m0 * var0 + ...`` in int64, products 32 x 32 -> 64, then the constant."""
+    parts = []
+    for t in s.terms:
+        # the variable first: GCC then makes it the ARM7 multiplier operand Rs, whose
+        # magnitude sets the early termination (small signals multiply faster)
+        prod = f"(int64_t){_C_VARS[t.var]}[{t.index}] * {abs(t.mantissa)}"
+        if not parts:
+            parts.append(("-" if t.mantissa < 0 else "") + prod)
+        else:
+            parts.append(("- " if t.mantissa < 0 else "+ ") + prod)
+    if s.constant:
+        c = _int64(abs(s.constant))
+        if not parts:
+            parts.append(("-" if s.constant < 0 else "") + c)
+        else:
+            parts.append(("- " if s.constant < 0 else "+ ") + c)
+    return " ".join(parts) or _int64(0)
+
+
+def shifted_expression(s: QSum, var: str = "acc") -> str:
+    """``var`` moved from the accumulator scale to the destination format (rounding half up)."""
+    if s.shift > 0:
+        return f"(({var} + {_int64(1 << (s.shift - 1))}) >> {s.shift})"
+    if s.shift < 0:
+        return f"({var} * {_int64(1 << -s.shift)})"
+    return var
+
+
+def core_order(prog: Q31Program) -> list[dict[str, Any]]:
+    """The step's statements in order: each output, then the free states whose views are
+    all formed, the frozen (integrator-like) states last; a view just before its first use.
+    Short live ranges keep the 64-bit sums in registers on ARM7."""
+    items: list[dict[str, Any]] = []
+    formed: set[int] = set()
+    bound_hi = prog.bound_hi
+
+    def views(s: QSum) -> None:
+        for j in sorted({t.index for t in s.terms if t.var == "v"} | ({s.index} if s.target == "x" else set())):
+            if j not in formed:
+                formed.add(j)
+                items.append({"kind": "view", "index": j})
+
+    def block(kind: str, s: QSum) -> dict[str, Any]:
+        return {"kind": kind, "index": s.index, "scale": s.scale, "expr": sum_expression(s),
+                "shifted": shifted_expression(s), "bound_hi": bound_hi[s.index]}
+
+    free = [s for s in prog.states if s.index not in prog.freeze]
+    done: set[int] = set()
+    for o in prog.outputs:
+        views(o)
+        items.append(block("output", o))
+        for s in free:
+            used = {t.index for t in s.terms if t.var == "v"}
+            if s.index not in done and used <= formed:
+                views(s)
+                items.append(block("state", s))
+                done.add(s.index)
+    for s in free:
+        if s.index not in done:
+            views(s)
+            items.append(block("state", s))
+    frozen = [s for s in prog.states if s.index in prog.freeze]
+    if frozen:
+        for s in frozen:
+            views(s)
+        items.append({"kind": "frozen", "states": [block("state", s) for s in frozen]})
+    return items
+
+
+def _blocks(sums, bound_hi=None) -> list[dict[str, Any]]:
+    return [{"index": s.index, "expr": sum_expression(s), "shifted": shifted_expression(s),
+             "bound_hi": bound_hi[s.index] if bound_hi else None} for s in sums]
+
+
+def render_q31(env: jinja2.Environment, ctx: dict[str, Any], r: Realisation, safety: Safety) -> tuple[dict[str, str], Q31Program]:
+    """Render ``NAME.h``, ``NAME.c`` and ``NAME.cdef.h`` of the q31 step from the float
+    context ``ctx`` (names, statuses, documentation) and the realisation."""
+    prog = q31_program(r, safety)
+    name = ctx["name"]
+    q = dict(ctx)
+    q.update({
+        "template_h": "controller_q31.h.j2",
+        "template_c": "controller_q31.c.j2",
+        "e_frac": prog.e_frac,
+        "u_frac": prog.u_frac,
+        "e_scale": f"{float(1 << prog.e_frac):.1f}f",
+        "u_scale": f"{float(1 << prog.u_frac):.1f}f",
+        "max_error_q": prog.max_error_q,
+        "max_error_bits": f"0x{prog.max_error_bits:08x}",
+        "u_abs_bits": f"0x{prog.u_abs_bits:08x}",
+        "u_min_q": [str(v) for v in prog.u_min_q],
+        "u_max_q": [str(v) for v in prog.u_max_q],
+        "u_safe_q": [str(v) for v in prog.u_safe_q],
+        "freeze": list(prog.freeze),
+        "state_formats": [
+            {"index": i, "frac": f, "view": g, "bound": f"{b:.6g}", "reach": f"{rch:.6g}"}
+            for i, (f, g, b, rch) in enumerate(zip(prog.state_frac, prog.view_frac, prog.x_bound, prog.reach))
+        ],
+        "core_items": core_order(prog),
+        "feed_blocks": _blocks(prog.feedthrough),
+        "set_blocks": _blocks(prog.set_state),
+    })
+    files = {
+        f"{name}.h": env.get_template("controller_q31.h.j2").render(q),
+        f"{name}.c": env.get_template("controller_q31.c.j2").render(q),
+        f"{name}.cdef.h": env.get_template("cdef_q31.h.j2").render(q),
+    }
+    return files, prog
+
+
+def _sum_record(s: QSum) -> dict[str, Any]:
+    return {
+        "index": s.index,
+        "scale": s.scale,
+        "shift": s.shift,
+        "bound": s.bound,
+        "bound_bits": s.bound.bit_length(),
+        "constant": s.constant,
+        "terms": [{"var": t.var, "index": t.index, "mantissa": t.mantissa, "value": t.value} for t in s.terms],
+    }
+
+
+def q31_manifest(prog: Q31Program) -> dict[str, Any]:
+    """The formats, the bound each came from and every sum's scale and bound (JSON-ready)."""
+    return {
+        "e": {"frac_bits": prog.e_frac, "max_q": prog.max_error_q,
+              "from": f"input guard |e| <= {prog.max_error_q / 2 ** prog.e_frac:g}"},
+        "u": {"frac_bits": prog.u_frac, "min_q": list(prog.u_min_q), "max_q": list(prog.u_max_q),
+              "from": "force limits"},
+        "states": [
+            {"index": i, "frac_bits": f, "view_frac_bits": g, "x_bound": b, "x_bound_q": bq, "reset_above_high_word": bh,
+             "reach": rch, "set_output_reach": sr,
+             "from": "1x1 block: (sum|b| E + w) / (1 - |a|)" if len(blk) == 1 else "2x2 block: l1 norm of the impulse response"}
+            for i, (f, g, b, bq, bh, rch, sr, blk) in enumerate(zip(
+                prog.state_frac, prog.view_frac, prog.x_bound, prog.x_bound_q, prog.bound_hi, prog.reach, prog.set_reach,
+                [next(b for b in prog.blocks if i in b) for i in range(len(prog.reach))]))
+        ],
+        "freeze": list(prog.freeze),
+        "outputs": [_sum_record(s) for s in prog.outputs],
+        "state_updates": [_sum_record(s) for s in prog.states],
+        "set_output_residuals": [_sum_record(s) for s in prog.feedthrough],
+        "set_output_states": [_sum_record(s) for s in prog.set_state],
+        "proof": prog.proof,
+    }

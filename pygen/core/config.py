@@ -1,0 +1,433 @@
+"""Design configuration: TOML file -> frozen, validated dataclasses.
+
+Every value has a default that reproduces the paper's design, so an empty file
+(or no file) is the paper. Unknown keys, wrong types and out-of-range values
+raise :class:`ConfigError` naming the key, e.g. ``plant.m_L: must be > 0``.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from pygen.core.errors import ConfigError, PygenError, one_line, shown
+from pygen.core.model import PlantParams
+from pygen.core.names import name_problem
+
+__all__ = [
+    "WeightSpec",
+    "read_text_limited",
+    "SynthesisSpec",
+    "ReductionSpec",
+    "DiscretisationSpec",
+    "LimitsSpec",
+    "TargetSpec",
+    "DesignConfig",
+    "WEIGHT_PRESETS",
+    "FORMULATIONS",
+    "STRUCTURES",
+    "REGULARISATIONS",
+    "REDUCTION_METHODS",
+    "DISCRETISATION_METHODS",
+    "ANTI_WINDUP",
+    "MCU_TARGETS",
+    "ARITHMETICS",
+    "MAX_CONFIG_BYTES",
+    "FAULT_AFTER_MAX",
+    "MAX_ERROR_RANGE",
+    "MIN_DT",
+    "MAX_DT",
+    "load_config",
+    "config_from_dict",
+    "config_to_dict",
+    "config_hash",
+]
+
+FORMULATIONS = ("paper", "disturbance")
+STRUCTURES = ("decoupled", "coupled")
+REGULARISATIONS = ("shift", "none")
+REDUCTION_METHODS = ("matchdc", "truncate")
+DISCRETISATION_METHODS = ("tustin", "zoh")
+ANTI_WINDUP = ("conditional", "none")
+MCU_TARGETS = ("lpc2148", "cortex-m3", "cortex-m4f", "host")
+ARITHMETICS = ("float32", "q31")
+
+Triple = tuple[float, float, float]
+
+# A design file is a few hundred bytes; anything past this is not a design and
+# is refused before it is parsed (a 50 MB value must not take the memory).
+MAX_CONFIG_BYTES = 1 << 20
+# The generated state counts rejected samples in a uint32_t.
+FAULT_AFTER_MAX = 2**32 - 1
+# m/s. The input guard rejects |e| above max_error: below 1e-6 m/s it rejects
+# every real sensor sample (and below ~1e-38 float32 cannot even hold it), above
+# 1e4 m/s (30x the speed of sound) it no longer guards anything.
+MAX_ERROR_RANGE = (1e-6, 1e4)
+_FLOAT32_MAX = 3.4028234663852886e38
+# s. The fastest target (Cortex-M4F, 168 MHz) needs about 2.4 us for one step.
+MIN_DT = 1e-6
+MAX_DT = 60.0
+
+
+@dataclass(frozen=True)
+class WeightSpec:
+    """Mixed-sensitivity weights, per axis x, y, z.
+
+    ``W_S = ((s/M_s^(1/n) + w_bs) / (s + w_bs eps_s^(1/n)))^n`` with ``n = order_s``,
+    ``W_C = (s + w_bc/M_c) / (eps_c s + w_bc)`` and
+    ``W_T = ((s + w_bt/M_t^(1/n)) / (eps_t^(1/n) s + w_bt))^n`` with ``n = order_t``.
+    ``n = 1`` is the paper's eqs. 14-16; ``n = 2`` the authors' public code.
+    """
+
+    preset: str = "paper"
+    w_bs: Triple = (0.024, 0.024, 0.162)
+    M_s: float = 460.0
+    eps_s: float = 1e-2
+    order_s: int = 1
+    w_bc: Triple = (8e4, 8e4, 9e4)
+    M_c: float = 7800.0
+    eps_c: float = 1e-2
+    w_bt: Triple = (4590.0, 4590.0, 5100.0)
+    M_t: float = 400.0
+    eps_t: float = 1e-4
+    order_t: int = 1
+
+
+WEIGHT_PRESETS: dict[str, dict[str, Any]] = {
+    "paper": {},
+    "authors-code": {
+        "w_bs": (0.021, 0.0264, 0.162),
+        "order_s": 2,
+        "w_bc": (8e4, 80001.0, 9e4),
+        "w_bt": (4590.0, 4590.0, 5106.0),
+        "order_t": 2,
+    },
+}
+
+
+@dataclass(frozen=True)
+class SynthesisSpec:
+    """H-infinity synthesis options.
+
+    ``regularisation = "shift"`` replaces the plant's A by ``A - shift I`` in the
+    generalised plant only: SB10AD needs it because the velocity integrators at
+    s = 0 are not reachable from r. ``max_weight_pole`` caps the weights' far
+    poles (the paper's W_C and W_T put them at 8e6 and 4.6e7 rad/s); SB10AD's
+    Riccati solvers fail or return controllers that violate the bound on that
+    spread. 1e4 rad/s is 3x the Nyquist frequency at 1 ms and far above the
+    loop bandwidth. Both are reported with the design.
+
+    ``structure = "decoupled"`` splits the problem into the blocks the plant and
+    the (diagonal) weights leave uncoupled - at hover, the vertical axis is
+    independent of the horizontal ones - and synthesises each block at the
+    common gamma. In exact arithmetic this is the MIMO central controller; in
+    floating point it keeps the structural zeros exactly zero (the coupled
+    synthesis leaves ~1e-5 spurious cross-coupling terms), which the generated
+    code then skips. ``"coupled"`` synthesises the 3x3 problem in one piece.
+    """
+
+    formulation: str = "disturbance"
+    structure: str = "decoupled"
+    regularisation: str = "shift"
+    shift: float = 1e-4
+    disturbance_gain: float = 1.0
+    max_weight_pole: float = 1e4
+    gamma_rtol: float = 1e-4
+    gamma_max: float = 1e6
+
+
+@dataclass(frozen=True)
+class ReductionSpec:
+    order: int = 7
+    method: str = "matchdc"
+
+
+@dataclass(frozen=True)
+class DiscretisationSpec:
+    dt: float = 0.01
+    method: str = "tustin"
+    prewarp: float = 0.0  # rad/s; 0 means no prewarping
+
+
+@dataclass(frozen=True)
+class LimitsSpec:
+    """Flight-safety behaviour of the generated step (see ``pygen.codegen.safety``).
+
+    Force limits come from the vehicle: total thrust at most
+    ``thrust_to_weight`` times the hover weight (2:1 is the usual minimum for a
+    multirotor that must manoeuvre with a payload), at least
+    ``min_thrust_fraction`` of it (motors never stop in flight), and a
+    horizontal force per axis of at most ``W tan(max_tilt_deg) / sqrt(2)`` so
+    that both axes at their limit still respect the tilt limit.
+    """
+
+    saturation: bool = True
+    thrust_to_weight: float = 2.0
+    max_tilt_deg: float = 35.0
+    min_thrust_fraction: float = 0.1
+    anti_windup: str = "conditional"
+    integrator_cutoff: float = 0.05  # rad/s: modes slower than this count as integrators
+    max_error: float = 50.0
+    fault_after: int = 10
+    state_bound_factor: float = 10.0
+
+
+@dataclass(frozen=True)
+class TargetSpec:
+    name: str = "hinf"
+    mcu: str = "lpc2148"
+    arithmetic: str = "float32"  # or "q31" (fixed point, for FPU-less parts; docs/q31.md)
+
+
+@dataclass(frozen=True)
+class DesignConfig:
+    plant: PlantParams = field(default_factory=PlantParams)
+    weights: WeightSpec = field(default_factory=WeightSpec)
+    synthesis: SynthesisSpec = field(default_factory=SynthesisSpec)
+    reduction: ReductionSpec = field(default_factory=ReductionSpec)
+    discretisation: DiscretisationSpec = field(default_factory=DiscretisationSpec)
+    limits: LimitsSpec = field(default_factory=LimitsSpec)
+    target: TargetSpec = field(default_factory=TargetSpec)
+
+
+_SECTIONS = {
+    "plant": PlantParams,
+    "weights": WeightSpec,
+    "synthesis": SynthesisSpec,
+    "reduction": ReductionSpec,
+    "discretisation": DiscretisationSpec,
+    "limits": LimitsSpec,
+    "target": TargetSpec,
+}
+
+
+def _positive(key: str, value: float) -> None:
+    if not value > 0:
+        raise ConfigError(f"{key}: must be > 0, got {shown(value)}")
+
+
+def _choice(key: str, value: str, choices: tuple[str, ...]) -> None:
+    if value not in choices:
+        raise ConfigError(f"{key}: unknown value {shown(value)}; choose one of {', '.join(choices)}")
+
+
+def _coerce(key: str, value: Any, default: Any) -> Any:
+    """Convert a TOML value to the type of the field's default, or fail naming ``key``."""
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f"{key}: expected true or false, got {shown(value)}")
+        return value
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{key}: expected an integer, got {shown(value)}")
+        return value
+    if isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{key}: expected a number, got {shown(value)}")
+        try:
+            number = float(value)
+        except OverflowError:  # an integer beyond float64
+            raise ConfigError(f"{key}: must be finite, got {shown(value)}") from None
+        if not math.isfinite(number):
+            raise ConfigError(f"{key}: must be finite, got {shown(value)}")
+        return number
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise ConfigError(f"{key}: expected a string, got {shown(value)}")
+        return value
+    if isinstance(default, tuple):
+        if not isinstance(value, (list, tuple)) or len(value) != len(default):
+            raise ConfigError(f"{key}: expected a list of {len(default)} numbers, got {shown(value)}")
+        return tuple(_coerce(f"{key}[{i}]", v, d) for i, (v, d) in enumerate(zip(value, default)))
+    raise ConfigError(f"{key}: unsupported value {shown(value)}")
+
+
+def _section(name: str, cls: type, raw: Any, base: Any) -> Any:
+    if not isinstance(raw, dict):
+        raise ConfigError(f"{name}: expected a table, got {shown(raw)}")
+    defaults = {f.name: getattr(base, f.name) for f in dataclasses.fields(cls)}
+    values = dict(defaults)
+    for key, value in raw.items():
+        if key not in defaults:
+            raise ConfigError(f"{name}.{one_line(str(key), 40)}: unknown key; known keys: {', '.join(defaults)}")
+        values[key] = _coerce(f"{name}.{key}", value, defaults[key])
+    return cls(**values)
+
+
+def _validate(cfg: DesignConfig) -> None:
+    p = cfg.plant
+    for key in ("m_c", "m_L", "L", "g"):
+        _positive(f"plant.{key}", getattr(p, key))
+    for key in ("d", "xi"):
+        if getattr(p, key) < 0:
+            raise ConfigError(f"plant.{key}: must be >= 0, got {shown(getattr(p, key))}")
+    w = cfg.weights
+    for key in ("w_bs", "w_bc", "w_bt"):
+        for i, v in enumerate(getattr(w, key)):
+            _positive(f"weights.{key}[{i}]", v)
+    for key in ("M_s", "eps_s", "M_c", "eps_c", "M_t", "eps_t"):
+        _positive(f"weights.{key}", getattr(w, key))
+    for key in ("order_s", "order_t"):
+        if getattr(w, key) not in (1, 2, 3):
+            raise ConfigError(f"weights.{key}: must be 1, 2 or 3, got {shown(getattr(w, key))}")
+    s = cfg.synthesis
+    _choice("synthesis.formulation", s.formulation, FORMULATIONS)
+    _choice("synthesis.structure", s.structure, STRUCTURES)
+    _choice("synthesis.regularisation", s.regularisation, REGULARISATIONS)
+    if s.regularisation == "shift":
+        _positive("synthesis.shift", s.shift)
+        # A regularising shift, not a redesign: far below the loop's crossover (about 4 rad/s).
+        if s.shift > 0.1:
+            raise ConfigError(f"synthesis.shift: must be at most 0.1 rad/s (it moves the plant's integrators "
+                              f"off s = 0, far below the loop crossover), got {shown(s.shift)}")
+    _positive("synthesis.disturbance_gain", s.disturbance_gain)
+    _positive("synthesis.max_weight_pole", s.max_weight_pole)
+    # A cap on far-away weight poles: above the loop's bandwidth, below where SB10AD loses accuracy.
+    if not 1e2 <= s.max_weight_pole <= 1e8:
+        raise ConfigError(f"synthesis.max_weight_pole: must be in [100, 1e8] rad/s, got {shown(s.max_weight_pole)}")
+    if not 0 < s.gamma_rtol <= 1e-3:
+        raise ConfigError(f"synthesis.gamma_rtol: must be in (0, 1e-3], got {shown(s.gamma_rtol)}")
+    _positive("synthesis.gamma_max", s.gamma_max)
+    r = cfg.reduction
+    _choice("reduction.method", r.method, REDUCTION_METHODS)
+    if r.order < 1:
+        raise ConfigError(f"reduction.order: must be >= 1, got {shown(r.order)}")
+    d = cfg.discretisation
+    _positive("discretisation.dt", d.dt)
+    if d.dt < MIN_DT:
+        raise ConfigError(
+            f"discretisation.dt: {d.dt:g} s is below {MIN_DT:g} s; no target runs the step that fast "
+            "(the fastest needs about 2.4 us per step)"
+        )
+    if d.dt > MAX_DT:
+        raise ConfigError(f"discretisation.dt: {d.dt:g} s is above {MAX_DT:g} s; that does not sample a velocity loop")
+    _choice("discretisation.method", d.method, DISCRETISATION_METHODS)
+    if d.prewarp < 0:
+        raise ConfigError(f"discretisation.prewarp: must be >= 0 rad/s, got {shown(d.prewarp)}")
+    if d.prewarp and d.method != "tustin":
+        raise ConfigError("discretisation.prewarp: only applies to method = 'tustin'")
+    if d.prewarp * d.dt >= math.pi:
+        raise ConfigError(
+            f"discretisation.prewarp: {d.prewarp} rad/s is above the Nyquist frequency "
+            f"{math.pi / d.dt:.4g} rad/s"
+        )
+    lim = cfg.limits
+    if not lim.thrust_to_weight > 1.0:
+        raise ConfigError(
+            f"limits.thrust_to_weight: must be > 1 (the vehicle must be able to hover), got {shown(lim.thrust_to_weight)}"
+        )
+    if not 0 < lim.max_tilt_deg < 90:
+        raise ConfigError(f"limits.max_tilt_deg: must be in (0, 90), got {shown(lim.max_tilt_deg)}")
+    if not 0 <= lim.min_thrust_fraction < 1:
+        raise ConfigError(f"limits.min_thrust_fraction: must be in [0, 1), got {shown(lim.min_thrust_fraction)}")
+    _choice("limits.anti_windup", lim.anti_windup, ANTI_WINDUP)
+    _positive("limits.integrator_cutoff", lim.integrator_cutoff)
+    if lim.integrator_cutoff * d.dt >= math.pi:
+        raise ConfigError(
+            f"limits.integrator_cutoff: {lim.integrator_cutoff:g} rad/s is above the Nyquist frequency "
+            f"{math.pi / d.dt:.4g} rad/s, so every controller mode would count as an integrator"
+        )
+    low, high = MAX_ERROR_RANGE
+    if not low <= lim.max_error <= high:
+        raise ConfigError(
+            f"limits.max_error: must be in [{low:g}, {high:g}] m/s (below, every real sample is rejected; "
+            f"above, the input guard guards nothing), got {shown(lim.max_error)}"
+        )
+    if not 1 <= lim.fault_after <= FAULT_AFTER_MAX:
+        raise ConfigError(
+            f"limits.fault_after: must be in [1, {FAULT_AFTER_MAX}] samples (the generated step counts "
+            f"them in a uint32_t), got {shown(lim.fault_after)}"
+        )
+    if not 1 <= lim.state_bound_factor <= 1e6:
+        raise ConfigError(f"limits.state_bound_factor: must be in [1, 1e6] (a margin over the reachable "
+                          f"state range), got {shown(lim.state_bound_factor)}")
+    weight = (p.m_c + p.m_L) * p.g
+    if not weight <= _FLOAT32_MAX / 1e3:
+        raise ConfigError(
+            f"plant: the hover force (m_c + m_L) g = {weight:.4g} N does not fit the float32 C "
+            f"(at most {_FLOAT32_MAX / 1e3:.3g} N)"
+        )
+    if lim.saturation and not lim.thrust_to_weight * weight <= _FLOAT32_MAX / 1e3:
+        raise ConfigError(
+            f"limits.thrust_to_weight: the thrust limit {lim.thrust_to_weight * weight:.4g} N does not fit "
+            f"the float32 C (at most {_FLOAT32_MAX / 1e3:.3g} N), got {shown(lim.thrust_to_weight)}"
+        )
+    t = cfg.target
+    problem = name_problem(t.name)
+    if problem:
+        raise ConfigError(f"target.name: {shown(t.name, 24)} {problem}")
+    _choice("target.mcu", t.mcu, MCU_TARGETS)
+    _choice("target.arithmetic", t.arithmetic, ARITHMETICS)
+
+
+def config_from_dict(raw: dict[str, Any]) -> DesignConfig:
+    """Build and validate a :class:`DesignConfig` from a parsed TOML table."""
+    if not isinstance(raw, dict):
+        raise ConfigError("configuration: expected a table at top level")
+    for key in raw:
+        if key not in _SECTIONS:
+            raise ConfigError(f"{one_line(str(key), 40)}: unknown section; known sections: {', '.join(_SECTIONS)}")
+    default = DesignConfig()
+    weights_raw = raw.get("weights", {})
+    preset = weights_raw.get("preset", "paper") if isinstance(weights_raw, dict) else "paper"
+    if not isinstance(preset, str):
+        raise ConfigError(f"weights.preset: expected a string, got {shown(preset)}")
+    _choice("weights.preset", preset, tuple(WEIGHT_PRESETS))
+    base_weights = dataclasses.replace(WeightSpec(), preset=preset, **WEIGHT_PRESETS[preset])
+    sections = {}
+    for name, cls in _SECTIONS.items():
+        base = base_weights if name == "weights" else getattr(default, name)
+        sections[name] = _section(name, cls, raw.get(name, {}), base)
+    cfg = DesignConfig(**sections)
+    _validate(cfg)
+    return cfg
+
+
+def load_config(path: str | Path | None = None) -> DesignConfig:
+    """Read a TOML design file; ``None`` gives the paper's design."""
+    if path is None:
+        return config_from_dict({})
+    path = Path(path)
+    text = read_text_limited(path, MAX_CONFIG_BYTES, "configuration file", f"{MAX_CONFIG_BYTES // 1024} kB")
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: invalid TOML ({exc})") from None
+    except RecursionError:  # tomllib recurses once per nesting level
+        raise ConfigError(f"{path}: invalid TOML (nested too deeply)") from None
+    return config_from_dict(raw)
+
+
+def read_text_limited(path: str | Path, limit: int, what: str, limit_text: str,
+                      error: type[PygenError] = ConfigError) -> str:
+    """The UTF-8 text of ``path``, refused (``error``, one line) without reading it all when
+    longer than ``limit`` bytes (``limit_text`` says that size to the user)."""
+    try:
+        with open(path, "rb") as f:  # a pipe or /dev/stdin has no size: read one byte past the limit
+            data = f.read(limit + 1)
+    except OSError as exc:
+        raise error(f"{path}: cannot read {what} ({exc.strerror or exc})") from None
+    if len(data) > limit:
+        raise error(f"{path}: larger than {limit_text}; not a {what}")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(
+            f"{path}: not UTF-8 text (byte 0x{data[exc.start]:02x} at offset {exc.start}); not a {what}"
+        ) from None
+
+
+def config_to_dict(cfg: DesignConfig) -> dict[str, Any]:
+    """The resolved configuration as plain JSON-able data."""
+    return {name: dataclasses.asdict(getattr(cfg, name)) for name in _SECTIONS}
+
+
+def config_hash(cfg: DesignConfig) -> str:
+    """Short content hash of the resolved configuration (stamped into generated C)."""
+    blob = json.dumps(config_to_dict(cfg), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]

@@ -1,0 +1,330 @@
+"""The design pipeline: config -> plant -> synthesis -> reduction -> discretisation.
+
+:func:`run_design` returns a frozen :class:`Design` holding every stage's
+result; :func:`design_to_json` turns it into the plain data other tools read.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from pygen.core.config import DesignConfig, config_hash, config_to_dict
+from pygen.design.discretise import DiscreteController, discretise
+from pygen.core.linearise import LinearPlant, check_minimal, hover_linearisation, reduce_to_velocity_model
+from pygen.design.block_reduction import reduce_blocks_symmetric
+from pygen.core.config import SynthesisSpec
+from pygen.design.reduction import ReductionResult, hankel_singular_values, is_stable, loop_poles, reduce_controller
+from pygen.design.structure import Block, assemble_controller, plant_blocks, sub_plant
+from pygen.design.synthesis import (
+    GeneralisedPlant,
+    SynthesisResult,
+    central_controller,
+    check_gamma_max,
+    closed_loop_hinf_norm,
+    generalised_plant,
+    synthesise,
+)
+from pygen.core.stages import describe, numerical_stage
+from pygen.design.weights import WeightSet, build_weights
+from pygen.core.ss import SS, ss_freqresp
+
+__all__ = ["Design", "LoopMetrics", "run_design", "design_to_json", "format_summary", "loop_metrics"]
+
+_W_NORM = np.logspace(-6, 8, 1200)
+_W_LOOP = np.logspace(-4, 4, 800)
+
+
+@dataclass(frozen=True)
+class LoopMetrics:
+    """Frequency-domain facts of the loop with the true (unregularised) plant."""
+
+    peak_S: float
+    peak_T: float
+    peak_S_freq: float
+    peak_T_freq: float
+    gain_margin: float  # disk-based lower bound from peak |S|, as a factor
+    phase_margin_deg: float  # disk-based lower bound from peak |S|
+
+
+@dataclass(frozen=True)
+class Design:
+    config: DesignConfig
+    plant: LinearPlant
+    weights: WeightSet
+    generalised: GeneralisedPlant
+    synthesis: SynthesisResult
+    norm_uncapped: float  # ||T_zw|| of the loop with the weights before capping
+    full_loop_poles: np.ndarray
+    blocks: tuple[Block, ...]
+    reduction: ReductionResult
+    discrete: DiscreteController
+    loop: LoopMetrics
+    seconds: float
+
+
+def loop_metrics(plant: LinearPlant, K: SS, w: np.ndarray = _W_LOOP) -> LoopMetrics:
+    G = ss_freqresp(SS(plant.A, plant.B, plant.C, plant.D), w)
+    Kf = ss_freqresp(K, w)
+    eye = np.eye(G.shape[1])
+    S = np.linalg.inv(eye + G @ Kf)
+    s_peak = np.linalg.svd(S, compute_uv=False)[:, 0]
+    t_peak = np.linalg.svd(eye - S, compute_uv=False)[:, 0]
+    ms = float(s_peak.max())
+    gm = ms / (ms - 1) if ms > 1 else math.inf
+    pm = math.degrees(2 * math.asin(min(1.0, 1 / (2 * ms))))
+    return LoopMetrics(
+        peak_S=ms,
+        peak_T=float(t_peak.max()),
+        peak_S_freq=float(w[np.argmax(s_peak)]),
+        peak_T_freq=float(w[np.argmax(t_peak)]),
+        gain_margin=gm,
+        phase_margin_deg=pm,
+    )
+
+
+def _synthesise_blocks(cfg: DesignConfig, plant: LinearPlant, blocks: tuple[Block, ...]) -> tuple[SynthesisResult, list[SS]]:
+    """Optimal gamma per block, then every block's central controller at the largest."""
+    n_axes = plant.B.shape[1]
+    problems = []
+    for block in blocks:
+        w = build_weights(cfg.weights, cfg.synthesis.max_weight_pole, axes=block.axes)
+        problems.append(generalised_plant(sub_plant(plant, block), w, cfg.synthesis))
+    # gamma_max bounds the common gamma, the largest block's: check it once all blocks are known
+    ceiling = max(cfg.synthesis.gamma_max, SynthesisSpec().gamma_max)
+    per_block = dataclasses.replace(cfg.synthesis, gamma_max=ceiling)
+    results = [synthesise(P, per_block) for P in problems]
+    worst = int(np.argmax([r.gamma for r in results]))
+    gamma = results[worst].gamma
+    check_gamma_max(gamma, cfg.synthesis)
+    final = [r if i == worst or r.gamma == gamma else central_controller(P, gamma)
+             for i, (r, P) in enumerate(zip(results, problems))]
+    parts = [r.controller for r in final]
+    combined = SynthesisResult(
+        controller=assemble_controller(blocks, parts, n_axes),
+        gamma=gamma,
+        gamma_lower=results[worst].gamma_lower,
+        iterations=sum(r.iterations for r in results) + sum(f is not r for f, r in zip(final, results)),
+        rcond=tuple(float(min(r.rcond[k] for r in final)) for k in range(4)),
+        closed_loop_poles=np.concatenate([r.closed_loop_poles for r in final]),
+        block_gammas=tuple(r.gamma for r in results),
+    )
+    return combined, parts
+
+
+def _keep_blocks_whole(cfg: DesignConfig, plant: LinearPlant, blocks: tuple[Block, ...], parts: list[SS]) -> ReductionResult:
+    """reduction.order = the full order: every block as synthesised (also when one is unstable,
+    where balanced reduction does not apply)."""
+    Kr = assemble_controller(blocks, parts, plant.B.shape[1])
+    hsvs = [hankel_singular_values(K) if is_stable(K) else np.zeros(0) for K in parts]
+    return ReductionResult(
+        controller=Kr,
+        hankel_singular_values=np.sort(np.concatenate(hsvs))[::-1],
+        error_bound=0.0,
+        method=cfg.reduction.method,
+        closed_loop_poles=loop_poles(plant, Kr),
+        block_orders=tuple(K.nstates for K in parts),
+        block_methods=tuple("kept whole" for _ in parts),
+        rejected=(),
+    )
+
+
+def _reduce_blocks(cfg: DesignConfig, plant: LinearPlant, blocks: tuple[Block, ...], parts: list[SS]) -> ReductionResult:
+    """Balanced reduction per block; the split keeps tied Hankel values together
+    (``pygen.design.block_reduction``), so identical axes get identical controllers."""
+    full = sum(K.nstates for K in parts)
+    if cfg.reduction.order == full:
+        return _keep_blocks_whole(cfg, plant, blocks, parts)
+    labels = ["/".join("xyz"[a] for a in b.axes) for b in blocks]
+    br = reduce_blocks_symmetric(parts, [sub_plant(plant, b) for b in blocks], cfg.reduction.order,
+                                 cfg.reduction.method, cfg.discretisation.dt, labels)
+    Kr = assemble_controller(blocks, list(br.controllers), plant.B.shape[1])
+    uniform = len(set(br.methods)) == 1
+    return ReductionResult(
+        controller=Kr,
+        hankel_singular_values=np.sort(np.concatenate(br.hankel_singular_values))[::-1],
+        # for a block-diagonal error the largest block bound is a valid bound
+        error_bound=br.error_bound,
+        method=br.methods[0] if uniform else ", ".join(f"{lab} {m}" for lab, m in zip(labels, br.methods)),
+        closed_loop_poles=loop_poles(plant, Kr),
+        block_orders=br.orders,
+        block_methods=br.methods,
+        rejected=br.tried,
+    )
+
+
+def run_design(cfg: DesignConfig) -> Design:
+    """Run every design stage for ``cfg``; raises DesignError on any failed check.
+
+    Each stage runs inside :func:`pygen.core.stages.numerical_stage`, so values that
+    make numpy, scipy or SLICOT fail give one line naming the stage and its
+    config section instead of a traceback.
+    """
+    start = time.perf_counter()
+    plant_in = describe("plant", cfg.plant)
+    design_in = f"{describe('weights', cfg.weights)} {describe('synthesis', cfg.synthesis)}"
+    with numerical_stage("hover linearisation", plant_in):
+        A10, B10 = hover_linearisation(cfg.plant)
+        plant = reduce_to_velocity_model(A10, B10, cfg.plant)
+        check_minimal(plant)
+    with numerical_stage("H-infinity synthesis", design_in):
+        weights = build_weights(cfg.weights, cfg.synthesis.max_weight_pole)
+        P = generalised_plant(plant, weights, cfg.synthesis)
+        if cfg.synthesis.structure == "decoupled":
+            blocks = plant_blocks(plant)
+        else:
+            blocks = (Block(tuple(range(plant.A.shape[0])), tuple(range(plant.B.shape[1]))),)
+        if len(blocks) > 1:
+            syn, parts = _synthesise_blocks(cfg, plant, blocks)
+        else:
+            syn = synthesise(P, cfg.synthesis)
+    with numerical_stage("controller reduction", describe("reduction", cfg.reduction)):
+        if len(blocks) > 1:
+            red = _reduce_blocks(cfg, plant, blocks, parts)
+        else:
+            red = reduce_controller(syn.controller, plant, cfg.reduction)
+    with numerical_stage("closed-loop analysis", design_in):
+        P_uncapped = generalised_plant(plant, build_weights(cfg.weights, None), cfg.synthesis)
+        norm_uncapped = closed_loop_hinf_norm(P_uncapped, syn.controller, _W_NORM)
+        full_poles = loop_poles(plant, syn.controller)
+        loop = loop_metrics(plant, red.controller)
+    with numerical_stage("discretisation", describe("discretisation", cfg.discretisation)):
+        disc = discretise(red.controller, plant, cfg.discretisation)
+    return Design(
+        config=cfg,
+        plant=plant,
+        weights=weights,
+        generalised=P,
+        synthesis=syn,
+        norm_uncapped=norm_uncapped,
+        full_loop_poles=full_poles,
+        blocks=blocks,
+        reduction=red,
+        discrete=disc,
+        loop=loop,
+        seconds=time.perf_counter() - start,
+    )
+
+
+def _mat(a: np.ndarray) -> list[list[float]]:
+    return [[float(v) for v in row] for row in np.atleast_2d(a)]
+
+
+def _ss(sys: SS) -> dict[str, Any]:
+    return {k: _mat(getattr(sys, k)) for k in "ABCD"}
+
+
+def _poles(p: np.ndarray) -> list[list[float]]:
+    order = np.lexsort((p.imag, -p.real))
+    return [[float(v.real), float(v.imag)] for v in p[order]]
+
+
+def design_to_json(d: Design) -> dict[str, Any]:
+    """Plain JSON-able data: the matrices other tools consume, plus the report."""
+    disc = d.discrete
+    return {
+        "gamma": d.synthesis.gamma,
+        "plant": _ss(SS(d.plant.A, d.plant.B, d.plant.C, d.plant.D)),
+        "controller_full": _ss(d.synthesis.controller),
+        "controller_reduced": _ss(d.reduction.controller),
+        "controller": {**_ss(disc.sys), "dt": disc.dt, "method": disc.method, "prewarp": disc.prewarp},
+        "trim_force": [float(v) for v in d.plant.trim_force],
+        "config": config_to_dict(d.config),
+        "config_hash": config_hash(d.config),
+        "report": {
+            "gamma_lower_bound": d.synthesis.gamma_lower,
+            "gamma_rtol": d.config.synthesis.gamma_rtol,
+            "gamma_iterations": d.synthesis.iterations,
+            "hinf_norm_uncapped_weights": d.norm_uncapped,
+            "riccati_rcond": dict(
+                zip(("control", "measurement", "X", "Y"), d.synthesis.rcond)
+            ),
+            "regularisation": d.generalised.regularisation,
+            "structure": [{"axes": list(b.axes), "states": list(b.states)} for b in d.blocks],
+            "block_gammas": list(d.synthesis.block_gammas),
+            "weight_pole_caps": list(d.weights.pole_caps),
+            "order_full": d.synthesis.controller.nstates,
+            "order_reduced": d.reduction.controller.nstates,
+            "hankel_singular_values": [float(v) for v in d.reduction.hankel_singular_values],
+            "reduction_error_bound": d.reduction.error_bound,
+            "reduction_block_orders": list(d.reduction.block_orders),
+            "reduction_block_methods": list(d.reduction.block_methods),
+            "reduction_rejected": list(d.reduction.rejected),
+            "closed_loop_poles_full": _poles(d.full_loop_poles),
+            "closed_loop_poles_reduced": _poles(d.reduction.closed_loop_poles),
+            "slowest_pole_reduced": float(d.reduction.closed_loop_poles.real.max()),
+            "discrete_loop_max_abs_z": float(np.abs(disc.closed_loop_poles).max()),
+            "crossover_rad_s": disc.crossover,
+            "peak_S": d.loop.peak_S,
+            "peak_T": d.loop.peak_T,
+            "disk_gain_margin": d.loop.gain_margin,
+            "disk_phase_margin_deg": d.loop.phase_margin_deg,
+            "warnings": list(disc.warnings),
+            "seconds": d.seconds,
+        },
+    }
+
+
+def format_summary(d: Design) -> str:
+    """Human-readable design summary for ``pygen design``."""
+    c = d.config
+    syn, red, disc, loop = d.synthesis, d.reduction, d.discrete, d.loop
+    rc = syn.rcond
+    lines = [
+        f"pygen design: weights '{c.weights.preset}', formulation '{c.synthesis.formulation}'",
+        f"  plant              7 states, hover trim force {d.plant.trim_force[2]:.4g} N (z, NED)",
+        f"  regularisation     {d.generalised.regularisation}",
+        f"  structure          {c.synthesis.structure}: "
+        + ", ".join("/".join("xyz"[a] for a in b.axes) for b in d.blocks)
+        + (f" (block gammas {', '.join(f'{g:.6g}' for g in syn.block_gammas)})" if syn.block_gammas else ""),
+    ]
+    for cap in d.weights.pole_caps:
+        lines.append(f"  weight pole cap    {cap}")
+    lines += [
+        f"  gamma              {syn.gamma:.6g}  (bracket [{syn.gamma_lower:.6g}, {syn.gamma:.6g}], "
+        f"rtol {c.synthesis.gamma_rtol:g}, {syn.iterations} SLICOT calls)",
+        f"  ||Tzw|| uncapped   {d.norm_uncapped:.6g}  (same controller, weights before the pole cap)",
+        f"  Riccati rcond      X {rc[2]:.3g}, Y {rc[3]:.3g}",
+        f"  controller order   {syn.controller.nstates} -> {red.controller.nstates} ({red.method}); "
+        f"error bound {red.error_bound:.4g}",
+        f"  Hankel SV          " + (" ".join(f"{v:.3g}" for v in red.hankel_singular_values)
+                                    or "none (the full controller is unstable; kept at full order)"),
+    ]
+    if red.block_orders:
+        lines.append("  block orders       " + ", ".join(
+            f"{'/'.join('xyz'[a] for a in b.axes)} {o} ({m})"
+            for b, o, m in zip(d.blocks, red.block_orders, red.block_methods)))
+        for why in red.rejected:
+            lines.append(f"    rejected         {why}")
+    lines += [
+        f"  discretisation     dt {disc.dt:g} s, {disc.method}"
+        + (f", prewarp {disc.prewarp:g} rad/s" if disc.prewarp else ""),
+        f"  crossover          {disc.crossover:.4g} rad/s ({disc.crossover / (2 * math.pi):.3g} Hz)",
+        f"  peak |S|, |T|      {loop.peak_S:.4g} at {loop.peak_S_freq:.3g} rad/s, "
+        f"{loop.peak_T:.4g} at {loop.peak_T_freq:.3g} rad/s",
+        f"  disk margins       gain x{loop.gain_margin:.3g}, phase {loop.phase_margin_deg:.1f} deg (from peak |S|)",
+        f"  discrete loop      max |z| {np.abs(disc.closed_loop_poles).max():.8f}",
+        "  closed-loop poles (reduced controller, true plant):",
+    ]
+    poles = red.closed_loop_poles
+    seen = set()
+    for p in poles[np.lexsort((p_im := poles.imag, -poles.real))]:
+        if p.imag < 0:
+            continue
+        key = (round(p.real, 9), round(p.imag, 9))
+        if key in seen:
+            continue
+        seen.add(key)
+        wn = abs(p)
+        zeta = -p.real / wn if wn else 1.0
+        lines.append(f"    {p.real:12.5g} {'+-' if p.imag else '  '}{abs(p.imag):10.5g}j   "
+                     f"wn {wn:9.4g} rad/s  zeta {zeta:6.3f}")
+    del p_im
+    for w in disc.warnings:
+        lines.append(f"  warning: {w}")
+    lines.append(f"  time               {d.seconds:.2f} s")
+    return "\n".join(lines)
