@@ -66,6 +66,16 @@ def test_toml_file_round_trip(tmp_path):
         ({"limits": 3}, "limits"),
         ({"discretisation": {"prewarp": 1000.0}}, "discretisation.prewarp"),
         ({"extra": {}}, "extra"),
+        ({"vehicle": {"model": "hexacopter"}}, "vehicle.model"),
+        ({"vehicle": {"attitude_order": 3}}, "vehicle.attitude_order"),
+        ({"vehicle": {"attitude_bandwidth": 0.1}}, "vehicle.attitude_bandwidth"),
+        ({"vehicle": {"attitude_bandwidth": float("inf")}}, "vehicle.attitude_bandwidth"),
+        ({"vehicle": {"attitude_damping": 0}}, "vehicle.attitude_damping"),
+        ({"vehicle": {"motor_tau": -0.01}}, "vehicle.motor_tau"),
+        ({"vehicle": {"delay": 2.0}}, "vehicle.delay"),
+        ({"vehicle": {"noise": -1}}, "vehicle.noise"),
+        ({"vehicle": {"measurement_rate": -5}}, "vehicle.measurement_rate"),
+        ({"vehicle": {"tilt": 1}}, "vehicle.tilt"),
     ],
 )
 def test_bad_values_name_the_key(raw, key):

@@ -33,6 +33,7 @@ from pygen.analysis.frequency import (
     discrete_freqresp, frequency_grid, loop_response, slope_db_per_decade, weight_diagonal,
 )
 from pygen.analysis.lqr import StateFeedback, rise_time, simulate_state_feedback
+import pygen.cli.report
 from pygen.analysis.report import FIGURES, recovery_time
 from pygen.analysis.robustness import _init_worker, draw_samples, run_monte_carlo, run_sample
 from pygen.design.weights import build_weights
@@ -382,8 +383,6 @@ def test_unwritable_out_is_one_line_and_exit_2(tmp_path, capsys):
 
 
 def test_failed_report_leaves_existing_output_untouched(tmp_path, capsys, monkeypatch):
-    import pygen.analysis.report
-
     out = tmp_path / "r"
     out.mkdir()
     (out / "keep.txt").write_text("previous report")
@@ -391,7 +390,7 @@ def test_failed_report_leaves_existing_output_untouched(tmp_path, capsys, monkey
     def boom(*a, **k):
         raise DesignError("synthetic failure halfway")
 
-    monkeypatch.setattr(pygen.analysis.report, "build_report", boom)
+    monkeypatch.setattr(pygen.cli.report, "build_report", boom)
     assert main(["report", "--out", str(out), "--mc", "1", "--force"]) == 2
     assert "synthetic failure halfway" in capsys.readouterr().err
     assert (out / "keep.txt").read_text() == "previous report"

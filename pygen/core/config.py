@@ -27,6 +27,7 @@ __all__ = [
     "DiscretisationSpec",
     "LimitsSpec",
     "TargetSpec",
+    "VehicleSpec",
     "DesignConfig",
     "WEIGHT_PRESETS",
     "FORMULATIONS",
@@ -37,6 +38,7 @@ __all__ = [
     "ANTI_WINDUP",
     "MCU_TARGETS",
     "ARITHMETICS",
+    "VEHICLE_MODELS",
     "MAX_CONFIG_BYTES",
     "FAULT_AFTER_MAX",
     "MAX_ERROR_RANGE",
@@ -56,6 +58,7 @@ DISCRETISATION_METHODS = ("tustin", "zoh")
 ANTI_WINDUP = ("conditional", "none")
 MCU_TARGETS = ("lpc2148", "cortex-m3", "cortex-m4f", "host")
 ARITHMETICS = ("float32", "q31")
+VEHICLE_MODELS = ("ideal", "quadrotor")
 
 Triple = tuple[float, float, float]
 
@@ -185,6 +188,30 @@ class TargetSpec:
 
 
 @dataclass(frozen=True)
+class VehicleSpec:
+    """What stands between the controller's force command and the airframe.
+
+    ``model = "ideal"`` is the paper's plant: the commanded force acts on the
+    vehicle at once. ``"quadrotor"`` turns the force into a collective thrust and
+    a roll/pitch set-point; an attitude loop tilts the body with
+    ``attitude_order`` 1 (first-order lag, time constant 1/``attitude_bandwidth``)
+    or 2 (natural frequency ``attitude_bandwidth``, damping ``attitude_damping``);
+    the motors lag the thrust by ``motor_tau``; the velocity fed back arrives
+    ``delay`` late, with white noise of standard deviation ``noise`` (m/s),
+    sampled at ``measurement_rate`` Hz and held (0: every controller step).
+    """
+
+    model: str = "ideal"
+    attitude_order: int = 2
+    attitude_bandwidth: float = 5.0  # rad/s
+    attitude_damping: float = 0.7
+    motor_tau: float = 0.02  # s
+    delay: float = 0.02  # s
+    noise: float = 0.0  # m/s
+    measurement_rate: float = 0.0  # Hz; 0 = every controller step
+
+
+@dataclass(frozen=True)
 class DesignConfig:
     plant: PlantParams = field(default_factory=PlantParams)
     weights: WeightSpec = field(default_factory=WeightSpec)
@@ -193,6 +220,7 @@ class DesignConfig:
     discretisation: DiscretisationSpec = field(default_factory=DiscretisationSpec)
     limits: LimitsSpec = field(default_factory=LimitsSpec)
     target: TargetSpec = field(default_factory=TargetSpec)
+    vehicle: VehicleSpec = field(default_factory=VehicleSpec)
 
 
 _SECTIONS = {
@@ -203,6 +231,7 @@ _SECTIONS = {
     "discretisation": DiscretisationSpec,
     "limits": LimitsSpec,
     "target": TargetSpec,
+    "vehicle": VehicleSpec,
 }
 
 
@@ -363,6 +392,27 @@ def _validate(cfg: DesignConfig) -> None:
         raise ConfigError(f"target.name: {shown(t.name, 24)} {problem}")
     _choice("target.mcu", t.mcu, MCU_TARGETS)
     _choice("target.arithmetic", t.arithmetic, ARITHMETICS)
+    _validate_vehicle(cfg.vehicle)
+
+
+def _validate_vehicle(v: VehicleSpec) -> None:
+    _choice("vehicle.model", v.model, VEHICLE_MODELS)
+    if v.attitude_order not in (1, 2):
+        raise ConfigError(f"vehicle.attitude_order: must be 1 or 2, got {shown(v.attitude_order)}")
+    # Slower than 0.5 rad/s is no attitude loop a multirotor flies with; faster than 500 rad/s
+    # is above what any airframe's motors can follow.
+    if not 0.5 <= v.attitude_bandwidth <= 500.0:
+        raise ConfigError(f"vehicle.attitude_bandwidth: must be in [0.5, 500] rad/s, got {shown(v.attitude_bandwidth)}")
+    if not 0.1 <= v.attitude_damping <= 5.0:
+        raise ConfigError(f"vehicle.attitude_damping: must be in [0.1, 5], got {shown(v.attitude_damping)}")
+    if not 0.0 <= v.motor_tau <= 1.0:
+        raise ConfigError(f"vehicle.motor_tau: must be in [0, 1] s, got {shown(v.motor_tau)}")
+    if not 0.0 <= v.delay <= 1.0:
+        raise ConfigError(f"vehicle.delay: must be in [0, 1] s, got {shown(v.delay)}")
+    if not 0.0 <= v.noise <= 10.0:
+        raise ConfigError(f"vehicle.noise: must be in [0, 10] m/s, got {shown(v.noise)}")
+    if not 0.0 <= v.measurement_rate <= 1e5:
+        raise ConfigError(f"vehicle.measurement_rate: must be in [0, 1e5] Hz, got {shown(v.measurement_rate)}")
 
 
 def config_from_dict(raw: dict[str, Any]) -> DesignConfig:
