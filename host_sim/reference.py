@@ -17,7 +17,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pygen.codegen.float32 import f32_bits, f32_key
-from pygen.codegen.realise import Realisation, StepProgram
+from pygen.codegen.program import StepProgram
+from pygen.codegen.realise import Realisation
 from pygen.codegen.safety import Safety
 
 __all__ = ["Float32Reference", "Float64Controller", "STATUS"]
@@ -202,9 +203,7 @@ class Float64Controller:
     @classmethod
     def from_generated(cls, code) -> "Float64Controller":
         """The float64 design of a :class:`pygen.codegen.render.GeneratedCode`, with its safety logic."""
-        K = code.manifest["controller"]
-        mats = [np.asarray(K[k], dtype=float) for k in "ABCD"]
-        return cls(*mats, np.asarray(code.manifest["trim"]["float64"], float),
+        return cls(*code.manifest.controller.arrays(), np.asarray(code.manifest.trim.float64, float),
                    safety=code.safety, T=code.realisation.T)
 
     def init(self) -> None:

@@ -33,6 +33,7 @@ from host_sim.cffi_build import HostController, build_host_module
 from host_sim.plant_fast import FastPlant, PlantModule, load_plant_module
 from host_sim.reference import Float32Reference, Float64Controller
 from host_sim.scenarios import Scenario, ScenarioSignals, scenario_signals
+from pygen.codegen.manifest import Manifest
 from pygen.core.errors import PygenError
 
 
@@ -100,10 +101,14 @@ class CController:
     @classmethod
     def from_code(cls, code: Any) -> "CController":
         """Build from a :class:`pygen.codegen.render.GeneratedCode`."""
-        name = code.manifest["name"]
-        dims = code.manifest["dims"]
-        host = build_host_module(code.files, name, dims["nx"], dims["ne"], dims["nu"])
-        return cls(host=host, header=code.files[f"{name}.h"], dt=float(code.manifest["dt"]))
+        return cls.from_files(code.files, code.manifest)
+
+    @classmethod
+    def from_files(cls, files: dict[str, str], manifest: Manifest) -> "CController":
+        """Build from the generated files and their manifest (what a worker process is sent)."""
+        dims = manifest.dims
+        host = build_host_module(files, manifest.name, dims.nx, dims.ne, dims.nu)
+        return cls(host=host, header=files[f"{manifest.name}.h"], dt=float(manifest.dt))
 
     @property
     def name(self) -> str:
@@ -144,7 +149,7 @@ class Float32Controller:
 
     @classmethod
     def from_code(cls, code: Any) -> "Float32Controller":
-        return cls(Float32Reference(code.realisation, code.program), dt=float(code.manifest["dt"]))
+        return cls(Float32Reference(code.realisation, code.program), dt=float(code.manifest.dt))
 
     def reset(self) -> None:
         self.reference.reset()
@@ -186,12 +191,12 @@ class DoubleController:
         if make is not None:
             inner = make(code)
         else:
-            K = code.manifest["controller"]
+            K = code.manifest.controller
             inner = Float64Controller(
-                *(np.asarray(K[k], dtype=float) for k in "ABCD"),
-                np.asarray(code.manifest["trim"]["float64"], dtype=float),
+                *K.arrays(),
+                np.asarray(code.manifest.trim.float64, dtype=float),
             )
-        return cls(inner=inner, dt=float(code.manifest["dt"]))
+        return cls(inner=inner, dt=float(code.manifest.dt))
 
     def reset(self) -> None:
         self.inner.reset()

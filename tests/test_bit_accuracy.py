@@ -33,8 +33,8 @@ def _code(dt):
 
 
 def _host(gen):
-    dims = gen.manifest["dims"]
-    return build_host_module(gen.files, "hinf", dims["nx"], dims["ne"], dims["nu"])
+    dims = gen.manifest.dims
+    return build_host_module(gen.files, "hinf", dims.nx, dims.ne, dims.nu)
 
 
 def _hex(a) -> str:

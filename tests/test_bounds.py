@@ -32,8 +32,8 @@ def paper_codes(design):
 
 
 def _host(code):
-    m = code.manifest["dims"]
-    return build_host_module(code.files, code.manifest["name"], m["nx"], m["ne"], m["nu"])
+    m = code.manifest.dims
+    return build_host_module(code.files, code.manifest.name, m.nx, m.ne, m.nu)
 
 
 def _run(host, E, state=None):

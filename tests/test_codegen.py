@@ -79,7 +79,7 @@ def test_generation_is_reproducible(paper_design):
     a = generate(spec_from_design(paper_design))
     b = generate(spec_from_design(paper_design))
     assert a.files == b.files
-    assert json.dumps(a.manifest, sort_keys=True) == json.dumps(b.manifest, sort_keys=True)
+    assert a.manifest.to_json() == b.manifest.to_json()
 
 
 @pytest.mark.parametrize("realisation", REALISATIONS)
@@ -117,20 +117,20 @@ def test_every_literal_round_trips_to_the_manifest_bits(paper_code, realisation)
     code = paper_code[realisation, "loops"]
     lits = _literals(code.files["hinf.c"])
     m = code.manifest
-    safety = m["safety"]
+    safety = m.safety
     bits = lambda values: [f32_bits(v) for v in values]  # noqa: E731
-    projecting = safety["anti_windup"] != "none" and not safety["freeze"]
-    tables = [m["realised"][k] for k in ("F", "B", "C", "D")] + ([safety["Q"]] if projecting else []) + [safety["P"]]
+    projecting = safety.anti_windup != "none" and not safety.freeze
+    tables = [m.realised.F, m.realised.B, m.realised.C, m.realised.D] + ([safety.Q] if projecting else []) + [safety.P]
     expected = (
-        [int(h, 16) for h in m["trim"]["float32_hex"]]
-        + bits(safety["u_safe"]) + bits(safety["u_min"]) + bits(safety["u_max"])
-        + [int(h, 16) for rec in tables for row in rec["float32_hex"] for h in row]
+        [int(h, 16) for h in m.trim.float32_hex]
+        + bits(safety.u_safe) + bits(safety.u_min) + bits(safety.u_max)
+        + [int(h, 16) for rec in tables for row in rec.float32_hex for h in row]
     )
     # source order: trim, u_safe, u_min, u_max, then F, B, C, D, (Q), P row-major
     assert [f32_bits(float(s[:-1])) for s in lits] == expected
     # the state bound is emitted as bit patterns
     table = re.search(r"x_bound_bits\[HINF_NX\] = \{([^}]*)\}", code.files["hinf.c"]).group(1)
-    assert [int(h.strip().rstrip("u"), 16) for h in table.split(",")] == bits(safety["x_bound"])
+    assert [int(h.strip().rstrip("u"), 16) for h in table.split(",")] == bits(safety.x_bound)
 
 
 def test_literals_parse_back_through_the_compiler(tmp_path, paper_code):
@@ -184,8 +184,8 @@ def test_host_build_matches_float64_design_on_random_vectors(paper_design, paper
     probe = Float64Controller.from_generated(code)
     tiny = 1e-4  # far below any limit, so the probe's map is linear: scale it back up
     dev1 = (np.array([probe.step(tiny * e) for e in E]) - paper_design.plant.trim_force) / tiny
-    room = np.minimum(np.array(code.manifest["safety"]["u_max"]) - paper_design.plant.trim_force,
-                      paper_design.plant.trim_force - np.array(code.manifest["safety"]["u_min"]))
+    room = np.minimum(np.array(code.manifest.safety.u_max) - paper_design.plant.trim_force,
+                      paper_design.plant.trim_force - np.array(code.manifest.safety.u_min))
     E = (E * 0.5 * float(np.min(room / np.abs(dev1).max(axis=0)))).astype(np.float32)
     U = np.empty((len(E), 3), dtype=np.float32)
     status = np.empty(len(E), dtype=np.intc)
@@ -213,7 +213,7 @@ def test_any_statespace_and_json_round_trip(tmp_path):
     path = tmp_path / "k.json"
     path.write_text(json.dumps({"A": sys.A.tolist(), "B": sys.B.tolist(), "C": sys.C.tolist(), "D": sys.D.tolist(), "dt": 0.005, "trim": [2.0]}))
     again = generate(spec_from_json(path, name="mine", realisation=spec.realisation))
-    assert again.manifest["realised"] == code.manifest["realised"]
+    assert again.manifest.realised == code.manifest.realised
     host = build_host_module(code.files, "mine", 2, 1, 1)
     s = host.new_state()
     u, _ = host.step(s, [1.0])

@@ -163,7 +163,7 @@ def test_firmware_controller_object(default, random_run, tmp_path, target):
     from pygen.toolchain.firmware import build_firmware
 
     code, root, images = default
-    fw = build_firmware(target, root, NAME, tmp_path / "fw", tick_hz=1.0 / code.manifest["dt"])
+    fw = build_firmware(target, root, NAME, tmp_path / "fw", tick_hz=1.0 / code.manifest.dt)
     image = build_image(target, fw.controller_object, root, NAME, tmp_path / "pil")
     e, u_host, st_host, _ur, _sr = random_run
     u_pil, st_pil = PilRunner(image).run(e[:2000])
@@ -389,9 +389,9 @@ def test_modal_unit_couplings_keep_the_transfer_function(design):
             assert np.count_nonzero(np.abs(B[j]) == 1.0) == 1
             j += 1
         modes += 1
-    K = code.manifest["controller"]
-    A0, B0, C0, D0 = (np.asarray(K[k], float) for k in "ABCD")
-    for z in (np.exp(1j * w * code.manifest["dt"]) for w in (1e-4, 0.1, 1.0, 10.0, 100.0)):
+    K = code.manifest.controller
+    A0, B0, C0, D0 = K.arrays()
+    for z in (np.exp(1j * w * code.manifest.dt) for w in (1e-4, 0.1, 1.0, 10.0, 100.0)):
         g0 = D0 + C0 @ np.linalg.solve(z * np.eye(n) - A0, B0)
         g1 = r.D + r.C @ np.linalg.solve(z * np.eye(n) - r.A, r.B)
         assert np.linalg.norm(g1 - g0) <= 1e-9 * np.linalg.norm(g0)

@@ -149,14 +149,14 @@ def test_every_sum_and_view_fits_by_construction(pair):
 
 def test_manifest_records_formats_and_their_bounds(pair):
     _d, _f, code = pair
-    m = code.manifest["q31"]
+    m = code.manifest.q31
     assert m["e"]["frac_bits"] == code.q31.e_frac and "guard" in m["e"]["from"]
     assert m["u"]["frac_bits"] == code.q31.u_frac and m["u"]["from"] == "force limits"
     assert len(m["states"]) == 7
     for s in m["states"]:
         assert s["reach"] <= s["x_bound"] and "block" in s["from"]
     assert all(o["bound_bits"] <= 63 for o in m["outputs"] + m["state_updates"])
-    assert code.manifest["arithmetic"] == "q31"
+    assert code.manifest.arithmetic == "q31"
 
 
 def test_reach_bounds_are_attained_by_worst_case_inputs(code10):

@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from host_sim.cffi_build import build_host_module
 from host_sim.reference import STATUS, Float32Reference, Float64Controller
+from pygen.codegen.manifest import read_manifest
 from pygen.codegen.render import generate, spec_from_design
 from pygen.cli.main import main
 from pygen.core.config import load_config
@@ -249,7 +250,7 @@ def _emit(tmp_path, kind, realisation, style, design):
     assert rc == 0
     for name in ("hinf.h", "hinf.c"):
         shutil.copy(out / name, tmp_path / name)
-    return json.loads((out / "hinf.json").read_text())
+    return read_manifest(out / "hinf.json")
 
 
 @pytest.mark.slow
@@ -262,9 +263,9 @@ def test_libfuzzer_one_million_vectors_no_sanitizer_report(tmp_path, design, kin
     if clang is None:
         pytest.fail("clang missing: scripts/setup installs clang and libclang-rt-14-dev for this test")
     manifest = _emit(tmp_path, kind, realisation, style, design)
-    lim = manifest["safety"]
-    lo = ", ".join(f"{v!r}f" for v in np.float32(lim["u_min"]).tolist())
-    hi = ", ".join(f"{v!r}f" for v in np.float32(lim["u_max"]).tolist())
+    lim = manifest.safety
+    lo = ", ".join(f"{v!r}f" for v in np.float32(lim.u_min).tolist())
+    hi = ", ".join(f"{v!r}f" for v in np.float32(lim.u_max).tolist())
     harness = tmp_path / "fuzz_step.c"
     shutil.copy(Path(__file__).parent / "fuzz" / "fuzz_step.c", harness)
     exe = tmp_path / "fuzz"

@@ -143,8 +143,8 @@ def run_fil(target: str, code: Any, design: Any, workdir: Path, *, transport: st
     if transport not in TRANSPORTS:
         raise ConfigError(f"unknown transport {transport!r}; choose one of {', '.join(TRANSPORTS)}")
     workdir = Path(workdir)
-    name = code.manifest["name"]
-    dt = float(code.manifest["dt"])
+    name = code.manifest.name
+    dt = float(code.manifest.dt)
     signals = scenario_signals(get_scenario(scenario), dt)
     steps = signals.n if steps is None else int(steps)
     loop = HostLoop(nonlinear_plant(design.config.plant), signals, steps, faults)

@@ -38,7 +38,6 @@ import multiprocessing
 import os
 import signal
 import threading
-import types
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Callable
@@ -188,7 +187,7 @@ def _init_worker(cases: dict[str, tuple[dict[str, str], dict[str, Any], SS, floa
 
     _WORKER.clear()
     _WORKER["cases"] = {
-        name: (CController.from_code(types.SimpleNamespace(files=files, manifest=manifest)), Kd, dt)
+        name: (CController.from_files(files, manifest), Kd, dt)
         for name, (files, manifest, Kd, dt) in cases.items()
     }
     _WORKER["nominal"] = nominal

@@ -106,8 +106,8 @@ def dc_gain_error(code: Any) -> float:
     design and ``G32`` the same for the realised coefficients rounded to
     float32 (``D - C F^-1 B`` in increment form), evaluated in float64.
     """
-    K = code.manifest["controller"]
-    A, B, C, D = (np.asarray(K[k], dtype=float) for k in "ABCD")
+    K = code.manifest.controller
+    A, B, C, D = K.arrays()
     n = len(A)
     g64 = D + C @ np.linalg.solve(np.eye(n) - A, B)
     r = code.realisation
@@ -121,8 +121,8 @@ def dc_gain_error_q31(code: Any) -> float:
     """:func:`dc_gain_error` of a q31 build: the coefficients the integer step uses
     (mantissas at their scales, :func:`pygen.codegen.q31.quantised_realisation`)."""
 
-    K = code.manifest["controller"]
-    A, B, C, D = (np.asarray(K[k], dtype=float) for k in "ABCD")
+    K = code.manifest.controller
+    A, B, C, D = K.arrays()
     n, ne = B.shape
     g64 = D + C @ np.linalg.solve(np.eye(n) - A, B)
     q = quantised_realisation(code.q31, n, ne, C.shape[0])
@@ -133,11 +133,11 @@ def dc_gain_error_q31(code: Any) -> float:
 def host_outputs(code: Any, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The host C build stepped over ``e`` (n, NE): (u float32 (n, NU), status (n,))."""
 
-    name, dims = code.manifest["name"], code.manifest["dims"]
-    host = build_host_module(code.files, name, dims["nx"], dims["ne"], dims["nu"])
+    name, dims = code.manifest.name, code.manifest.dims
+    host = build_host_module(code.files, name, dims.nx, dims.ne, dims.nu)
     e = np.ascontiguousarray(e, dtype=np.float32)
     n = len(e)
-    u = np.empty((n, dims["nu"]), dtype=np.float32)
+    u = np.empty((n, dims.nu), dtype=np.float32)
     st = np.empty(n, dtype=np.intc)
     ffi = host.ffi
     getattr(host.lib, f"{name}_run_batch")(
@@ -155,7 +155,7 @@ def rms_error(code: Any, e: np.ndarray, u32: np.ndarray) -> float:
     ref = Float64Controller.from_generated(code)
     e64 = np.asarray(e, dtype=np.float64)
     u64 = np.array([ref.step(row) for row in e64])
-    trim = np.asarray(code.manifest["trim"]["float64"], dtype=float)
+    trim = np.asarray(code.manifest.trim.float64, dtype=float)
     scale = math.sqrt(float(np.mean((u64 - trim) ** 2)))
     return math.sqrt(float(np.mean((np.asarray(u32, float) - u64) ** 2))) / scale
 
@@ -185,13 +185,13 @@ def _target_entry(image: Any, runner: Any, times: Any, steps: int) -> dict[str, 
 def measure_code(code: Any, e: np.ndarray, targets, work: Path) -> dict[str, Any]:
     """Emulate ``code`` on ``targets`` over inputs ``e``: one row of the table (no ratios)."""
 
-    name = code.manifest["name"]
+    name = code.manifest.name
     _write_sources(code, work)
     u_host, st_host = host_outputs(code, e)
     row: dict[str, Any] = {
-        "realisation": code.manifest["realisation"],
-        "style": code.manifest["style"],
-        "multiply_adds": code.manifest["multiply_adds"],
+        "realisation": code.manifest.realisation,
+        "style": code.manifest.style,
+        "multiply_adds": code.manifest.multiply_adds,
         "dc_gain_error": dc_gain_error(code),
         "rms_error": rms_error(code, e, u_host),
         "targets": {},
@@ -215,7 +215,7 @@ def measure_q31(code: Any, e: np.ndarray, targets, work: Path) -> list[dict[str,
     for bit against the host C build and the integer twin (:mod:`host_sim.reference_q31`)."""
 
 
-    name = code.manifest["name"]
+    name = code.manifest.name
     _write_sources(code, work)
     e32 = np.ascontiguousarray(e, dtype=np.float32)
     u_host, st_host = host_outputs(code, e32)
@@ -273,7 +273,7 @@ def closed_loop_accuracy(design: Any, default: Any, q31: Any, scenario: str = "p
 def qemu_cross_check(code: Any, e: np.ndarray, targets, work: Path) -> dict[str, Any]:
     """Per-step instruction counts of ``code`` under QEMU against the PIL counter, on ``e``."""
 
-    name = code.manifest["name"]
+    name = code.manifest.name
     _write_sources(code, work)
     out = {}
     for target in targets:
@@ -340,7 +340,7 @@ def measure(dt: float, targets=MCU_TARGETS, work: Path | None = None, configs=CO
         "steps": int(len(rec.e)),
         "inputs": rec.source,
         "baseline": "/".join(BASELINE),
-        "default": f"{default.manifest['realisation']}/{default.manifest['style']}",
+        "default": f"{default.manifest.realisation}/{default.manifest.style}",
         "qemu": qemu,
         "accuracy": accuracy,
         "q31_formats": {"e_frac": q31.q31.e_frac, "u_frac": q31.q31.u_frac, "state_frac": list(q31.q31.state_frac)},

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import os
 import shutil
 import subprocess
@@ -17,6 +16,7 @@ import sys
 import time
 from pathlib import Path
 
+from pygen.codegen.manifest import Manifest
 from pygen.codegen.realise import REALISATIONS
 from pygen.codegen.render import HOST_CFLAGS, STYLES, generate, spec_from_design, spec_from_json
 from pygen.codegen.render_q31 import Q31_TARGETS
@@ -100,7 +100,7 @@ def _check_firmware_shape(spec, mcus: list[str]) -> None:
                          f"(forces); this one has {ne} and {nu}: build it with --target host")
 
 
-def build(args: argparse.Namespace) -> dict:
+def build(args: argparse.Namespace) -> Manifest:
     """Run the build; returns the manifest that was written."""
     if getattr(args, "arithmetic", None) is not None:
         _arithmetic(args.arithmetic, "float32")  # an unknown value is refused before any work
@@ -139,24 +139,25 @@ def build(args: argparse.Namespace) -> dict:
                                 allow_unstable=args.allow_unstable)
     _check_firmware_shape(spec, mcus)
     code = generate(dataclasses.replace(spec, arithmetic=arithmetic))
-    manifest = code.manifest
-    manifest["warnings"] = warnings  # the design's, as pygen design prints them
+    built: dict[str, dict] = {}  # target -> its manifest entry
     name = spec.name
 
     def fill(tmp: Path) -> None:
         for fname, text in code.files.items():
             (tmp / fname).write_text(text, encoding="utf-8")
         if "host" in targets:
-            manifest["targets"]["host"] = _host_compile(tmp, name)
+            built["host"] = _host_compile(tmp, name)
         if mcus:
 
             for target in mcus:
                 image = build_firmware(target, tmp, name, tmp / target, tick_hz=1.0 / spec.dt)
-                manifest["targets"][target] = image.manifest_entry(tmp)
-        (tmp / f"{name}.json").write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n", encoding="utf-8")
+                built[target] = image.manifest_entry(tmp)
+        # the design's warnings, as pygen design prints them
+        manifest = dataclasses.replace(code.manifest, warnings=warnings, targets=dict(built))
+        (tmp / f"{name}.json").write_text(manifest.to_json(), encoding="utf-8")
 
     write_output_dir(out, fill)
-    return manifest
+    return dataclasses.replace(code.manifest, warnings=warnings, targets=built)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -164,12 +165,12 @@ def run(args: argparse.Namespace) -> int:
     manifest = build(args)
     elapsed = time.perf_counter() - start
     out = Path(args.out)
-    name = manifest["name"]
-    print(f"pygen build: {name} ({manifest['realisation']}, {manifest['style']}, {manifest['arithmetic']}), "
-          f"{manifest['multiply_adds']} multiply-adds per step, dt {manifest['dt']:g} s")
+    name = manifest.name
+    print(f"pygen build: {name} ({manifest.realisation}, {manifest.style}, {manifest.arithmetic}), "
+          f"{manifest.multiply_adds} multiply-adds per step, dt {manifest.dt:g} s")
     for fname in (f"{name}.h", f"{name}.c", f"{name}.json"):
         print(f"  wrote {out / fname}")
-    for target, entry in manifest["targets"].items():
+    for target, entry in manifest.targets.items():
         if target == "host":
             print(f"  host        {entry['object']} (strict flags, clean)")
             continue
@@ -177,6 +178,6 @@ def run(args: argparse.Namespace) -> int:
               f"{name}_step stack {entry['step_stack_bytes']} B  [{entry['part']}]")
     print(f"  time        {elapsed:.2f} s")
     # after the work, so that a failed build still prints exactly one line
-    for warning in manifest["warnings"]:
+    for warning in manifest.warnings or ():
         print(f"pygen build: warning: {warning}", file=sys.stderr)
     return 0

@@ -109,11 +109,11 @@ def run(args: argparse.Namespace) -> int:
         with tempfile.TemporaryDirectory(prefix="pygen-fil-") as work:
             fly(Path(work))
     if args.json:
-        json.dump({"name": code.manifest["name"], "scenario": scenario.name, "dt": code.manifest["dt"],
+        json.dump({"name": code.manifest.name, "scenario": scenario.name, "dt": code.manifest.dt,
                    "transport": args.transport, "targets": results}, sys.stdout, indent=1)
         sys.stdout.write("\n")
     else:
-        print(f"pygen fil: {code.manifest['name']}, '{scenario.name}' scenario, dt {code.manifest['dt']:g} s, "
+        print(f"pygen fil: {code.manifest.name}, '{scenario.name}' scenario, dt {code.manifest.dt:g} s, "
               f"{steps} steps, transport {args.transport}")
         print("  latency = timer counts from the tick to the force write, in emulated instructions "
               "(icount / unicorn instruction count; not cycles)")

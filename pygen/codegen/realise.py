@@ -7,15 +7,15 @@ A realisation fixes the coordinates and the update formula:
 ``modal``  like ``delta`` in real block-diagonal (modal) coordinates: fewer terms
 
 The output is ``u = (C x + D e) + trim`` in every form. A realisation's
-:func:`step_program` is plain data: for each output and state, the ordered list
+:func:`step_sums` are plain data: for each output and state, the ordered list
 of (coefficient, variable) terms. The C templates and the numpy float32
 reference both execute exactly that list left to right, which is what makes
-them bit-identical.
+them bit-identical (:class:`pygen.codegen.program.StepProgram` adds the
+safety sums to them).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
@@ -26,9 +26,8 @@ __all__ = [
     "Realisation",
     "Term",
     "Assignment",
-    "StepProgram",
     "realise",
-    "step_program",
+    "step_sums",
 ]
 
 REALISATIONS = ("modal", "delta", "dense")
@@ -53,6 +52,7 @@ class Realisation:
 
     @property
     def incremental(self) -> bool:
+        """True for the increment forms (``delta``, ``modal``): ``x+ = x + (F x + B e)``."""
         return self.kind != "dense"
 
     @property
@@ -63,6 +63,8 @@ class Realisation:
 
 @dataclass(frozen=True)
 class Term:
+    """One product ``table[row][col] * var[col]`` of a sum in the step."""
+
     table: str  # "F", "B", "C" or "D": which matrix the coefficient comes from
     row: int
     col: int
@@ -71,19 +73,11 @@ class Term:
 
 @dataclass(frozen=True)
 class Assignment:
+    """``target[index] = sum of terms``, evaluated left to right."""
+
     target: str  # "u" or "x"
     index: int
     terms: tuple[Term, ...]
-
-
-@dataclass(frozen=True)
-class StepProgram:
-    """Ordered sums that make up one step: outputs first (from the old state), then states."""
-
-    outputs: tuple[Assignment, ...]
-    states: tuple[Assignment, ...]
-    incremental: bool
-    safety: Any = None  # pygen.codegen.safety.SafetyProgram, attached by the code generator
 
 
 def _modal_transform(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, dict[tuple[int, int], float]]:
@@ -188,7 +182,27 @@ def _structured_modal_transform(A: np.ndarray, B: np.ndarray, C: np.ndarray):
 
 
 def realise(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, trim: np.ndarray, kind: str) -> Realisation:
-    """Build the ``kind`` realisation of the discrete controller (A, B, C, D)."""
+    """Build the ``kind`` realisation of the discrete controller (A, B, C, D).
+
+    Parameters
+    ----------
+    A, B, C, D : ndarray
+        The discrete controller in its given coordinates.
+    trim : ndarray
+        Output trim, carried along unchanged.
+    kind : str
+        One of :data:`REALISATIONS`.
+
+    Returns
+    -------
+    Realisation
+
+    Raises
+    ------
+    DesignError
+        For an unknown ``kind``, or a modal transform that is ill-conditioned
+        (then ``delta`` is the choice to make).
+    """
     A, B, C, D = (np.asarray(m, dtype=float) for m in (A, B, C, D))
     n = A.shape[0]
     eye = np.eye(n)
@@ -223,9 +237,24 @@ def realise(A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray, trim: np
     raise DesignError(f"unknown realisation {kind!r}; choose one of {', '.join(REALISATIONS)}")
 
 
-def step_program(r: Realisation, keep_zeros: bool = False) -> StepProgram:
-    """The ordered terms of one step. Zero coefficients are dropped unless ``keep_zeros``
-    (table-loop code multiplies every entry, so its program keeps them)."""
+def step_sums(r: Realisation, keep_zeros: bool = False) -> tuple[tuple[Assignment, ...], tuple[Assignment, ...]]:
+    """The ordered sums of one step: ``(outputs, states)``.
+
+    Parameters
+    ----------
+    r : Realisation
+        The coordinates and tables the sums read.
+    keep_zeros : bool
+        Keep zero coefficients (table-loop code multiplies every entry);
+        otherwise they are dropped.
+
+    Returns
+    -------
+    outputs : tuple of Assignment
+        ``u[i] = C[i] x + D[i] e`` per output, from the old state.
+    states : tuple of Assignment
+        ``x[i] = F[i] x + B[i] e`` per state.
+    """
 
     def terms(pairs):
         return tuple(
@@ -258,4 +287,4 @@ def step_program(r: Realisation, keep_zeros: bool = False) -> StepProgram:
         )
         for i in range(n)
     )
-    return StepProgram(outputs=outputs, states=states, incremental=r.incremental)
+    return outputs, states

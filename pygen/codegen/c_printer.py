@@ -1,0 +1,197 @@
+"""Every piece of C syntax the float32 generator prints from Python.
+
+The templates lay out the file; the text of each literal, symbol, sum and
+statement they drop into it is formed here, so a change of C spelling (a
+suffix, a sign, a spacing) is made once. Float literals come from
+:func:`pygen.codegen.float32.c_literal`, which round-trips float32 exactly.
+"""
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from pygen.codegen.float32 import c_literal, f32_hex
+from pygen.codegen.program import StepProgram
+from pygen.codegen.realise import Term
+
+__all__ = [
+    "StepStatements",
+    "float_literal",
+    "float_literals",
+    "bits_literal",
+    "symbol",
+    "macro",
+    "element",
+    "assign",
+    "signed_sum",
+    "sum_expr",
+    "step_statements",
+]
+
+ZERO = c_literal(0.0)
+
+
+def float_literal(value: float) -> str:
+    """A C ``float`` literal of ``value`` rounded to float32, e.g. ``-2.5e-05f``.
+
+    Parameters
+    ----------
+    value : float
+        Any number float32 holds as a finite value.
+
+    Returns
+    -------
+    str
+        The literal; parsing it gives back the float32 value exactly.
+    """
+    return c_literal(float(value))
+
+
+def float_literals(values: Iterable[float]) -> list[str]:
+    """:func:`float_literal` of every entry of ``values``, in order."""
+    return [float_literal(v) for v in values]
+
+
+def bits_literal(value: float) -> str:
+    """The float32 bit pattern of ``value`` as an unsigned C literal, e.g. ``0x3f800000u``."""
+    return f32_hex(value) + "u"
+
+
+def symbol(name: str, key: str) -> str:
+    """The C symbol ``NAME_key`` of controller ``name`` (e.g. ``hinf_trim``)."""
+    return f"{name}_{key}"
+
+
+def macro(name: str, key: str) -> str:
+    """The C macro ``NAME_KEY`` of controller ``name`` (e.g. ``HINF_NX``)."""
+    return f"{name.upper()}_{key}"
+
+
+def element(array: str, index: int | str) -> str:
+    """``array[index]``."""
+    return f"{array}[{index}]"
+
+
+def assign(target: str, value: str) -> str:
+    """The statement ``target = value;``."""
+    return f"{target} = {value};"
+
+
+def signed_sum(parts: Iterable[tuple[bool, str]]) -> str:
+    """``a - b + c`` from ``(negative, magnitude text)`` pairs, left to right.
+
+    The first term carries a bare ``-``, later ones `` - `` or `` + ``; an empty
+    sequence gives ``""`` (the caller decides what an empty sum is).
+    """
+    out: list[str] = []
+    for negative, text in parts:
+        if not out:
+            out.append(("-" if negative else "") + text)
+        else:
+            out.append(("- " if negative else "+ ") + text)
+    return " ".join(out)
+
+
+def sum_expr(terms: Sequence[Term], tables: Mapping[str, np.ndarray], rename: Mapping[str, str] | None = None) -> str:
+    """The C sum of ``terms``: ``c0 * x[0] + c1 * e[2] ...``, coefficients as literals.
+
+    Parameters
+    ----------
+    terms : sequence of Term
+        The products in evaluation order.
+    tables : mapping
+        Table name -> float64 matrix the coefficients are read from.
+    rename : mapping, optional
+        C name of a term variable where it differs (``{"e": "e0"}``).
+
+    Returns
+    -------
+    str
+        The expression; ``""`` for no terms.
+    """
+    def part(t: Term) -> tuple[bool, str]:
+        lit = float_literal(tables[t.table][t.row, t.col])
+        var = (rename or {}).get(t.var, t.var)
+        return lit.startswith("-"), f"{lit.lstrip('-')} * {element(var, t.col)}"
+
+    return signed_sum(part(t) for t in terms)
+
+
+@dataclass(frozen=True)
+class StepStatements:
+    """The straight-line statements of the step and of ``NAME_set_output``, one C line each."""
+
+    outputs: list[str]  # uc[i] = C x + D e + trim
+    states: list[str]  # xn[i] = ...
+    antiwindup: list[str]  # while saturated: freeze or project the integrator-like modes
+    feedthrough: list[str]  # d[i] = (ut - trim) - D e0
+    set_state: list[str]  # xs[i] = P d
+
+
+def _state_statements(prog: StepProgram, tables: Mapping[str, np.ndarray]) -> list[str]:
+    lines = []
+    for a in prog.states:
+        expr = sum_expr(a.terms, tables)
+        if prog.incremental:
+            rhs = f"{element('x', a.index)} + ({expr})" if expr else element("x", a.index)
+        else:
+            rhs = expr or ZERO
+        lines.append(assign(element("xn", a.index), rhs))
+    return lines
+
+
+def _antiwindup_statements(prog: StepProgram, tables: Mapping[str, np.ndarray], n: int) -> list[str]:
+    sprog = prog.safety
+    if sprog.limits.freeze:
+        return [assign(element("xn", i), element("x", i)) for i in sprog.limits.freeze]
+    lines = [assign(element("dx", i), f"{element('xn', i)} - {element('x', i)}") for i in range(n)] if sprog.antiwindup else []
+    lines += [
+        assign(element("xn", a.index), f"{element('xn', a.index)} - ({sum_expr(a.terms, tables)})")
+        for a in sprog.antiwindup if a.terms
+    ]
+    return lines
+
+
+def _set_output_statements(prog: StepProgram, tables: Mapping[str, np.ndarray], name: str) -> tuple[list[str], list[str]]:
+    sprog = prog.safety
+    trim = symbol(name, "trim")
+    feedthrough = []
+    for a in sprog.feedthrough:
+        expr = sum_expr(a.terms, tables, {"e": "e0"})
+        base = f"{element('ut', a.index)} - {element(trim, a.index)}"
+        feedthrough.append(assign(element("d", a.index), f"({base}) - ({expr})" if expr else base))
+    set_state = [assign(element("xs", a.index), sum_expr(a.terms, tables) or ZERO) for a in sprog.set_state]
+    if not any(a.terms for a in sprog.set_state):
+        set_state.append("(void)d;  /* pinv(C) = 0: no state depends on the target */")
+    return feedthrough, set_state
+
+
+def step_statements(prog: StepProgram, tables: Mapping[str, np.ndarray], name: str) -> StepStatements:
+    """Print every straight-line statement of the step program ``prog``.
+
+    Parameters
+    ----------
+    prog : StepProgram
+        The sums, in evaluation order.
+    tables : mapping
+        ``F``, ``B``, ``C``, ``D`` of the realisation and ``Q``, ``P`` of its safety data.
+    name : str
+        The controller name (prefix of the ``NAME_trim`` table).
+
+    Returns
+    -------
+    StepStatements
+    """
+    trim = symbol(name, "trim")
+    outputs = []
+    for a in prog.outputs:
+        expr = sum_expr(a.terms, tables)
+        rhs = f"{expr} + {element(trim, a.index)}" if expr else element(trim, a.index)
+        outputs.append(assign(element("uc", a.index), rhs))
+    n = len(prog.states)
+    feedthrough, set_state = _set_output_statements(prog, tables, name)
+    return StepStatements(outputs=outputs, states=_state_statements(prog, tables),
+                          antiwindup=_antiwindup_statements(prog, tables, n),
+                          feedthrough=feedthrough, set_state=set_state)
