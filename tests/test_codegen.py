@@ -60,9 +60,10 @@ def paper_design():
 def test_golden_files(request, realisation, style, limited):
     code = generate(tiny_spec(realisation, style, limited))
     update = request.config.getoption("--update-golden")
-    for fname in ("tiny.h", "tiny.c"):
+    # tiny.json: the manifest pygen build writes (without build targets), the contract of the checks
+    texts = {"tiny.h": code.files["tiny.h"], "tiny.c": code.files["tiny.c"], "tiny.json": code.manifest.to_json()}
+    for fname, text in texts.items():
         path = GOLDEN / f"{realisation}-{style}" / fname
-        text = code.files[fname]
         if update:
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_text(text)
