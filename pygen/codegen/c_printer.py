@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pygen.codegen.float32 import c_literal, f32_hex
+from pygen.codegen.float32 import c_literal, f32_hex, f32_key
 from pygen.codegen.program import StepProgram
 from pygen.codegen.realise import Term
 
@@ -20,7 +20,9 @@ __all__ = [
     "StepStatements",
     "float_literal",
     "float_literals",
+    "bit_pattern",
     "bits_literal",
+    "order_key_literal",
     "symbol",
     "macro",
     "element",
@@ -54,9 +56,20 @@ def float_literals(values: Iterable[float]) -> list[str]:
     return [float_literal(v) for v in values]
 
 
+def bit_pattern(value: float) -> str:
+    """The float32 bit pattern of ``value`` in hex without a suffix, e.g. ``0x3f800000``
+    (the templates append ``u`` where they define a macro from it)."""
+    return f32_hex(value)
+
+
 def bits_literal(value: float) -> str:
     """The float32 bit pattern of ``value`` as an unsigned C literal, e.g. ``0x3f800000u``."""
-    return f32_hex(value) + "u"
+    return bit_pattern(value) + "u"
+
+
+def order_key_literal(value: float) -> str:
+    """``NAME_key(value)`` of the C as an ``int32_t`` literal: the signed integer with the float's order."""
+    return str(f32_key(value))
 
 
 def symbol(name: str, key: str) -> str:

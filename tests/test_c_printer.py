@@ -1,0 +1,49 @@
+"""The C printer: sums, signs, literals and bit patterns, checked against independent rules."""
+import numpy as np
+import pytest
+
+from pygen.codegen.c_printer import (
+    assign, bit_pattern, bits_literal, element, float_literal, order_key_literal, signed_sum, sum_expr,
+)
+from pygen.codegen.float32 import parse_c_literal
+from pygen.codegen.realise import Term
+
+
+@pytest.mark.parametrize("parts, text", [
+    ([], ""),
+    ([(False, "a")], "a"),
+    ([(True, "a")], "-a"),
+    ([(True, "a"), (False, "b"), (True, "c")], "-a + b - c"),
+    ([(False, "a"), (True, "b")], "a - b"),
+])
+def test_signed_sum(parts, text):
+    assert signed_sum(parts) == text
+
+
+def test_sum_expr_prints_coefficients_and_variables_in_order():
+    tables = {"C": np.array([[-1.5, 0.25]]), "D": np.array([[3.0e-7]])}
+    terms = (Term("C", 0, 0, "x"), Term("C", 0, 1, "x"), Term("D", 0, 0, "e"))
+    assert sum_expr(terms, tables) == "-1.5f * x[0] + 0.25f * x[1] + 3.0e-7f * e[0]"
+    assert sum_expr(terms[2:], tables, {"e": "e0"}) == "3.0e-7f * e0[0]"
+    assert sum_expr(terms[1:2] + terms[:1], tables) == "0.25f * x[1] - 1.5f * x[0]"
+    assert sum_expr((), tables) == ""
+
+
+def test_statement_pieces():
+    assert assign(element("xn", 2), "x[2]") == "xn[2] = x[2];"
+
+
+@pytest.mark.parametrize("value", [0.0, -0.0, 1.0, -2.5e-5, 3.4e38, 1.17549435e-38, 0.1, 123456789.0])
+def test_float_literal_round_trips(value):
+    lit = float_literal(value)
+    assert lit.endswith("f")
+    assert parse_c_literal(lit).tobytes() == np.float32(value).tobytes()
+
+
+def test_bit_patterns_and_order_keys():
+    assert bit_pattern(1.0) == "0x3f800000" and bits_literal(1.0) == "0x3f800000u"
+    assert bits_literal(-0.0) == "0x80000000u"
+    values = [-3.0e38, -1.0, -1e-30, -0.0, 0.0, 1e-30, 2.0, 3.0e38]
+    keys = [int(order_key_literal(v)) for v in values]
+    assert keys == sorted(keys) and keys[3] == keys[4] == 0  # -0 and +0 equal, order kept
+    assert all(-(2**31) <= k < 2**31 for k in keys)
