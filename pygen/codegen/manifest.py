@@ -8,11 +8,7 @@ firmware each target was built into. Like acados' JSON layout it is versioned
 when it is written and when it is read, and code reads the typed
 :class:`Manifest`, not dictionary keys.
 
-Schema language (checked by :func:`check_schema`): ``str``, ``int``, ``bool``,
-``float`` (any JSON number), ``object`` (anything); ``[t]`` a list of ``t``;
-``(t, None)`` a ``t`` or null; ``{str: t}`` an object with any keys, each value
-a ``t``; any other dict an object with exactly those keys (a key ending in
-``?`` may be absent).
+The schema is written in the small language of :mod:`pygen.core.schema`.
 """
 from __future__ import annotations
 
@@ -37,6 +33,7 @@ from pygen.codegen.spec import ControllerSpec
 from pygen.codegen.statuses import STATUSES
 from pygen.core.errors import BuildError, shown
 from pygen.core.jsonfile import read_json_object
+from pygen.core.schema import check_schema as _check
 
 __all__ = [
     "MANIFEST_VERSION",
@@ -102,63 +99,24 @@ class ManifestError(BuildError):
     """A manifest of another version, or with a missing, unknown or ill-typed field."""
 
 
-_KIND = {str: "a string", int: "an integer", float: "a number", bool: "true or false"}
-
-
 def check_schema(value: Any, schema: Any, where: str) -> None:
-    """Check ``value`` against ``schema`` (the language of this module's docstring).
+    """:func:`pygen.core.schema.check_schema` raising :class:`ManifestError`.
 
     Parameters
     ----------
     value : Any
         Decoded JSON data.
     schema : Any
-        A schema node.
+        A schema node (e.g. :data:`SCHEMA`).
     where : str
-        Path of ``value`` for the message, e.g. ``"hinf.json: safety.u_min"``.
+        Path of ``value`` for the message.
 
     Raises
     ------
     ManifestError
         One line naming the first field that is missing, unknown or of the wrong type.
     """
-    if schema is object:
-        return
-    if isinstance(schema, tuple):  # (t, None): nullable
-        if value is not None:
-            check_schema(value, schema[0], where)
-        return
-    if isinstance(schema, list):
-        if not isinstance(value, list):
-            raise ManifestError(f"{where}: expected a list, got {shown(value)}")
-        for i, item in enumerate(value):
-            check_schema(item, schema[0], f"{where}[{i}]")
-        return
-    if isinstance(schema, dict):
-        _check_object(value, schema, where)
-        return
-    number = isinstance(value, (int, float)) and not isinstance(value, bool)
-    if {float: number, int: number and isinstance(value, int)}.get(schema, isinstance(value, schema)):
-        return
-    raise ManifestError(f"{where}: expected {_KIND[schema]}, got {shown(value)}")
-
-
-def _check_object(value: Any, schema: dict[Any, Any], where: str) -> None:
-    if not isinstance(value, dict):
-        raise ManifestError(f"{where}: expected an object, got {shown(value)}")
-    if str in schema:  # a map: any keys
-        for key, item in value.items():
-            check_schema(item, schema[str], f"{where}.{key}")
-        return
-    fields = {key.rstrip("?"): key.endswith("?") for key in schema}
-    missing = [key for key, optional in fields.items() if not optional and key not in value]
-    if missing:
-        raise ManifestError(f"{where}: missing field {missing[0]!r}")
-    unknown = [key for key in value if key not in fields]
-    if unknown:
-        raise ManifestError(f"{where}: unknown field {shown(unknown[0])}")
-    for key, item in value.items():
-        check_schema(item, schema[key + "?" if fields[key] else key], f"{where}.{key}")
+    _check(value, schema, where, ManifestError)
 
 
 @dataclass(frozen=True)
