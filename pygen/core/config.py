@@ -3,6 +3,10 @@
 Every value has a default that reproduces the paper's design, so an empty file
 (or no file) is the paper. Unknown keys, wrong types and out-of-range values
 raise :class:`ConfigError` naming the key, e.g. ``plant.m_L: must be > 0``.
+
+Over the ~500-line guideline with its numpydoc docstrings: the sections, their
+parsing and their validation are one stage (TOML -> frozen dataclasses), and a
+reader looks up a key's default, type and range rule in one file.
 """
 from __future__ import annotations
 
@@ -146,12 +150,34 @@ class SynthesisSpec:
 
 @dataclass(frozen=True)
 class ReductionSpec:
+    """Controller order reduction (``[reduction]``).
+
+    Attributes
+    ----------
+    order : int
+        States of the reduced controller.
+    method : str
+        One of :data:`REDUCTION_METHODS` (``"matchdc"`` keeps the DC gain).
+    """
+
     order: int = 7
     method: str = "matchdc"
 
 
 @dataclass(frozen=True)
 class DiscretisationSpec:
+    """Discretisation of the reduced controller (``[discretisation]``).
+
+    Attributes
+    ----------
+    dt : float
+        Sample time [s].
+    method : str
+        One of :data:`DISCRETISATION_METHODS`.
+    prewarp : float
+        Prewarping frequency [rad/s] of the Tustin map; 0 means none.
+    """
+
     dt: float = 0.01
     method: str = "tustin"
     prewarp: float = 0.0  # rad/s; 0 means no prewarping
@@ -182,6 +208,18 @@ class LimitsSpec:
 
 @dataclass(frozen=True)
 class TargetSpec:
+    """What to emit (``[target]``).
+
+    Attributes
+    ----------
+    name : str
+        The controller name, prefix of every C symbol.
+    mcu : str
+        One of :data:`MCU_TARGETS`.
+    arithmetic : str
+        ``"float32"``, or ``"q31"`` (fixed point, for FPU-less parts; ``docs/q31.md``).
+    """
+
     name: str = "hinf"
     mcu: str = "lpc2148"
     arithmetic: str = "float32"  # or "q31" (fixed point, for FPU-less parts; docs/q31.md)
@@ -213,6 +251,12 @@ class VehicleSpec:
 
 @dataclass(frozen=True)
 class DesignConfig:
+    """A whole validated design configuration: one frozen section per TOML table.
+
+    Built by :func:`config_from_dict` or :func:`load_config`, which validate
+    every section once; the defaults are the paper's design.
+    """
+
     plant: PlantParams = field(default_factory=PlantParams)
     weights: WeightSpec = field(default_factory=WeightSpec)
     synthesis: SynthesisSpec = field(default_factory=SynthesisSpec)
@@ -289,6 +333,13 @@ def _section(name: str, cls: type, raw: Any, base: Any) -> Any:
 
 
 def _validate(cfg: DesignConfig) -> None:
+    """Range checks of every section, in one flat list.
+
+    Over the ~80-line guideline on purpose: each check is one independent rule
+    of one key, and keeping them in one place is what lets a reader find the
+    rule of any key by its name; splitting would scatter them without making
+    any one clearer.
+    """
     p = cfg.plant
     for key in ("m_c", "m_L", "L", "g"):
         _positive(f"plant.{key}", getattr(p, key))
@@ -416,7 +467,23 @@ def _validate_vehicle(v: VehicleSpec) -> None:
 
 
 def config_from_dict(raw: dict[str, Any]) -> DesignConfig:
-    """Build and validate a :class:`DesignConfig` from a parsed TOML table."""
+    """Build and validate a :class:`DesignConfig` from a parsed TOML table.
+
+    Parameters
+    ----------
+    raw : dict
+        Sections as parsed by ``tomllib``; absent keys take their defaults.
+
+    Returns
+    -------
+    DesignConfig
+
+    Raises
+    ------
+    ConfigError
+        One line naming the key: an unknown section or key, a wrong type or a
+        value out of range.
+    """
     if not isinstance(raw, dict):
         raise ConfigError("configuration: expected a table at top level")
     for key in raw:
@@ -439,7 +506,23 @@ def config_from_dict(raw: dict[str, Any]) -> DesignConfig:
 
 
 def load_config(path: str | Path | None = None) -> DesignConfig:
-    """Read a TOML design file; ``None`` gives the paper's design."""
+    """Read a TOML design file.
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        The file; ``None`` gives the paper's design.
+
+    Returns
+    -------
+    DesignConfig
+
+    Raises
+    ------
+    ConfigError
+        For an unreadable, oversized, non-UTF-8 or invalid TOML file, or any
+        error of :func:`config_from_dict`.
+    """
     if path is None:
         return config_from_dict({})
     path = Path(path)
@@ -455,8 +538,30 @@ def load_config(path: str | Path | None = None) -> DesignConfig:
 
 def read_text_limited(path: str | Path, limit: int, what: str, limit_text: str,
                       error: type[PygenError] = ConfigError) -> str:
-    """The UTF-8 text of ``path``, refused (``error``, one line) without reading it all when
-    longer than ``limit`` bytes (``limit_text`` says that size to the user)."""
+    """The UTF-8 text of ``path``, refused without reading it all when too long.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file (a pipe or ``/dev/stdin`` works too: one byte past the limit is read).
+    limit : int
+        Largest accepted size in bytes.
+    what : str
+        What the file should be, for the message (``"configuration file"``).
+    limit_text : str
+        ``limit`` as the user reads it (``"1024 kB"``).
+    error : type of PygenError
+        The error raised.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    PygenError
+        ``error``, one line: unreadable, larger than ``limit``, or not UTF-8.
+    """
     try:
         with open(path, "rb") as f:  # a pipe or /dev/stdin has no size: read one byte past the limit
             data = f.read(limit + 1)
@@ -473,11 +578,31 @@ def read_text_limited(path: str | Path, limit: int, what: str, limit_text: str,
 
 
 def config_to_dict(cfg: DesignConfig) -> dict[str, Any]:
-    """The resolved configuration as plain JSON-able data."""
+    """The resolved configuration as plain JSON-able data.
+
+    Parameters
+    ----------
+    cfg : DesignConfig
+
+    Returns
+    -------
+    dict
+        Section name -> its fields (what ``pygen design --json`` prints as ``config``).
+    """
     return {name: dataclasses.asdict(getattr(cfg, name)) for name in _SECTIONS}
 
 
 def config_hash(cfg: DesignConfig) -> str:
-    """Short content hash of the resolved configuration (stamped into generated C)."""
+    """Short content hash of the resolved configuration (stamped into generated C).
+
+    Parameters
+    ----------
+    cfg : DesignConfig
+
+    Returns
+    -------
+    str
+        The first 16 hex digits of the SHA-256 of :func:`config_to_dict`, keys sorted.
+    """
     blob = json.dumps(config_to_dict(cfg), sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(blob.encode()).hexdigest()[:16]

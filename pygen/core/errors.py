@@ -65,6 +65,17 @@ def shown(value: Any, limit: int = 60) -> str:
 
     Large values are summarised before ``repr`` is formed, so showing a
     million-element list costs nothing.
+
+    Parameters
+    ----------
+    value : Any
+        What the user gave.
+    limit : int
+        Longest text returned.
+
+    Returns
+    -------
+    str
     """
     if isinstance(value, (list, tuple, dict)) and len(value) > 8:
         kind = type(value).__name__

@@ -12,7 +12,21 @@ __all__ = ["force_limits"]
 
 
 def force_limits(p: PlantParams, lim: LimitsSpec) -> tuple[np.ndarray, np.ndarray]:
-    """Per-axis NED force box ``(u_min, u_max)`` for the vehicle of ``p``."""
+    """Per-axis NED force box ``(u_min, u_max)`` for the vehicle of ``p``.
+
+    Parameters
+    ----------
+    p : PlantParams
+        The vehicle (its masses set the hover weight W).
+    lim : LimitsSpec
+        Thrust-to-weight ratio, minimum thrust fraction and tilt limit.
+
+    Returns
+    -------
+    u_min, u_max : ndarray
+        Absolute force limits [N], NED (x, y, z); horizontal axes
+        ``+-W tan(max_tilt) / sqrt(2)``, vertical from the thrust range.
+    """
     weight = (p.m_c + p.m_L) * p.g
     horizontal = weight * math.tan(math.radians(lim.max_tilt_deg)) / math.sqrt(2.0)
     u_min = np.array([-horizontal, -horizontal, -lim.thrust_to_weight * weight])

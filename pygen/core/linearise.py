@@ -45,6 +45,17 @@ def hover_linearisation(p: PlantParams) -> tuple[np.ndarray, np.ndarray]:
 
     At rest every Coriolis term is quadratic in velocity and vanishes, so
     ``M0 nu_dot = -K q - D nu + dF`` with the pendulum's gravity stiffness K.
+
+    Parameters
+    ----------
+    p : PlantParams
+
+    Returns
+    -------
+    A10 : ndarray
+        10 x 10 state matrix of ``[q, nu]``.
+    B10 : ndarray
+        10 x 3 input matrix of the NED force.
     """
     M0 = mass_matrix(np.zeros(NQ), p)
     stiffness = np.zeros((NQ, NQ))
@@ -65,8 +76,21 @@ def hover_linearisation(p: PlantParams) -> tuple[np.ndarray, np.ndarray]:
 def numeric_jacobians(
     p: PlantParams, step: float = 1e-6, force: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Central finite-difference Jacobians of the nonlinear model at rest with
-    ``force`` (default: the hover force)."""
+    """Central finite-difference Jacobians of the nonlinear model at rest.
+
+    Parameters
+    ----------
+    p : PlantParams
+    step : float
+        Difference step in every state and input.
+    force : ndarray, optional
+        The operating force (default: the hover force).
+
+    Returns
+    -------
+    A10, B10 : ndarray
+        As :func:`hover_linearisation`, to check it against.
+    """
     x0 = np.zeros(2 * NQ)
     u0 = hover_force(p) if force is None else np.asarray(force, dtype=float)
     A = np.empty((2 * NQ, 2 * NQ))
@@ -83,7 +107,19 @@ def numeric_jacobians(
 
 
 def reduce_to_velocity_model(A10: np.ndarray, B10: np.ndarray, p: PlantParams) -> LinearPlant:
-    """Drop the position states: the 7-state model of the paper (eq. 18)."""
+    """Drop the position states: the 7-state model of the paper (eq. 18).
+
+    Parameters
+    ----------
+    A10, B10 : ndarray
+        The 10-state hover linearisation.
+    p : PlantParams
+
+    Returns
+    -------
+    LinearPlant
+        Velocities and payload angles and rates, with the hover trim force.
+    """
     keep = list(_KEPT)
     A = A10[np.ix_(keep, keep)]
     B = B10[keep, :]
@@ -93,7 +129,14 @@ def reduce_to_velocity_model(A10: np.ndarray, B10: np.ndarray, p: PlantParams) -
 
 
 def check_minimal(plant: LinearPlant, tol: float = 1e-9) -> None:
-    """Raise :class:`DesignError` when the plant is not controllable or observable."""
+    """Raise :class:`DesignError` when the plant is not controllable or observable.
+
+    Parameters
+    ----------
+    plant : LinearPlant
+    tol : float
+        Relative rank tolerance of the controllability and observability matrices.
+    """
     n = plant.A.shape[0]
     ctrb = np.hstack([np.linalg.matrix_power(plant.A, k) @ plant.B for k in range(n)])
     obsv = np.vstack([plant.C @ np.linalg.matrix_power(plant.A, k) for k in range(n)])

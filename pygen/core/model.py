@@ -47,7 +47,17 @@ class PlantParams:
 
 
 def hover_force(p: PlantParams) -> np.ndarray:
-    """Force (NED) that holds the whole system still: ``[0, 0, -(m_c+m_L) g]``."""
+    """Force (NED) that holds the whole system still: ``[0, 0, -(m_c+m_L) g]``.
+
+    Parameters
+    ----------
+    p : PlantParams
+
+    Returns
+    -------
+    ndarray
+        The 3-vector [N].
+    """
     return np.array([0.0, 0.0, -(p.m_c + p.m_L) * p.g])
 
 
@@ -58,7 +68,19 @@ def _cable_jacobian(phi: float, theta: float, L: float) -> np.ndarray:
 
 
 def payload_position(q: np.ndarray, p: PlantParams) -> np.ndarray:
-    """Payload position in NED for coordinates ``q``."""
+    """Payload position in NED for coordinates ``q``.
+
+    Parameters
+    ----------
+    q : ndarray
+        Generalised coordinates (vehicle position, cable angles).
+    p : PlantParams
+
+    Returns
+    -------
+    ndarray
+        The 3-vector [m].
+    """
     phi, theta = q[3], q[4]
     return q[:3] + p.L * np.array(
         [np.sin(theta), -np.sin(phi) * np.cos(theta), np.cos(phi) * np.cos(theta)]
@@ -66,7 +88,18 @@ def payload_position(q: np.ndarray, p: PlantParams) -> np.ndarray:
 
 
 def mass_matrix(q: np.ndarray, p: PlantParams) -> np.ndarray:
-    """Mass matrix M*(eta) of Appendix A, corrected (5x5, symmetric)."""
+    """Mass matrix M*(eta) of Appendix A, corrected (5x5, symmetric).
+
+    Parameters
+    ----------
+    q : ndarray
+        Generalised coordinates.
+    p : PlantParams
+
+    Returns
+    -------
+    ndarray
+    """
     phi, theta = q[3], q[4]
     J = _cable_jacobian(phi, theta, p.L)
     M = np.zeros((NQ, NQ))
@@ -80,7 +113,18 @@ def mass_matrix(q: np.ndarray, p: PlantParams) -> np.ndarray:
 
 
 def bias_forces(q: np.ndarray, nu: np.ndarray, p: PlantParams) -> np.ndarray:
-    """Coriolis and centripetal terms C*(eta, nu) nu (5-vector)."""
+    """Coriolis and centripetal terms C*(eta, nu) nu (5-vector).
+
+    Parameters
+    ----------
+    q, nu : ndarray
+        Generalised coordinates and velocities.
+    p : PlantParams
+
+    Returns
+    -------
+    ndarray
+    """
     phi, theta = q[3], q[4]
     dphi, dtheta = nu[3], nu[4]
     sp, cp, st, ct = np.sin(phi), np.cos(phi), np.sin(theta), np.cos(theta)
@@ -103,7 +147,19 @@ def bias_forces(q: np.ndarray, nu: np.ndarray, p: PlantParams) -> np.ndarray:
 
 
 def gravity_forces(q: np.ndarray, p: PlantParams) -> np.ndarray:
-    """Gravity vector G(eta), corrected eq. 10."""
+    """Gravity vector G(eta), corrected eq. 10.
+
+    Parameters
+    ----------
+    q : ndarray
+        Generalised coordinates.
+    p : PlantParams
+
+    Returns
+    -------
+    ndarray
+        The 5-vector of generalised gravity forces.
+    """
     phi, theta = q[3], q[4]
     lgm = p.L * p.g * p.m_L
     return np.array(
@@ -124,7 +180,23 @@ def accelerations(
     p: PlantParams,
     f_env: np.ndarray | None = None,
 ) -> np.ndarray:
-    """nu_dot = M^-1 (-C nu - G - D nu + tau + tau_a) for force ``force`` (NED, N)."""
+    """nu_dot = M^-1 (-C nu - G - D nu + tau + tau_a) for force ``force`` (NED, N).
+
+    Parameters
+    ----------
+    q, nu : ndarray
+        Generalised coordinates and velocities.
+    force : ndarray
+        The commanded force on the vehicle [N], NED.
+    p : PlantParams
+    f_env : ndarray, optional
+        An external force [N], NED, added to the translational equations (wind).
+
+    Returns
+    -------
+    ndarray
+        The generalised accelerations.
+    """
     rhs = -bias_forces(q, nu, p) - gravity_forces(q, p)
     rhs[3:] -= p.d * nu[3:]
     rhs[:3] += force
@@ -139,13 +211,40 @@ def state_derivative(
     p: PlantParams,
     f_env: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Time derivative of the 10-state vector ``[q, nu]``."""
+    """Time derivative of the 10-state vector ``[q, nu]``.
+
+    Parameters
+    ----------
+    state : ndarray
+        ``[q, nu]``.
+    force : ndarray
+        The force on the vehicle [N], NED.
+    p : PlantParams
+    f_env : ndarray, optional
+        An external force [N], NED, added to the translational equations (wind).
+
+    Returns
+    -------
+    ndarray
+    """
     q, nu = state[:NQ], state[NQ:]
     return np.concatenate([nu, accelerations(q, nu, force, p, f_env)])
 
 
 def energy(state: np.ndarray, p: PlantParams) -> float:
-    """Total mechanical energy (kinetic + gravitational potential, NED)."""
+    """Total mechanical energy (kinetic + gravitational potential, NED).
+
+    Parameters
+    ----------
+    state : ndarray
+        ``[q, nu]``.
+    p : PlantParams
+
+    Returns
+    -------
+    float
+        [J]; conserved by the unforced, undamped model (a test of the equations).
+    """
     q, nu = state[:NQ], state[NQ:]
     kinetic = 0.5 * nu @ mass_matrix(q, p) @ nu
     z_payload = payload_position(q, p)[2]

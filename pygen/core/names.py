@@ -85,7 +85,18 @@ _TOKEN = re.compile(r"\b[A-Za-z_][A-Za-z0-9_]*\b")
 
 
 def generated_identifiers(name: str) -> frozenset[str]:
-    """Every C identifier the generated files define for controller ``name``."""
+    """Every C identifier the generated files define for controller ``name``.
+
+    Parameters
+    ----------
+    name : str
+        The controller name.
+
+    Returns
+    -------
+    frozenset of str
+        Its functions and types (``name_step``, ...) and macros (``NAME_NX``, ...).
+    """
     upper = name.upper()
     return frozenset([name + s for s in FUNCTION_SUFFIXES] + [upper + s for s in MACRO_SUFFIXES])
 
@@ -104,7 +115,20 @@ def _identifiers_in(root: Path) -> tuple[frozenset[str], frozenset[str]]:
 
 
 def firmware_identifiers(root: Path) -> tuple[frozenset[str], frozenset[str]]:
-    """(identifiers outside comments and strings, header stems) of the firmware tree at ``root``."""
+    """The identifiers and header names of the firmware tree at ``root``.
+
+    Parameters
+    ----------
+    root : Path
+        The firmware source folder (cached per resolved path).
+
+    Returns
+    -------
+    identifiers : frozenset of str
+        Every identifier outside comments and strings of its C, assembly and linker files.
+    headers : frozenset of str
+        The stems of its headers.
+    """
     return _identifiers_in(Path(root).resolve())
 
 

@@ -412,7 +412,28 @@ def _written_by_pygen_png(path: Path) -> bool:
 
 
 def prepare_output_png(path: str | os.PathLike, *, force: bool = False) -> Path:
-    """Check a ``--plot FILE.png`` before any work (see :func:`_prepare_output_png`)."""
+    """Check a ``--plot FILE.png`` before any work.
+
+    An existing file is replaced only when pygen drew it (its PNG ``Software``
+    text says so) or under ``force``.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        The requested file.
+    force : bool
+        Replace a file pygen did not draw.
+
+    Returns
+    -------
+    Path
+        The resolved target.
+
+    Raises
+    ------
+    BuildError
+        The path is empty, a directory, not writable, or somebody else's file.
+    """
     try:
         return _prepare_output_png(path, force)
     except OSError as exc:  # e.g. a name too long for the filesystem
@@ -447,7 +468,20 @@ def _prepare_output_png(path: str | os.PathLike, force: bool) -> Path:
 
 
 def write_output_png(target: Path, draw: Callable[[Path], None]) -> None:
-    """Let ``draw(tmp)`` write the PNG beside ``target``, then rename it into place."""
+    """Let ``draw(tmp)`` write the PNG beside ``target``, then rename it into place.
+
+    Parameters
+    ----------
+    target : Path
+        From :func:`prepare_output_png`.
+    draw : callable
+        ``draw(path)`` writes the image to ``path``.
+
+    Raises
+    ------
+    BuildError
+        When the file cannot be written; the temporary file is removed.
+    """
     try:
         fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.tmp-", suffix=".png", dir=target.parent)
         os.close(fd)

@@ -14,6 +14,16 @@ _PACKAGE = Path(__file__).resolve().parents[1]
 def data_root(name: str) -> Path:
     """The folder holding the shipped ``name`` tree.
 
+    Parameters
+    ----------
+    name : str
+        ``"templates"`` or ``"firmware"``.
+
+    Returns
+    -------
+    Path
+        ``pygen/_data/NAME`` of an installed wheel, else the repository's ``NAME/``.
+
     Raises
     ------
     BuildError

@@ -26,11 +26,22 @@ class SS:
 
     @property
     def nstates(self) -> int:
+        """The number of states."""
         return self.A.shape[0]
 
 
 def ss_series(first: SS, second: SS) -> SS:
-    """``second * first`` (signal passes through ``first`` then ``second``)."""
+    """``second * first`` (signal passes through ``first`` then ``second``).
+
+    Parameters
+    ----------
+    first, second : SS
+
+    Returns
+    -------
+    SS
+        States of ``first`` then of ``second``.
+    """
     n1, n2 = first.nstates, second.nstates
     A = np.block([[first.A, np.zeros((n1, n2))], [second.B @ first.C, second.A]])
     B = np.vstack([first.B, second.B @ first.D])
@@ -39,11 +50,33 @@ def ss_series(first: SS, second: SS) -> SS:
 
 
 def ss_blockdiag(blocks: list[SS]) -> SS:
+    """The block-diagonal (parallel, separate inputs and outputs) system of ``blocks``.
+
+    Parameters
+    ----------
+    blocks : list of SS
+
+    Returns
+    -------
+    SS
+    """
     return SS(*(sla.block_diag(*[getattr(b, k) for b in blocks]) for k in "ABCD"))
 
 
 def ss_freqresp(sys: SS, w: np.ndarray) -> np.ndarray:
-    """Frequency response at every ``w`` at once, shape (len(w), ny, nu)."""
+    """Frequency response at every ``w`` at once.
+
+    Parameters
+    ----------
+    sys : SS
+    w : ndarray
+        Frequencies [rad/s].
+
+    Returns
+    -------
+    ndarray
+        Complex, shape ``(len(w), ny, nu)``.
+    """
     w = np.asarray(w, dtype=float)
     if sys.nstates == 0:
         return np.broadcast_to(sys.D.astype(complex), (len(w),) + sys.D.shape).copy()
@@ -52,10 +85,32 @@ def ss_freqresp(sys: SS, w: np.ndarray) -> np.ndarray:
 
 
 def to_control(sys: SS, dt: float | None = None) -> ct.StateSpace:
+    """``sys`` as a python-control ``StateSpace`` (the boundary to that library).
+
+    Parameters
+    ----------
+    sys : SS
+    dt : float, optional
+        Sample time of a discrete system; None: continuous time.
+
+    Returns
+    -------
+    control.StateSpace
+    """
     if dt is None:
         return ct.ss(sys.A, sys.B, sys.C, sys.D)
     return ct.ss(sys.A, sys.B, sys.C, sys.D, dt)
 
 
 def from_control(sys: ct.StateSpace) -> SS:
+    """A python-control ``StateSpace`` as :class:`SS` (float64 matrices).
+
+    Parameters
+    ----------
+    sys : control.StateSpace
+
+    Returns
+    -------
+    SS
+    """
     return SS(*(np.asarray(getattr(sys, k), dtype=float) for k in "ABCD"))

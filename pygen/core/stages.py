@@ -37,7 +37,20 @@ def _raised_by_library(exc: BaseException) -> bool:
 
 
 def describe(section: str, spec: Any) -> str:
-    """``"[section] k=v, ..."`` of a config dataclass, for naming a stage's input."""
+    """``"[section] k=v, ..."`` of a config dataclass, for naming a stage's input.
+
+    Parameters
+    ----------
+    section : str
+        The config section's name.
+    spec : Any
+        Its dataclass (anything else gives just ``"[section]"``).
+
+    Returns
+    -------
+    str
+        One line of at most 200 characters.
+    """
     if dataclasses.is_dataclass(spec):
         items = ", ".join(f"{f.name}={getattr(spec, f.name)!r}" for f in dataclasses.fields(spec))
         return one_line(f"[{section}] {items}", 200)
