@@ -63,7 +63,20 @@ class BlockReduction:
 
 
 def tie_groups(values: list[float], rtol: float = TIE_RTOL) -> list[int]:
-    """Group label per value: values within ``rtol`` of a neighbour in sorted order share a label."""
+    """Group label per value: values within ``rtol`` of a neighbour in sorted order share a label.
+
+    Parameters
+    ----------
+    values : list of float
+        E.g. the Hankel singular values of the blocks.
+    rtol : float
+        Relative distance under which two neighbours count as equal.
+
+    Returns
+    -------
+    list of int
+        One label per value, in the order of ``values``.
+    """
     order = sorted(range(len(values)), key=lambda i: -values[i])
     labels = [0] * len(values)
     group = 0

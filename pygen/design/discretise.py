@@ -24,6 +24,24 @@ _MIN_RATE_PER_CROSSOVER = 20.0
 
 @dataclass(frozen=True)
 class DiscreteController:
+    """The sampled controller and the checks of its rate.
+
+    Attributes
+    ----------
+    sys : SS
+        The discrete controller (matrices of ``x[k+1] = A x[k] + B e[k]``).
+    dt : float
+        Sample time [s].
+    method, prewarp
+        The discretisation method and its prewarping frequency [rad/s].
+    crossover : float
+        Highest unity-gain crossing of sigma_max(G K) [rad/s].
+    closed_loop_poles : ndarray
+        z-plane poles of the loop with the zoh-sampled true plant.
+    warnings : tuple of str
+        E.g. a sample rate too close to the crossover.
+    """
+
     sys: SS
     dt: float
     method: str
@@ -34,7 +52,21 @@ class DiscreteController:
 
 
 def crossover_frequency(plant: LinearPlant, K: SS, w: np.ndarray | None = None) -> float:
-    """Highest frequency where the largest singular value of G(jw) K(jw) crosses 1."""
+    """Highest frequency where the largest singular value of G(jw) K(jw) crosses 1.
+
+    Parameters
+    ----------
+    plant : LinearPlant
+    K : SS
+        The continuous controller.
+    w : ndarray, optional
+        Frequency grid [rad/s] (default: a log grid wide enough for the paper's loop).
+
+    Returns
+    -------
+    float
+        [rad/s].
+    """
     if w is None:
         w = np.logspace(-4, 5, 2000)
     G = ss_freqresp(SS(plant.A, plant.B, plant.C, plant.D), w)
@@ -44,7 +76,21 @@ def crossover_frequency(plant: LinearPlant, K: SS, w: np.ndarray | None = None) 
 
 
 def discrete_loop_poles(plant: LinearPlant, Kd: SS, dt: float) -> np.ndarray:
-    """Poles of the sampled loop: zoh plant, controller Kd, u = Kd (r - y)."""
+    """Poles of the sampled loop: zoh plant, controller Kd, u = Kd (r - y).
+
+    Parameters
+    ----------
+    plant : LinearPlant
+    Kd : SS
+        The discrete controller.
+    dt : float
+        Sample time [s].
+
+    Returns
+    -------
+    ndarray
+        z-plane poles (stable when all lie inside the unit circle).
+    """
     Gd = ct.sample_system(ct.ss(plant.A, plant.B, plant.C, plant.D), dt, method="zoh")
     A, B, C = Gd.A, Gd.B, Gd.C
     Acl = np.block([[A - B @ Kd.D @ C, B @ Kd.C], [-Kd.B @ C, Kd.A]])
@@ -70,7 +116,24 @@ def _unstable_message(plant: LinearPlant, K: SS, dt: float, worst: float, wc: fl
 
 
 def discretise(K: SS, plant: LinearPlant, spec: DiscretisationSpec) -> DiscreteController:
-    """Sample ``K`` at ``spec.dt`` and check the rate against the loop and the poles."""
+    """Sample ``K`` at ``spec.dt`` and check the rate against the loop and the poles.
+
+    Parameters
+    ----------
+    K : SS
+        The reduced continuous controller.
+    plant : LinearPlant
+    spec : DiscretisationSpec
+
+    Returns
+    -------
+    DiscreteController
+
+    Raises
+    ------
+    DesignError
+        When the sampled loop is unstable.
+    """
     warnings: list[str] = []
     dt = spec.dt
     nyquist = math.pi / dt

@@ -53,6 +53,29 @@ class LoopMetrics:
 
 @dataclass(frozen=True)
 class Design:
+    """Everything one design run produced, stage by stage (the input of code generation and reports).
+
+    Attributes
+    ----------
+    config : DesignConfig
+    plant : LinearPlant
+        The 7-state hover linearisation.
+    weights : WeightSet
+    generalised : GeneralisedPlant
+    synthesis : SynthesisResult
+    norm_uncapped : float
+        ``||T_zw||`` of the loop with the weights before their poles were capped.
+    full_loop_poles : ndarray
+        Loop poles with the full-order controller and the true plant.
+    blocks : tuple of Block
+        The decoupled blocks of the plant (one for structure ``"full"``).
+    reduction : ReductionResult
+    discrete : DiscreteController
+    loop : LoopMetrics
+    seconds : float
+        Wall time of the run.
+    """
+
     config: DesignConfig
     plant: LinearPlant
     weights: WeightSet
@@ -68,6 +91,21 @@ class Design:
 
 
 def loop_metrics(plant: LinearPlant, K: SS, w: np.ndarray = _W_LOOP) -> LoopMetrics:
+    """Peak sensitivities and disk margins of the loop ``plant``-``K``.
+
+    Parameters
+    ----------
+    plant : LinearPlant
+        The true (unregularised) plant.
+    K : SS
+        The continuous controller.
+    w : ndarray
+        Frequency grid [rad/s].
+
+    Returns
+    -------
+    LoopMetrics
+    """
     G = ss_freqresp(SS(plant.A, plant.B, plant.C, plant.D), w)
     Kf = ss_freqresp(K, w)
     eye = np.eye(G.shape[1])
@@ -158,11 +196,24 @@ def _reduce_blocks(cfg: DesignConfig, plant: LinearPlant, blocks: tuple[Block, .
 
 
 def run_design(cfg: DesignConfig) -> Design:
-    """Run every design stage for ``cfg``; raises DesignError on any failed check.
+    """Run every design stage for ``cfg``.
 
     Each stage runs inside :func:`pygen.core.stages.numerical_stage`, so values that
     make numpy, scipy or SLICOT fail give one line naming the stage and its
     config section instead of a traceback.
+
+    Parameters
+    ----------
+    cfg : DesignConfig
+
+    Returns
+    -------
+    Design
+
+    Raises
+    ------
+    DesignError
+        On any failed check (infeasible synthesis, unstable loop, ...).
     """
     start = time.perf_counter()
     plant_in = describe("plant", cfg.plant)
@@ -224,7 +275,17 @@ def _poles(p: np.ndarray) -> list[list[float]]:
 
 
 def design_to_json(d: Design) -> dict[str, Any]:
-    """Plain JSON-able data: the matrices other tools consume, plus the report."""
+    """Plain JSON-able data: the matrices other tools consume, plus the report.
+
+    Parameters
+    ----------
+    d : Design
+
+    Returns
+    -------
+    dict
+        What ``pygen design --json`` prints (``pygen build --controller`` reads it back).
+    """
     disc = d.discrete
     return {
         "gamma": d.synthesis.gamma,
@@ -270,7 +331,16 @@ def design_to_json(d: Design) -> dict[str, Any]:
 
 
 def format_summary(d: Design) -> str:
-    """Human-readable design summary for ``pygen design``."""
+    """Human-readable design summary for ``pygen design``.
+
+    Parameters
+    ----------
+    d : Design
+
+    Returns
+    -------
+    str
+    """
     c = d.config
     syn, red, disc, loop = d.synthesis, d.reduction, d.discrete, d.loop
     rc = syn.rcond

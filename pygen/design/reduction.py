@@ -17,6 +17,24 @@ __all__ = ["ReductionResult", "reduce_controller", "is_stable", "unstable_contro
 
 @dataclass(frozen=True)
 class ReductionResult:
+    """The reduced controller and how it was reached.
+
+    Attributes
+    ----------
+    controller : SS
+    hankel_singular_values : ndarray
+        Of the full controller, descending.
+    error_bound : float
+        2 x the sum of the discarded Hankel singular values.
+    method : str
+    closed_loop_poles : ndarray
+        Of the reduced controller with the unregularised plant.
+    block_orders, block_methods : tuple
+        States and method per decoupled block (structure ``"decoupled"``).
+    rejected : tuple of str
+        Candidates (block, order, method) that failed a check, and why.
+    """
+
     controller: SS
     hankel_singular_values: np.ndarray
     error_bound: float  # 2 * sum of discarded Hankel singular values (both methods)
@@ -28,7 +46,18 @@ class ReductionResult:
 
 
 def loop_poles(plant: LinearPlant, K: SS) -> np.ndarray:
-    """Poles of the unity negative-feedback loop u = K (r - y), y = G u (D_G = 0)."""
+    """Poles of the unity negative-feedback loop u = K (r - y), y = G u (D_G = 0).
+
+    Parameters
+    ----------
+    plant : LinearPlant
+    K : SS
+
+    Returns
+    -------
+    ndarray
+        s-plane poles.
+    """
     A, B, C = plant.A, plant.B, plant.C
     Acl = np.block([[A - B @ K.D @ C, B @ K.C], [-K.B @ C, K.A]])
     return np.linalg.eigvals(Acl)
@@ -39,6 +68,14 @@ def hankel_singular_values(K: SS) -> np.ndarray:
 
     Tiny negative eigenvalues from rounding are clipped to zero instead of
     producing NaN.
+
+    Parameters
+    ----------
+    K : SS
+
+    Returns
+    -------
+    ndarray
     """
     Wc = sla.solve_continuous_lyapunov(K.A, -K.B @ K.B.T)
     Wo = sla.solve_continuous_lyapunov(K.A.T, -K.C.T @ K.C)
@@ -47,12 +84,31 @@ def hankel_singular_values(K: SS) -> np.ndarray:
 
 
 def is_stable(K: SS) -> bool:
-    """Every pole of the continuous ``K`` in the open left half-plane."""
+    """Every pole of the continuous ``K`` in the open left half-plane.
+
+    Parameters
+    ----------
+    K : SS
+
+    Returns
+    -------
+    bool
+    """
     return bool(np.all(np.linalg.eigvals(K.A).real < 0))
 
 
 def unstable_controller_error(full_order: int) -> DesignError:
-    """The error for reducing an unstable controller: balanced reduction needs a stable one."""
+    """The error for reducing an unstable controller: balanced reduction needs a stable one.
+
+    Parameters
+    ----------
+    full_order : int
+        States of the unstable controller.
+
+    Returns
+    -------
+    DesignError
+    """
     return DesignError(
         f"full controller is not stable, so balanced reduction does not apply; "
         f"set reduction.order = {full_order} (the full order) or change the weights"
@@ -60,7 +116,25 @@ def unstable_controller_error(full_order: int) -> DesignError:
 
 
 def reduce_controller(K: SS, plant: LinearPlant, spec: ReductionSpec) -> ReductionResult:
-    """Reduce ``K`` to ``spec.order`` states; fail if the true-plant loop is unstable."""
+    """Reduce ``K`` to ``spec.order`` states.
+
+    Parameters
+    ----------
+    K : SS
+        The full-order controller.
+    plant : LinearPlant
+        The true plant, for the closed-loop check.
+    spec : ReductionSpec
+
+    Returns
+    -------
+    ReductionResult
+
+    Raises
+    ------
+    DesignError
+        When ``K`` is unstable or the loop with the reduced controller is.
+    """
     n = K.nstates
     if spec.order > n:
         raise DesignError(

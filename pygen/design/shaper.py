@@ -72,11 +72,23 @@ class Shaper:
 
     @property
     def lengths(self) -> tuple[int, ...]:
+        """Taps per axis."""
         return tuple(len(t) for t in self.taps)
 
 
 def identity_shaper(dt: float, spec: ShaperSpec | None = None) -> Shaper:
-    """Unshaped reference (one tap of 1 per axis)."""
+    """Unshaped reference (one tap of 1 per axis).
+
+    Parameters
+    ----------
+    dt : float
+        Sample time [s].
+    spec : ShaperSpec, optional
+
+    Returns
+    -------
+    Shaper
+    """
     one = np.ones(1)
     return Shaper(taps=(one, one.copy(), one.copy()), dt=dt, spec=spec or ShaperSpec(), predicted={})
 
@@ -84,9 +96,24 @@ def identity_shaper(dt: float, spec: ShaperSpec | None = None) -> Shaper:
 def loop_step_responses(params: PlantParams, Kd: SS, dt: float, axis: int, n: int) -> dict[str, np.ndarray]:
     """Unit reference step on ``axis`` through the sampled loop (ZOH plant at hover, ``Kd``).
 
-    Returns the velocity on that axis, the swing angle it excites [rad] and the
-    force deviation on that axis [N], each ``n`` samples from the step (sample 0
-    is the period of the edge).
+    Parameters
+    ----------
+    params : PlantParams
+    Kd : SS
+        The discrete controller.
+    dt : float
+        Sample time [s].
+    axis : int
+        0, 1 or 2 (x, y, z).
+    n : int
+        Samples to return.
+
+    Returns
+    -------
+    dict
+        The velocity on that axis, the swing angle it excites [rad] and the
+        force deviation on that axis [N], each ``n`` samples from the step
+        (sample 0 is the period of the edge).
     """
     plant = reduce_to_velocity_model(*hover_linearisation(params), params)
     Gd = ct.sample_system(ct.ss(plant.A, plant.B, plant.C, plant.D), dt, method="zoh")

@@ -31,6 +31,15 @@ def plant_blocks(plant: LinearPlant) -> tuple[Block, ...]:
 
     Axis ``j`` joins input ``j`` and output ``j`` (the weights and the error
     ``e_j = r_j - y_j`` pair them). A plant with ``ny != nu`` is one block.
+
+    Parameters
+    ----------
+    plant : LinearPlant
+
+    Returns
+    -------
+    tuple of Block
+        Sorted by their first axis.
     """
     A, B, C = plant.A, plant.B, plant.C
     n, nu = B.shape
@@ -67,6 +76,17 @@ def plant_blocks(plant: LinearPlant) -> tuple[Block, ...]:
 
 
 def sub_plant(plant: LinearPlant, block: Block) -> LinearPlant:
+    """The part of ``plant`` that ``block`` holds: its states, inputs and outputs.
+
+    Parameters
+    ----------
+    plant : LinearPlant
+    block : Block
+
+    Returns
+    -------
+    LinearPlant
+    """
     s, a = list(block.states), list(block.axes)
     return LinearPlant(
         A=plant.A[np.ix_(s, s)], B=plant.B[np.ix_(s, a)], C=plant.C[np.ix_(a, s)],
@@ -75,7 +95,19 @@ def sub_plant(plant: LinearPlant, block: Block) -> LinearPlant:
 
 
 def assemble_controller(blocks: tuple[Block, ...], parts: list[SS], n_axes: int) -> SS:
-    """Block-diagonal controller e -> u from per-block controllers e_b -> u_b."""
+    """Block-diagonal controller e -> u from per-block controllers e_b -> u_b.
+
+    Parameters
+    ----------
+    blocks : tuple of Block
+    parts : list of SS
+        One controller per block, from its axes' errors to its axes' forces.
+    n_axes : int
+
+    Returns
+    -------
+    SS
+    """
     n = sum(p.nstates for p in parts)
     A = np.zeros((n, n))
     B = np.zeros((n, n_axes))
@@ -105,6 +137,18 @@ def block_orders(hsv_per_block: list[np.ndarray], total: int) -> list[int]:
     would hand the seventh state to the vertical axis's next mode, whose pole
     after reduction sits at -5e5 rad/s, far above any sample rate; order 8
     keeps both axes symmetric.
+
+    Parameters
+    ----------
+    hsv_per_block : list of ndarray
+        Hankel singular values of each block's controller.
+    total : int
+        States of the whole reduced controller.
+
+    Returns
+    -------
+    list of int
+        States per block.
     """
     ranked = sorted(
         ((float(v), b) for b, hsv in enumerate(hsv_per_block) for v in hsv), key=lambda t: (-t[0], t[1])

@@ -44,6 +44,22 @@ class GeneralisedPlant:
 
 @dataclass(frozen=True)
 class SynthesisResult:
+    """The H-infinity controller and how the bisection reached it.
+
+    Attributes
+    ----------
+    controller : SS
+    gamma, gamma_lower : float
+        The achieved gamma and the highest infeasible one tried.
+    iterations : int
+    rcond : tuple of float
+        SB10AD's condition estimates: control/measurement transforms, X and Y Riccati.
+    closed_loop_poles : ndarray
+        Of the generalised loop, as SB10AD returns them.
+    block_gammas : tuple of float
+        Optimal gamma of each decoupled block (structure ``"decoupled"``).
+    """
+
     controller: SS
     gamma: float
     gamma_lower: float
@@ -58,6 +74,16 @@ def generalised_plant(plant: LinearPlant, weights: WeightSet, spec: SynthesisSpe
 
     State order: plant, W_S, W_C, W_T. The plant's A is shifted by ``-shift I``
     when ``spec.regularisation == "shift"`` (the only place the shift enters).
+
+    Parameters
+    ----------
+    plant : LinearPlant
+    weights : WeightSet
+    spec : SynthesisSpec
+
+    Returns
+    -------
+    GeneralisedPlant
     """
     n_g = plant.A.shape[0]
     ny = plant.C.shape[0]
@@ -197,7 +223,22 @@ def _lower_lft(P: GeneralisedPlant, s: SS, K: SS) -> tuple[np.ndarray, np.ndarra
 
 
 def synthesise(P: GeneralisedPlant, spec: SynthesisSpec) -> SynthesisResult:
-    """Bisect gamma until ``(hi - lo) / hi <= spec.gamma_rtol``; return the controller at hi."""
+    """Bisect gamma until ``(hi - lo) / hi <= spec.gamma_rtol``; return the controller at hi.
+
+    Parameters
+    ----------
+    P : GeneralisedPlant
+    spec : SynthesisSpec
+
+    Returns
+    -------
+    SynthesisResult
+
+    Raises
+    ------
+    DesignError
+        When no gamma up to ``spec.gamma_max`` is feasible.
+    """
     sys = _balanced(P)
     iterations = 0
     hi = 1.0
@@ -246,6 +287,11 @@ def check_gamma_max(gamma: float, spec: SynthesisSpec) -> None:
 
     The bisection starts at gamma = 1, so a ``gamma_max`` below the optimum
     is only known to be infeasible once the optimum is found.
+
+    Parameters
+    ----------
+    gamma : float
+    spec : SynthesisSpec
     """
     if gamma > spec.gamma_max:
         raise DesignError(
@@ -255,7 +301,17 @@ def check_gamma_max(gamma: float, spec: SynthesisSpec) -> None:
 
 
 def central_controller(P: GeneralisedPlant, gamma: float) -> SynthesisResult:
-    """The central controller of ``P`` at a given (feasible) ``gamma``."""
+    """The central controller of ``P`` at a given (feasible) ``gamma``.
+
+    Parameters
+    ----------
+    P : GeneralisedPlant
+    gamma : float
+
+    Returns
+    -------
+    SynthesisResult
+    """
     trial = _try_gamma(P, _balanced(P), gamma)
     if trial is None:
         raise DesignError(f"no admissible controller at gamma = {gamma:.6g} for this block")
@@ -270,5 +326,16 @@ def closed_loop_hinf_norm(P: GeneralisedPlant, K: SS, w: np.ndarray) -> float:
     """Peak over ``w`` of the largest singular value of the lower LFT F_l(P, K).
 
     An independent check of SB10AD's gamma, computed by frequency sweep.
+
+    Parameters
+    ----------
+    P : GeneralisedPlant
+    K : SS
+    w : ndarray
+        Frequency grid [rad/s].
+
+    Returns
+    -------
+    float
     """
     return _peak_gain(*_lower_lft(P, P.sys, K), w)

@@ -26,10 +26,16 @@ class FirstOrder:
 
     @property
     def pole(self) -> float:
+        """The pole ``-d / c`` [rad/s]."""
         return -self.d / self.c
 
     def ss(self) -> SS:
-        # x' = -(d/c) x + u,  y = (b - a d / c) / c x + (a / c) u
+        """The realisation ``x' = -(d/c) x + u``, ``y = (b - a d / c) / c x + (a / c) u``.
+
+        Returns
+        -------
+        SS
+        """
         return SS(
             np.array([[-self.d / self.c]]),
             np.array([[1.0]]),
@@ -43,6 +49,16 @@ class FirstOrder:
 
 @dataclass(frozen=True)
 class WeightSet:
+    """The three weights as block-diagonal state-space systems over the axes.
+
+    Attributes
+    ----------
+    S, C, T : SS
+        W_S (sensitivity), W_C (control effort), W_T (complementary sensitivity).
+    pole_caps : tuple of str
+        One line per factor whose pole was moved down to the cap.
+    """
+
     S: SS
     C: SS
     T: SS
@@ -50,7 +66,17 @@ class WeightSet:
 
 
 def weight_factors(spec: WeightSpec) -> dict[str, list[list[FirstOrder]]]:
-    """The uncapped first-order factors of each weight, per axis (eqs. 14-16)."""
+    """The uncapped first-order factors of each weight, per axis (eqs. 14-16).
+
+    Parameters
+    ----------
+    spec : WeightSpec
+
+    Returns
+    -------
+    dict
+        ``"S"``, ``"C"``, ``"T"`` -> per axis, the list of :class:`FirstOrder` factors.
+    """
     ns, nt = spec.order_s, spec.order_t
     ms, es = spec.M_s ** (1 / ns), spec.eps_s ** (1 / ns)
     mt, et = spec.M_t ** (1 / nt), spec.eps_t ** (1 / nt)
@@ -69,7 +95,20 @@ def _capped(f: FirstOrder, cap: float) -> FirstOrder:
 
 
 def build_weights(spec: WeightSpec, max_pole: float | None = None, axes: tuple[int, ...] = (0, 1, 2)) -> WeightSet:
-    """State-space W_S, W_C, W_T for ``axes``; poles above ``max_pole`` rad/s are capped."""
+    """State-space W_S, W_C, W_T for ``axes``; poles above ``max_pole`` rad/s are capped.
+
+    Parameters
+    ----------
+    spec : WeightSpec
+    max_pole : float, optional
+        Highest pole kept [rad/s]; None: no cap.
+    axes : tuple of int
+        The axes (0, 1, 2 = x, y, z) the weights cover.
+
+    Returns
+    -------
+    WeightSet
+    """
     caps: list[str] = []
     blocks: dict[str, SS] = {}
     for name, per_axis_factors in weight_factors(spec).items():
