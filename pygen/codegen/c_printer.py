@@ -52,51 +52,141 @@ def float_literal(value: float) -> str:
 
 
 def float_literals(values: Iterable[float]) -> list[str]:
-    """:func:`float_literal` of every entry of ``values``, in order."""
+    """:func:`float_literal` of every entry of ``values``, in order.
+
+    Parameters
+    ----------
+    values : iterable of float
+
+    Returns
+    -------
+    list of str
+    """
     return [float_literal(v) for v in values]
 
 
 def bit_pattern(value: float) -> str:
-    """The float32 bit pattern of ``value`` in hex without a suffix, e.g. ``0x3f800000``
-    (the templates append ``u`` where they define a macro from it)."""
+    """The float32 bit pattern of ``value`` in hex without a suffix, e.g. ``0x3f800000``.
+
+    The templates append ``u`` where they define a macro from it.
+
+    Parameters
+    ----------
+    value : float
+
+    Returns
+    -------
+    str
+    """
     return f32_hex(value)
 
 
 def bits_literal(value: float) -> str:
-    """The float32 bit pattern of ``value`` as an unsigned C literal, e.g. ``0x3f800000u``."""
+    """The float32 bit pattern of ``value`` as an unsigned C literal, e.g. ``0x3f800000u``.
+
+    Parameters
+    ----------
+    value : float
+
+    Returns
+    -------
+    str
+    """
     return bit_pattern(value) + "u"
 
 
 def order_key_literal(value: float) -> str:
-    """``NAME_key(value)`` of the C as an ``int32_t`` literal: the signed integer with the float's order."""
+    """``NAME_key(value)`` of the C as an ``int32_t`` literal: the signed integer with the float's order.
+
+    Parameters
+    ----------
+    value : float
+
+    Returns
+    -------
+    str
+    """
     return str(f32_key(value))
 
 
 def symbol(name: str, key: str) -> str:
-    """The C symbol ``NAME_key`` of controller ``name`` (e.g. ``hinf_trim``)."""
+    """The C symbol ``name_key`` of controller ``name`` (e.g. ``hinf_trim``).
+
+    Parameters
+    ----------
+    name : str
+        The controller name.
+    key : str
+        The symbol's own part.
+
+    Returns
+    -------
+    str
+    """
     return f"{name}_{key}"
 
 
 def macro(name: str, key: str) -> str:
-    """The C macro ``NAME_KEY`` of controller ``name`` (e.g. ``HINF_NX``)."""
+    """The C macro ``NAME_KEY`` of controller ``name`` (e.g. ``HINF_NX``).
+
+    Parameters
+    ----------
+    name : str
+        The controller name (upper-cased here).
+    key : str
+        The macro's own part, already upper case.
+
+    Returns
+    -------
+    str
+    """
     return f"{name.upper()}_{key}"
 
 
 def element(array: str, index: int | str) -> str:
-    """``array[index]``."""
+    """``array[index]``.
+
+    Parameters
+    ----------
+    array : str
+        A C array expression.
+    index : int or str
+
+    Returns
+    -------
+    str
+    """
     return f"{array}[{index}]"
 
 
 def assign(target: str, value: str) -> str:
-    """The statement ``target = value;``."""
+    """The statement ``target = value;``.
+
+    Parameters
+    ----------
+    target, value : str
+        C expressions.
+
+    Returns
+    -------
+    str
+    """
     return f"{target} = {value};"
 
 
 def signed_sum(parts: Iterable[tuple[bool, str]]) -> str:
     """``a - b + c`` from ``(negative, magnitude text)`` pairs, left to right.
 
-    The first term carries a bare ``-``, later ones `` - `` or `` + ``; an empty
-    sequence gives ``""`` (the caller decides what an empty sum is).
+    Parameters
+    ----------
+    parts : iterable of (bool, str)
+        Each term's sign (True: negative) and its text without the sign.
+
+    Returns
+    -------
+    str
+        The first term carries a bare ``-``, later ones `` - `` or `` + ``; no
+        terms give ``""`` (the caller decides what an empty sum is).
     """
     out: list[str] = []
     for negative, text in parts:

@@ -16,7 +16,16 @@ class CoefficientError(BuildError, ValueError):
 
 
 def to_f32(value: float) -> float:
-    """Round a float64 to the nearest float32 (returned as a Python float)."""
+    """Round a float64 to the nearest float32 (returned as a Python float).
+
+    Parameters
+    ----------
+    value : float
+
+    Returns
+    -------
+    float
+    """
     return float(np.float32(value))
 
 
@@ -25,6 +34,20 @@ def c_literal(value: float) -> str:
 
     Nine significant digits always identify a float32 uniquely; the shortest
     representation that still round-trips is used when it is shorter.
+
+    Parameters
+    ----------
+    value : float
+
+    Returns
+    -------
+    str
+        E.g. ``"0.5f"``, ``"-2.5e-5f"``, ``"-0.0f"``.
+
+    Raises
+    ------
+    CoefficientError
+        When ``value`` is not finite once rounded to float32.
     """
     f = np.float32(value)
     if not np.isfinite(f):
@@ -47,22 +70,62 @@ def c_literal(value: float) -> str:
 
 
 def f32_bits(value: float) -> int:
+    """The IEEE-754 bit pattern of ``value`` rounded to float32.
+
+    Parameters
+    ----------
+    value : float
+
+    Returns
+    -------
+    int
+        Unsigned, 0 .. 2**32 - 1.
+    """
     return struct.unpack("<I", struct.pack("<f", np.float32(value)))[0]
 
 
 def f32_key(value: float) -> int:
-    """Signed integer with the same order as the float32 value (``NAME_key`` in the C)."""
+    """Signed integer with the same order as the float32 value (``NAME_key`` in the C).
+
+    Parameters
+    ----------
+    value : float
+
+    Returns
+    -------
+    int
+        ``-0.0`` and ``+0.0`` both give 0; a NaN lies beyond the infinities.
+    """
     b = f32_bits(value)
     return -(b & 0x7FFFFFFF) if b & 0x80000000 else b
 
 
 def f32_hex(value: float) -> str:
-    """IEEE-754 bit pattern of ``value`` as float32, e.g. ``0x3f800000``."""
+    """IEEE-754 bit pattern of ``value`` as float32, e.g. ``0x3f800000``.
+
+    Parameters
+    ----------
+    value : float
+
+    Returns
+    -------
+    str
+    """
     return f"0x{f32_bits(value):08x}"
 
 
 def parse_c_literal(text: str) -> np.float32:
-    """Parse a C float literal (``1.5f``, ``-2e-05f``) the way a C compiler rounds it:
-    decimal -> nearest float64 -> nearest float32 agrees with direct rounding for
-    9-digit literals (checked by the round-trip assertion in :func:`c_literal`)."""
+    """Parse a C float literal (``1.5f``, ``-2e-05f``) the way a C compiler rounds it.
+
+    Decimal -> nearest float64 -> nearest float32 agrees with direct rounding
+    for 9-digit literals (checked by the round-trip assertion in :func:`c_literal`).
+
+    Parameters
+    ----------
+    text : str
+
+    Returns
+    -------
+    numpy.float32
+    """
     return np.float32(float(text.rstrip("fF")))

@@ -344,6 +344,14 @@ def manifest_from_dict(data: Any, where: str = "manifest") -> Manifest:
 def read_manifest(path: str | Path) -> Manifest:
     """Read and check the manifest ``NAME.json`` that ``pygen build`` wrote.
 
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    Manifest
+
     Raises
     ------
     BuildError

@@ -97,12 +97,32 @@ def templates_root() -> Path:
 
 
 def realisation_of(spec: ControllerSpec) -> Realisation:
-    """The realisation ``spec.realisation`` of the controller of ``spec``."""
+    """The realisation ``spec.realisation`` of the controller of ``spec``.
+
+    Parameters
+    ----------
+    spec : ControllerSpec
+
+    Returns
+    -------
+    Realisation
+    """
     return realise(spec.A, spec.B, spec.C, spec.D, spec.trim, spec.realisation)
 
 
 def safety_of(spec: ControllerSpec, r: Realisation) -> Safety:
     """Limits, anti-windup and state bound; refuses an unstable A unless ``spec.allow_unstable``.
+
+    Parameters
+    ----------
+    spec : ControllerSpec
+        Limits, limit settings and dt.
+    r : Realisation
+        The realisation the step executes.
+
+    Returns
+    -------
+    Safety
 
     Raises
     ------

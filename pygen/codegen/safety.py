@@ -74,6 +74,38 @@ _MODAL_COND_LIMIT = 1e10
 
 @dataclass(frozen=True)
 class Safety:
+    """The safety data of one realisation, in its coordinates (float64).
+
+    Attributes
+    ----------
+    u_min, u_max : ndarray
+        Absolute output limits (trim included), always finite.
+    u_safe : ndarray
+        The output after a fault: the trim, clamped to the limits.
+    saturation : bool
+        The limits are the vehicle's or the user's (False: derived from the coefficients).
+    anti_windup : str
+        ``"conditional"`` or ``"none"``.
+    Q : ndarray
+        nx x nx projection onto the integrator-like modes (zeros without anti-windup).
+    freeze : tuple of int
+        States frozen exactly while saturated (when Q is a 0/1 diagonal, as in modal form).
+    P : ndarray
+        nx x nu pseudo-inverse of C (bumpless transfer).
+    x_bound : ndarray
+        Per-state bound; beyond it the step resets the state.
+    max_error : float
+        Largest accepted ``|e|``.
+    fault_after : int
+        Rejected inputs in a row before ``FAULT``.
+    limits_source : str
+        ``"user"``, ``"vehicle"`` or ``"reach"`` (derived from the coefficients).
+    spectral_radius : float
+        Of the executed float32 state matrix (or the float64 one, if larger).
+    unstable : bool
+        Spectral radius ``>= 1 - MARGINAL_TOLERANCE``, accepted with ``allow_unstable``.
+    """
+
     u_min: np.ndarray  # absolute output limits (trim included), always finite
     u_max: np.ndarray
     u_safe: np.ndarray  # output after a fault: the trim, clamped to the limits
@@ -120,7 +152,17 @@ def _float32(m: np.ndarray) -> np.ndarray:
 
 
 def spectral_radius(A: np.ndarray) -> float:
-    """Largest eigenvalue magnitude of ``A`` (float64)."""
+    """Largest eigenvalue magnitude of ``A`` (float64).
+
+    Parameters
+    ----------
+    A : ndarray
+        Square.
+
+    Returns
+    -------
+    float
+    """
     return float(np.abs(np.linalg.eigvals(np.asarray(A, float))).max())
 
 
@@ -136,6 +178,17 @@ def reach(r: Realisation, max_error: float) -> Reach:
     it is the tightest per-mode bound; ``|x_j| <= sum_i |V_ji| M_i``. A defective
     A (eigenvectors nearly dependent, e.g. a Jordan block of repeated poles) has
     no such basis; it gets :func:`_doubling_reach`, which holds without freezing.
+
+    Parameters
+    ----------
+    r : Realisation
+        Its tables are rounded to float32 first, as the C holds them.
+    max_error : float
+        The input guard's bound on every ``|e[k]|``.
+
+    Returns
+    -------
+    Reach
     """
     e_max = float(np.float32(max_error))  # the C accepts |e| up to the float32 bound
     F, B = _float32(r.F), _float32(r.B)
@@ -185,7 +238,26 @@ def _doubling_reach(A: np.ndarray, B: np.ndarray, e_max: float) -> np.ndarray:
 
 
 def derived_limits(r: Realisation, rch: Reach, factor: float) -> tuple[np.ndarray, np.ndarray]:
-    """Output bounds from the coefficients: ``trim -+ factor * reach`` (never met by a valid input)."""
+    """Output bounds from the coefficients: ``trim -+ factor * reach`` (never met by a valid input).
+
+    Parameters
+    ----------
+    r : Realisation
+    rch : Reach
+        From :func:`reach`.
+    factor : float
+        ``limits.state_bound_factor``.
+
+    Returns
+    -------
+    u_min, u_max : ndarray
+
+    Raises
+    ------
+    DesignError
+        For an unstable or marginal controller (no finite reach), or bounds
+        too close to the float32 range.
+    """
     if not np.all(np.isfinite(rch.output)):
         raise DesignError(
             "controller: unstable or marginal and no u_min/u_max given, so its output has no bound to derive; "
@@ -205,7 +277,7 @@ def derived_limits(r: Realisation, rch: Reach, factor: float) -> tuple[np.ndarra
 def _sum_bounds(r: Realisation, Q: np.ndarray, P: np.ndarray, xb: np.ndarray, e_max: float,
                 u_abs: np.ndarray) -> np.ndarray:
     """Largest magnitude any sum of the step or the set-output can take with ``|x| <= xb``."""
-    F, B, C, D = (_float32(getattr(r, k)) for k in "FBCD")
+    F, B, C, D = (_float32(m) for m in (r.F, r.B, r.C, r.D))
     Q32, P32, trim = _float32(Q), _float32(P), np.abs(_float32(r.trim))
     xb = np.asarray(xb, float)
     outputs = np.abs(C) @ xb + np.abs(D).sum(axis=1) * e_max + trim
@@ -268,10 +340,35 @@ def safety_for(r: Realisation, lim: LimitsSpec, u_min: np.ndarray | None, u_max:
 
     Without ``u_min``/``u_max`` the output bounds are derived from the
     coefficients (:func:`derived_limits`) and there is no anti-windup: a valid
-    input never reaches them. ``radius`` is the float64 design's spectral
-    radius; the larger of it and the executed float32 matrix's decides
-    whether the controller is marginal or unstable, which is refused unless
-    ``allow_unstable``.
+    input never reaches them.
+
+    Parameters
+    ----------
+    r : Realisation
+    lim : LimitsSpec
+        Anti-windup, input guard, fault count and state-bound factor.
+    u_min, u_max : ndarray or None
+        Absolute output limits, or None for both.
+    dt : float
+        Sample time [s] (sets which modes count as integrators).
+    source : str
+        Where the limits come from (``"user"`` or ``"vehicle"``).
+    allow_unstable : bool
+        Accept a marginal or unstable controller.
+    radius : float
+        The float64 design's spectral radius; the larger of it and the
+        executed float32 matrix's decides whether the controller is marginal
+        or unstable.
+
+    Returns
+    -------
+    Safety
+
+    Raises
+    ------
+    DesignError
+        An unstable or marginal controller without ``allow_unstable``, or
+        anti-windup that cannot freeze the integrator-like modes exactly.
     """
     n = r.F.shape[0]
     rch = reach(r, lim.max_error)
@@ -315,7 +412,19 @@ def safety_for(r: Realisation, lim: LimitsSpec, u_min: np.ndarray | None, u_max:
 
 
 def safety_program(r: Realisation, s: Safety, keep_zeros: bool) -> SafetyProgram:
-    """The ordered sums of the safety code, zero terms dropped unless ``keep_zeros``."""
+    """The ordered sums of the safety code, zero terms dropped unless ``keep_zeros``.
+
+    Parameters
+    ----------
+    r : Realisation
+    s : Safety
+    keep_zeros : bool
+        Keep zero coefficients (table-loop code multiplies every entry).
+
+    Returns
+    -------
+    SafetyProgram
+    """
     n, nu = s.P.shape
     ne = r.B.shape[1]
 
