@@ -75,8 +75,8 @@ def c_ns_per_step(gen, steps: int, repeats: int) -> dict[str, float]:
 
 def python_step_times(gen, design, n: int, repeats: int) -> dict[str, float]:
     """Seconds per step called from Python: cffi single call, cffi batch, numpy f32, float64."""
-    dims = gen.manifest["dims"]
-    host = build_host_module(gen.files, "hinf", dims["nx"], dims["ne"], dims["nu"])
+    dims = gen.manifest.dims
+    host = build_host_module(gen.files, "hinf", dims.nx, dims.ne, dims.nu)
     ffi, lib = host.ffi, host.lib
     rng = np.random.default_rng(0)
     e = rng.uniform(-5, 5, size=(n, 3)).astype(np.float32)
@@ -215,7 +215,7 @@ def main(argv: list[str] | None = None) -> int:
     for kind, gen in codes.items():
         r = c_ns_per_step(gen, args.steps, args.repeats)
         c_times[kind] = r["ns_per_step_min"]
-        print(f"  {kind:<6} {gen.manifest['multiply_adds']:4d} MACs  {r['ns_per_step_min']:7.2f} ns/step "
+        print(f"  {kind:<6} {gen.manifest.multiply_adds:4d} MACs  {r['ns_per_step_min']:7.2f} ns/step "
               f"(median {r['ns_per_step_median']:.2f}; harness loop alone {r['loop_ns_per_step_min']:.2f})")
 
     print("\n2. calls from Python (default realisation 'modal')")

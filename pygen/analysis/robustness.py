@@ -47,6 +47,7 @@ import numpy as np
 from host_sim.plant_fast import nonlinear_plant
 from host_sim.scenarios import get_scenario
 from host_sim.simulate import CController, SimulationError, simulate
+from pygen.codegen.manifest import Manifest
 from pygen.core.errors import ConfigError
 from pygen.core.linearise import hover_linearisation, reduce_to_velocity_model
 from pygen.core.model import PlantParams
@@ -182,7 +183,7 @@ def evaluate_run(sample: McSample, result: Any, max_abs_z: float) -> McOutcome:
 _WORKER: dict[str, Any] = {}
 
 
-def _init_worker(cases: dict[str, tuple[dict[str, str], dict[str, Any], SS, float]],
+def _init_worker(cases: dict[str, tuple[dict[str, str], Manifest, SS, float]],
                  nominal: PlantParams, scenario: Any) -> None:
 
     _WORKER.clear()
