@@ -32,7 +32,7 @@ __all__ = [
     "step_statements",
 ]
 
-ZERO = c_literal(0.0)
+_ZERO = c_literal(0.0)
 
 
 def float_literal(value: float) -> str:
@@ -240,7 +240,7 @@ def _state_statements(prog: StepProgram, tables: Mapping[str, np.ndarray]) -> li
         if prog.incremental:
             rhs = f"{element('x', a.index)} + ({expr})" if expr else element("x", a.index)
         else:
-            rhs = expr or ZERO
+            rhs = expr or _ZERO
         lines.append(assign(element("xn", a.index), rhs))
     return lines
 
@@ -265,7 +265,7 @@ def _set_output_statements(prog: StepProgram, tables: Mapping[str, np.ndarray], 
         expr = sum_expr(a.terms, tables, {"e": "e0"})
         base = f"{element('ut', a.index)} - {element(trim, a.index)}"
         feedthrough.append(assign(element("d", a.index), f"({base}) - ({expr})" if expr else base))
-    set_state = [assign(element("xs", a.index), sum_expr(a.terms, tables) or ZERO) for a in sprog.set_state]
+    set_state = [assign(element("xs", a.index), sum_expr(a.terms, tables) or _ZERO) for a in sprog.set_state]
     if not any(a.terms for a in sprog.set_state):
         set_state.append("(void)d;  /* pinv(C) = 0: no state depends on the target */")
     return feedthrough, set_state
