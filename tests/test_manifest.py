@@ -13,7 +13,8 @@ from pygen.codegen.manifest import (
 )
 from pygen.codegen.realise import REALISATIONS
 from pygen.codegen.render import STYLES, generate
-from pygen.core.errors import BuildError
+from pygen.core.errors import BuildError, ConfigError
+from pygen.core.jsonfile import read_json_object
 from test_codegen import tiny_spec
 
 
@@ -155,3 +156,18 @@ def test_the_build_writes_the_manifest_it_returns_and_reads_back(tmp_path, capsy
     assert read.realised == code.manifest.realised and read.safety == code.manifest.safety
     written = "".join((tmp_path / "o" / n).read_text() for n in sorted(("tiny.h", "tiny.c", "tiny.cdef.h")))
     assert read.source_sha256 == hashlib.sha256(written.encode()).hexdigest()
+
+
+def test_the_core_json_reader_raises_the_callers_error(tmp_path):
+    """pygen.core.jsonfile.read_json_object: one reader, each caller's error family."""
+    path = tmp_path / "x.json"
+    path.write_text('{"a": [1, 2, 3]}')
+    assert read_json_object(path, 100, "thing", "100 B") == {"a": [1, 2, 3]}
+    with pytest.raises(ConfigError, match=r"larger than 10 B; not a thing$"):
+        read_json_object(path, 10, "thing", "10 B")
+    with pytest.raises(BuildError, match=r"larger than 10 B; not a thing$") as err:
+        read_json_object(path, 10, "thing", "10 B", BuildError)
+    assert not isinstance(err.value, ConfigError)
+    path.write_text("[" * 100_000 + "]" * 100_000)
+    with pytest.raises(BuildError, match="nested too deeply"):
+        read_json_object(path, 1 << 20, "thing", "1 MB", BuildError)
