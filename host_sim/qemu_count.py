@@ -1,12 +1,12 @@
 """Second opinion on the PIL instruction counts: the same controller object under QEMU.
 
-The controller object is linked with a small harness that steps it over inputs
-compiled into the image, calling a ``pil_mark`` function before every step:
+The controller object is linked with a small harness (``qemu_harness.c``) that steps it
+over inputs compiled into the image, calling a ``pil_mark`` function before every step:
 
 ``lpc2148``
     newlib/rdimon user-mode program, ``qemu-arm -cpu ti925t`` (ARMv4T).
 ``cortex-m3`` / ``cortex-m4f``
-    bare-metal image with its own vector table on the ``mps2-an385`` /
+    bare-metal image with its own vector table (``qemu_bare.ld``) on the ``mps2-an385`` /
     ``mps2-an386`` machine of ``qemu-system-arm``, semihosting for output.
 
 QEMU runs one instruction per translation block (``-singlestep``, or
@@ -18,7 +18,6 @@ outputs are printed too, so the two emulators are also compared bit for bit.
 """
 from __future__ import annotations
 
-import os
 import re
 import shutil
 import subprocess
@@ -29,7 +28,9 @@ import numpy as np
 
 from host_sim.pil import PilError, read_elf
 from pygen.core.errors import BuildError
-from pygen.toolchain.firmware import cross_compiler, load_target
+from pygen.toolchain.compile import compile_object
+from pygen.toolchain.link import link_image
+from pygen.toolchain.targets import BARE_LIBS, HOSTED_LDFLAGS, SEMIHOSTED_BARE_LDFLAGS, load_target
 
 
 __all__ = ["QemuCounts", "QEMU_MACHINES", "qemu_available", "qemu_instruction_counts"]
@@ -40,150 +41,30 @@ QEMU_MACHINES = {
     "cortex-m3": ("qemu-system-arm", ["-M", "mps2-an385"]),
     "cortex-m4f": ("qemu-system-arm", ["-M", "mps2-an386"]),
 }
-
-_HARNESS_HEAD = """\
-/* QEMU instruction-count harness (host_sim.qemu_count). */
-#include <stdint.h>
-#include "{name}.h"
-
-#define PIL_N {n}
-static const uint32_t pil_e[PIL_N * {NAME}_NE] = {{
-{e_words}
-}};
-static uint32_t pil_u[PIL_N * {NAME}_NU];
-static int32_t pil_status[PIL_N];
-static {name}_state_t pil_state;
-
-void __attribute__((noinline)) pil_mark(int32_t k);
-void __attribute__((noinline)) pil_mark(int32_t k)
-{{
-    __asm__ volatile("" : : "r"(k) : "memory");
-}}
-
-static void pil_run_all(void)
-{{
-    int32_t k, i;
-    union {{ uint32_t w; float f; }} c;
-    float e[{NAME}_NE], u[{NAME}_NU];
-    {name}_init(&pil_state);
-    for (k = 0; k < PIL_N; ++k) {{
-        for (i = 0; i < {NAME}_NE; ++i) {{
-            c.w = pil_e[k * {NAME}_NE + i];
-            e[i] = c.f;
-        }}
-        pil_mark(k);
-        pil_status[k] = (int32_t){name}_step(&pil_state, e, u);
-        for (i = 0; i < {NAME}_NU; ++i) {{
-            c.f = u[i];
-            pil_u[k * {NAME}_NU + i] = c.w;
-        }}
-    }}
-    pil_mark(-1);
-}}
-
-static void pil_hex(char *out, uint32_t w)
-{{
-    int i;
-    for (i = 0; i < 8; ++i) {{
-        out[i] = "0123456789abcdef"[(w >> (28 - 4 * i)) & 0xFu];
-    }}
-}}
-"""
-
-_MAIN_HOSTED = """
-#include <stdio.h>
-int main(void)
-{
-    int32_t k, i;
-    char line[9];
-    pil_run_all();
-    line[8] = 0;
-    for (k = 0; k < PIL_N; ++k) {
-        printf("S %ld\\n", (long)pil_status[k]);
-        for (i = 0; i < @NU@; ++i) {
-            pil_hex(line, pil_u[k * @NU@ + i]);
-            printf("U %s\\n", line);
-        }
-    }
-    return 0;
-}
-"""
-
-_MAIN_BARE = """
-static uint32_t pil_semihost(uint32_t op, const void *arg)
-{
-    register uint32_t r0 __asm__("r0") = op;
-    register const void *r1 __asm__("r1") = arg;
-    __asm__ volatile("bkpt 0xab" : "+r"(r0) : "r"(r1) : "memory");
-    return r0;
-}
-
-static void pil_puts(const char *s)
-{
-    pil_semihost(0x04u, s); /* SYS_WRITE0 */
-}
-
-int main(void);
-int main(void)
-{
-    int32_t k, i;
-    char line[12];
-    static const uint32_t exit_block[2] = { 0x20026u, 0u }; /* ADP_Stopped_ApplicationExit */
-    pil_run_all();
-    for (k = 0; k < PIL_N; ++k) {
-        line[0] = 'S'; line[1] = ' ';
-        pil_hex(line + 2, (uint32_t)pil_status[k]);
-        line[10] = '\\n'; line[11] = 0;
-        pil_puts(line);
-        for (i = 0; i < @NU@; ++i) {
-            line[0] = 'U';
-            pil_hex(line + 2, pil_u[k * @NU@ + i]);
-            pil_puts(line);
-        }
-    }
-    pil_semihost(0x18u, (const void *)exit_block[0]); /* SYS_EXIT */
-    for (;;) {
-    }
-}
-
-extern uint32_t _sbss, _ebss, _estack;
-void pil_reset(void);
-void pil_reset(void)
-{
-    uint32_t *p;
-    for (p = &_sbss; p < &_ebss; ++p) {
-        *p = 0u;
-    }
-#if defined(__ARM_FP)
-    *(volatile uint32_t *)0xE000ED88u |= 0xFu << 20; /* CPACR: CP10, CP11 full access */
-    __asm__ volatile("dsb\\n\\tisb" : : : "memory");
-#endif
-    (void)main();
-}
-
-__attribute__((section(".vectors"), used)) static const void *const pil_vectors[2] = {
-    &_estack, (const void *)pil_reset,
-};
-"""
-
-_BARE_LD = """\
-MEMORY { CODE (rx) : ORIGIN = 0x00000000, LENGTH = 4M  RAM (rwx) : ORIGIN = 0x20000000, LENGTH = 256K }
-SECTIONS {
-    .text : { KEEP(*(.vectors)) *(.text*) *(.rodata*) . = ALIGN(4); } > CODE
-    .bss (NOLOAD) : { _sbss = .; *(.bss*) *(COMMON) *(.data*) . = ALIGN(4); _ebss = .; } > RAM
-    /DISCARD/ : { *(.ARM.exidx*) *(.ARM.extab*) }
-    _estack = ORIGIN(RAM) + LENGTH(RAM);
-}
-"""
+_HERE = Path(__file__).resolve().parent
 
 
 @dataclass(frozen=True)
 class QemuCounts:
-    """Per-step instruction counts and outputs of ``NAME_step`` under QEMU."""
+    """Per-step instruction counts and outputs of ``NAME_step`` under QEMU.
+
+    Attributes
+    ----------
+    target : str
+        Target name.
+    instructions : numpy.ndarray
+        Instructions of each step, (n,) int64.
+    outputs : numpy.ndarray
+        The step's outputs, (n, NU) float32.
+    status : numpy.ndarray
+        The step's statuses, (n,) int32.
+    command : str
+        The QEMU command line (program name without its folder).
+    """
 
     target: str
     instructions: np.ndarray
-    outputs: np.ndarray  # float32 (n, NU)
+    outputs: np.ndarray
     status: np.ndarray
     command: str
 
@@ -200,6 +81,68 @@ def _singlestep_flags(program: str) -> list[str]:
 def qemu_available(target: str) -> bool:
     """Whether the QEMU program for ``target`` is on PATH."""
     return shutil.which(QEMU_MACHINES[target][0]) is not None
+
+
+def _build_harness(target: str, controller_object: Path, include_dir: Path, name: str, e32: np.ndarray,
+                   out_dir: Path) -> Path:
+    """Compile ``qemu_harness.c`` with the inputs and link it with the controller object."""
+    spec = load_target(target)
+    hosted = target == "lpc2148"
+    rows = ",\n".join("    " + ", ".join(f"0x{w:08x}u" for w in row) for row in e32.view(np.uint32))
+    (out_dir / "qemu_inputs.h").write_text(
+        "/* Inputs of the QEMU harness (host_sim.qemu_count): float32 bit patterns, one row per step. */\n"
+        f"#define PIL_N {len(e32)}\nstatic const uint32_t pil_e[PIL_N * PIL_NE] = {{\n{rows}\n}};\n",
+        encoding="utf-8")
+    upper = name.upper()
+    defines: dict[str, str | None] = {
+        "PIL_HEADER": f'"{name}.h"', "PIL_STATE_T": f"{name}_state_t", "PIL_INIT": f"{name}_init",
+        "PIL_STEP": f"{name}_step", "PIL_NE": f"{upper}_NE", "PIL_NU": f"{upper}_NU",
+    }
+    if hosted:
+        defines["PIL_HOSTED"] = None
+    harness = compile_object(spec, _HERE / "qemu_harness.c", out_dir / "obj", [Path(include_dir), out_dir], defines)
+    options = list(HOSTED_LDFLAGS) if hosted else [*SEMIHOSTED_BARE_LDFLAGS, "-T", str(_HERE / "qemu_bare.ld")]
+    return link_image(spec, out_dir / f"{name}_{target}_qemu.elf", [harness, Path(controller_object)],
+                      options=options, libs=() if hosted else BARE_LIBS)
+
+
+def _outputs(text: str, hosted: bool, n: int, target: str) -> tuple[list[int], list[int], int]:
+    """Statuses and output words the harness printed (semihosting writes to stderr)."""
+    status, outs = [], []
+    for line in text.splitlines():
+        if line.startswith("S "):
+            v = int(line[2:], 16) if not hosted else int(line[2:])
+            status.append(v - (1 << 32) if v >= 1 << 31 else v)
+        elif line.startswith("U "):
+            outs.append(int(line[2:], 16))
+    nu = len(outs) // max(1, len(status))
+    if len(status) != n or len(outs) != n * nu:
+        raise PilError(f"{target}: QEMU harness printed {len(status)} of {n} steps")
+    return status, outs, nu
+
+
+def _trace_counts(elf: Path, log: Path) -> list[int]:
+    """Instructions between consecutive ``pil_mark`` entries, outside the harness's own functions."""
+    image = read_elf(elf)
+    own = ("pil_mark", "pil_run_all", "main", "pil_hex", "pil_semihost", "pil_puts", "pil_reset")
+    ranges = [(v & ~1, (v & ~1) + size) for k, (v, size) in image.symbols.items() if k in own and size]
+    mark = image.symbols["pil_mark"][0] & ~1
+    counts: list[int] = []
+    current = None
+    pc_re = re.compile(r"\[[0-9a-f]+/([0-9a-f]+)/")
+    with log.open() as fh:
+        for line in fh:
+            m = pc_re.search(line)
+            if not m:
+                continue
+            pc = int(m.group(1), 16)
+            if pc == mark:
+                if current is not None:
+                    counts.append(current)
+                current = 0
+            elif current is not None and not any(lo <= pc < hi for lo, hi in ranges):
+                current += 1
+    return counts
 
 
 def qemu_instruction_counts(
@@ -225,35 +168,23 @@ def qemu_instruction_counts(
     Returns
     -------
     QemuCounts
-    """
 
+    Raises
+    ------
+    BuildError
+        If QEMU or the cross toolchain is missing, or the harness does not build.
+    PilError
+        If QEMU fails or its output or trace does not hold every step.
+    """
     program, machine = QEMU_MACHINES[target]
     if shutil.which(program) is None:
         raise BuildError(f"{program} not found on PATH; install qemu-user / qemu-system-arm")
-    spec = load_target(target)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     e32 = np.ascontiguousarray(e, dtype=np.float32)
-    n, ne = e32.shape
-    words = ",\n".join("    " + ", ".join(f"0x{w:08x}u" for w in row) for row in e32.view(np.uint32))
+    n = len(e32)
     hosted = target == "lpc2148"
-    nu_text = f"{name.upper()}_NU"
-    source = _HARNESS_HEAD.format(name=name, NAME=name.upper(), n=n, e_words=words)
-    source += (_MAIN_HOSTED if hosted else _MAIN_BARE).replace("@NU@", nu_text)
-    harness = out_dir / "qemu_harness.c"
-    harness.write_text(source, encoding="utf-8")
-    elf = out_dir / f"{name}_{target}_qemu.elf"
-    cmd = [cross_compiler(), *spec.cpu_flags, "-std=c99", "-O2", "-ffp-contract=off", f"-I{include_dir}",
-           str(harness), str(controller_object), "--specs=nano.specs", "-o", str(elf)]
-    if hosted:
-        cmd += ["--specs=rdimon.specs"]
-    else:
-        ld = out_dir / "qemu_bare.ld"
-        ld.write_text(_BARE_LD, encoding="utf-8")
-        cmd += ["-nostartfiles", "-T", str(ld), "-Wl,--start-group", "-lgcc", "-lc_nano", "-Wl,--end-group"]
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=dict(os.environ, LC_ALL="C"))
-    if proc.returncode != 0:
-        raise PilError(f"{target}: building the QEMU harness failed: {proc.stderr.strip().splitlines()[-1:]}")
+    elf = _build_harness(target, controller_object, include_dir, name, e32, out_dir)
     log = out_dir / "qemu_exec.log"
     run = [program, *machine]
     if not hosted:
@@ -265,36 +196,8 @@ def qemu_instruction_counts(
     proc = subprocess.run(run, capture_output=True, text=True, timeout=300)
     if proc.returncode != 0:
         raise PilError(f"{target}: {' '.join(run[:3])} exited with status {proc.returncode}: {proc.stderr.strip()[:200]}")
-    status, outs = [], []
-    for line in (proc.stdout + "\n" + proc.stderr).splitlines():  # semihosting writes to stderr
-        if line.startswith("S "):
-            v = int(line[2:], 16) if not hosted else int(line[2:])
-            status.append(v - (1 << 32) if v >= 1 << 31 else v)
-        elif line.startswith("U "):
-            outs.append(int(line[2:], 16))
-    nu = len(outs) // max(1, len(status))
-    if len(status) != n or len(outs) != n * nu:
-        raise PilError(f"{target}: QEMU harness printed {len(status)} of {n} steps")
-
-    image = read_elf(elf)
-    own = ("pil_mark", "pil_run_all", "main", "pil_hex", "pil_semihost", "pil_puts", "pil_reset")
-    ranges = [(v & ~1, (v & ~1) + size) for k, (v, size) in image.symbols.items() if k in own and size]
-    mark = image.symbols["pil_mark"][0] & ~1
-    counts: list[int] = []
-    current = None
-    pc_re = re.compile(r"\[[0-9a-f]+/([0-9a-f]+)/")
-    with log.open() as fh:
-        for line in fh:
-            m = pc_re.search(line)
-            if not m:
-                continue
-            pc = int(m.group(1), 16)
-            if pc == mark:
-                if current is not None:
-                    counts.append(current)
-                current = 0
-            elif current is not None and not any(lo <= pc < hi for lo, hi in ranges):
-                current += 1
+    status, outs, nu = _outputs(proc.stdout + "\n" + proc.stderr, hosted, n, target)
+    counts = _trace_counts(elf, log)
     if len(counts) != n:
         raise PilError(f"{target}: found {len(counts)} steps in the QEMU trace, expected {n}")
     outputs = np.array(outs, dtype=np.uint32).view(np.float32).reshape(n, nu)

@@ -18,6 +18,7 @@ from host_sim.fil.images import SlowStep
 from host_sim.fil.protocol import FrameParser, crc16, setpoint_frame
 from host_sim.fil.run import run_fil
 from pygen.toolchain import firmware as fw
+from pygen.toolchain.targets import STRICT_WARNINGS
 from pygen.cli.main import main
 from pygen.codegen.render import generate, spec_from_design
 from pygen.core.config import config_from_dict
@@ -227,7 +228,7 @@ def test_board_link_c_parses_holds_and_bounds_its_wait(tmp_path):
     cc = shutil.which("cc") or shutil.which("gcc")
     assert cc is not None, "no host C compiler"
     common = fw.firmware_root() / "common"
-    strict = json.loads((common / "build.json").read_text())["c_std_and_warnings"]
+    strict = STRICT_WARNINGS
     (tmp_path / "driver.c").write_text(LINK_DRIVER_C)
     exe = tmp_path / "link"
     subprocess.run([cc, *strict, "-Wno-unused-parameter", "-O1", f"-I{common}", str(tmp_path / "driver.c"),

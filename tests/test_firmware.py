@@ -19,9 +19,10 @@ import pytest
 
 from pygen.core.errors import BuildError, ConfigError
 from pygen.toolchain import firmware as fw
+from pygen.toolchain.targets import STRICT_WARNINGS
 
 FIXTURE = Path(__file__).resolve().parent / "fixtures" / "dummy_ctrl"
-TICK_HZ = 100.0  # dummy controller: HINF_DT = 0.01f
+DT = 0.01  # dummy controller: HINF_DT = 0.01f
 
 have_gcc = shutil.which("arm-none-eabi-gcc") is not None
 # scripts/setup installs the cross toolchain; a missing compiler fails the tests that need it
@@ -68,7 +69,7 @@ def _words(path: Path, offset: int, count: int) -> tuple[int, ...]:
 def builds(tmp_path_factory) -> dict[str, fw.FirmwareImage]:
     assert have_gcc, "arm-none-eabi-gcc missing: run scripts/setup"
     out = tmp_path_factory.mktemp("fw-a")
-    return {t: fw.build_firmware(t, FIXTURE, "hinf", out / t, TICK_HZ) for t in fw.TARGETS}
+    return {t: fw.build_firmware(t, FIXTURE, "hinf", out / t, DT) for t in fw.TARGETS}
 
 
 @pytest.fixture(scope="session")
@@ -80,7 +81,7 @@ def rebuilds(tmp_path_factory) -> dict[str, fw.FirmwareImage]:
     ctrl = base / "elsewhere" / "ctrl"
     shutil.copytree(FIXTURE, ctrl)
     return {
-        t: fw.build_firmware(t, ctrl, "hinf", base / "deeper" / "out" / t, TICK_HZ)
+        t: fw.build_firmware(t, ctrl, "hinf", base / "deeper" / "out" / t, DT)
         for t in fw.TARGETS
     }
 
@@ -136,7 +137,7 @@ def test_missing_compiler_env_override(monkeypatch, tmp_path):
     msg = str(exc.value)
     assert "\n" not in msg and "/nonexistent" in msg
     with pytest.raises(BuildError) as exc:
-        fw.build_firmware("lpc2148", FIXTURE, "hinf", tmp_path, TICK_HZ)
+        fw.build_firmware("lpc2148", FIXTURE, "hinf", tmp_path, DT)
     assert "\n" not in str(exc.value)
     assert not list(tmp_path.glob("**/*.o"))
 
@@ -368,7 +369,7 @@ def test_controller_compile_error_is_one_line(tmp_path):
     c = ctrl / "hinf.c"
     c.write_text(c.read_text().replace("return HINF_OK;", "return HINF_OK"))
     with pytest.raises(BuildError) as exc:
-        fw.build_firmware("lpc2148", ctrl, "hinf", tmp_path / "out", TICK_HZ)
+        fw.build_firmware("lpc2148", ctrl, "hinf", tmp_path / "out", DT)
     msg = str(exc.value)
     assert "\n" not in msg
     assert "lpc2148" in msg and "hinf.c" in msg and "error:" in msg
@@ -391,7 +392,7 @@ def _renamed_controller(dst: Path, name: str, dt: str | None = None) -> Path:
 @needs_gcc
 def test_other_controller_name(tmp_path):
     ctrl = _renamed_controller(tmp_path / "ctrl", "my_ctrl")
-    img = fw.build_firmware("cortex-m3", ctrl, "my_ctrl", tmp_path / "out", TICK_HZ)
+    img = fw.build_firmware("cortex-m3", ctrl, "my_ctrl", tmp_path / "out", DT)
     assert img.elf.name == "my_ctrl_cortex-m3.elf"
     assert img.controller_object.name == "my_ctrl.o"
     syms = _symbols(img.elf)
@@ -401,37 +402,49 @@ def test_other_controller_name(tmp_path):
 
 def test_invalid_name(tmp_path):
     with pytest.raises(ConfigError, match="C identifier"):
-        fw.build_firmware("lpc2148", FIXTURE, "9lives", tmp_path, TICK_HZ)
+        fw.build_firmware("lpc2148", FIXTURE, "9lives", tmp_path, DT)
 
 
 def test_missing_controller_files(tmp_path):
     with pytest.raises(BuildError, match="does not exist"):
-        fw.build_firmware("lpc2148", tmp_path, "hinf", tmp_path / "out", TICK_HZ)
+        fw.build_firmware("lpc2148", tmp_path, "hinf", tmp_path / "out", DT)
+
+
+@pytest.mark.parametrize("dt", [0.0, -0.01, float("nan"), float("inf"), "fast", None])
+def test_sample_time_must_be_positive_and_finite(tmp_path, dt):
+    with pytest.raises(ConfigError, match="sample time"):
+        fw.build_firmware("cortex-m4f", FIXTURE, "hinf", tmp_path, dt)
+    assert not list(tmp_path.glob("**/*.o"))
 
 
 @pytest.mark.parametrize(
-    "body, value",
-    [("0.01f", 0.01), ("(0.01f)", 0.01), ("((float)1e-2) /* s */", 0.01),
-     ("0.02F // s", 0.02), ("(1.0f / 100.0f)", None), ("HINF_OTHER", None)],
+    "target, dt, counts",
+    [("lpc2148", 0.01, 600_000), ("cortex-m3", 0.001, 100_000), ("cortex-m4f", 0.01, 1_680_000),
+     ("cortex-m4f", 0.002, 336_000), ("lpc2148", 1.0, 60_000_000)],
 )
-def test_header_dt_literal(tmp_path, body, value):
-    header = tmp_path / "hinf.h"
-    header.write_text(f"#define HINF_DTX 5\n#define HINF_DT {body}\n")
-    assert fw._header_dt(header, "HINF") == value
+def test_timer_counts_from_dt(target, dt, counts):
+    """Timer cycles per tick are the timer clock times dt (PCLK 60 MHz, CCLK 100 MHz, HCLK 168 MHz)."""
+    assert fw.timer_counts(fw.load_target(target), dt) == counts
 
 
-def test_tick_rate_must_match_dt(tmp_path):
-    with pytest.raises(ConfigError, match="HINF_DT"):
-        fw.build_firmware("cortex-m4f", FIXTURE, "hinf", tmp_path, 250.0)
+@pytest.mark.parametrize(
+    "target, dt, problem",
+    [("cortex-m4f", 1.0, "tick timer"),             # 168e6 counts: more than the 24-bit SysTick
+     ("lpc2148", 1e-8, "tick timer"),                # 0.6 counts: fewer than 2
+     ("cortex-m4f", 1.0 / 6.9e6, "within 0.01%")],   # 24.35 counts: 24 give 7.0 MHz, 1.4 % off
+)
+def test_timer_counts_out_of_reach(target, dt, problem):
+    with pytest.raises(ConfigError, match=problem):
+        fw.timer_counts(fw.load_target(target), dt)
 
 
 @needs_gcc
-def test_tick_rate_from_dt_and_timer_range(tmp_path):
+def test_slow_tick_builds_where_the_timer_reaches(tmp_path):
     # 1 Hz: 168e6 counts do not fit the 24-bit SysTick, but do fit Timer0.
     ctrl = _renamed_controller(tmp_path / "slow", "slow", dt="1.0f")
     with pytest.raises(ConfigError, match="tick timer"):
-        fw.build_firmware("cortex-m4f", ctrl, "slow", tmp_path / "m4", None)
-    img = fw.build_firmware("lpc2148", ctrl, "slow", tmp_path / "arm7", None)
+        fw.build_firmware("cortex-m4f", ctrl, "slow", tmp_path / "m4", 1.0)
+    img = fw.build_firmware("lpc2148", ctrl, "slow", tmp_path / "arm7", 1.0)
     main_dis = _tool("objdump", "-d", "--disassemble=main", img.elf)
     assert re.search(rf"\.word\s+0x{60_000_000:08x}", main_dis)
 
@@ -446,7 +459,7 @@ def test_board_hooks_can_be_overridden(tmp_path, builds):
         "{\n    last_force[0] = f[0];\n    last_force[1] = f[1];\n    last_force[2] = f[2];\n}\n"
     )
     img = fw.build_firmware(
-        "cortex-m4f", FIXTURE, "hinf", tmp_path / "out", TICK_HZ, extra_sources=[board]
+        "cortex-m4f", FIXTURE, "hinf", tmp_path / "out", DT, extra_sources=[board]
     )
     assert _symbols(img.elf)["board_write_force"][1] == "T"  # the strong one won
     assert _symbols(builds["cortex-m4f"].elf)["board_write_force"][1] == "W"  # default is weak
@@ -596,7 +609,7 @@ def test_main_loop_logic_on_host(tmp_path):
     (tmp_path / "spy.h").write_text(HOST_SPY_H)
     (tmp_path / "driver.c").write_text(HOST_DRIVER_C)
     common = fw.firmware_root() / "common"
-    strict = json.loads((common / "build.json").read_text())["c_std_and_warnings"]
+    strict = STRICT_WARNINGS
     exe = tmp_path / "loop"
     cmd = [
         cc, *strict, "-O1", f"-I{common}", f"-I{tmp_path}",

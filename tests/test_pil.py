@@ -163,7 +163,7 @@ def test_firmware_controller_object(default, random_run, tmp_path, target):
     from pygen.toolchain.firmware import build_firmware
 
     code, root, images = default
-    fw = build_firmware(target, root, NAME, tmp_path / "fw", tick_hz=1.0 / code.manifest["dt"])
+    fw = build_firmware(target, root, NAME, tmp_path / "fw", code.manifest["dt"])
     image = build_image(target, fw.controller_object, root, NAME, tmp_path / "pil")
     e, u_host, st_host, _ur, _sr = random_run
     u_pil, st_pil = PilRunner(image).run(e[:2000])
@@ -182,7 +182,7 @@ def test_block_counter_matches_per_instruction_evaluation(default, paper):
     from unicorn import UC_HOOK_CODE
     from unicorn import arm_const as a
 
-    from host_sim.pil import _uc_reg_ids
+    from host_sim.pil.counter import _uc_reg_ids
 
     image = default[2]["lpc2148"]
     rec, _u = paper

@@ -27,7 +27,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from pygen.core.errors import ConfigError
-from pygen.toolchain.firmware import FirmwareImage, TargetSpec, build_firmware, load_target
+from pygen.toolchain.firmware import FirmwareImage, build_firmware
+from pygen.toolchain.targets import BoardSpec, load_target
 
 __all__ = ["TRANSPORTS", "SlowStep", "FilImage", "fil_spec", "build_fil_image"]
 
@@ -58,7 +59,7 @@ class FilImage:
     differences: str
 
 
-def fil_spec(target: str, transport: str) -> tuple[TargetSpec, str]:
+def fil_spec(target: str, transport: str) -> tuple[BoardSpec, str]:
     """The target description of a FIL build and a one-line account of the changes."""
     if transport not in TRANSPORTS:
         raise ConfigError(f"unknown transport {transport!r}; choose one of {', '.join(TRANSPORTS)}")
@@ -118,7 +119,7 @@ def build_fil_image(target: str, controller_dir: Path, name: str, dt: float, out
         If the controller or main-loop object differs from the shipped one.
     """
     out_dir = Path(out_dir)
-    shipped = build_firmware(target, controller_dir, name, out_dir / "shipped", tick_hz=1.0 / dt)
+    shipped = build_firmware(target, controller_dir, name, out_dir / "shipped", dt)
     spec, differences = fil_spec(target, transport)
     extra: list[Path] = []
     if slow is not None:
@@ -132,8 +133,7 @@ def build_fil_image(target: str, controller_dir: Path, name: str, dt: float, out
             '#include "board_link.c"\n', encoding="utf-8")
         extra.append(wrapper)
         differences += f"; board_link.o -> board_link_slow.o (every {slow.every}th step {slow.ticks} ticks late)"
-    image = build_firmware(spec, controller_dir, name, out_dir / "fil", tick_hz=1.0 / dt,
-                           extra_sources=extra)
+    image = build_firmware(spec, controller_dir, name, out_dir / "fil", dt, extra_sources=extra)
     ours, theirs = _objects_by_role(image), _objects_by_role(shipped)
     same = tuple(sorted(k for k, p in ours.items() if k in theirs and p.read_bytes() == theirs[k].read_bytes()))
     for must in (f"controller/{name}.o", "common/main.o"):

@@ -26,78 +26,30 @@ host's speed, so both transports are deterministic here.
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import struct
-import sys
 import time
 from collections import deque
 from pathlib import Path
 from typing import Any
 
-from host_sim.cffi_build import compile_cached
 from host_sim.pil import read_elf
 from host_sim.fil.plant import HostLoop
 from host_sim.fil.protocol import BootFrame, ForceFrame, FrameParser
 from host_sim.fil.qemu import EmulatorRun, FilRunError
+from pygen.toolchain.cache import native_module
 
 __all__ = ["run_unicorn"]
 
-_CDEF = """
-typedef struct {
-    uint64_t insns;
-    uint64_t deadline;
-    uint64_t idle_lo, idle_hi;
-    uint64_t idle_skipped;
-    uint32_t irq_wait;
-    int32_t cpsr_reg;
-    void *reg_read;
-    void *emu_stop;
-} fil_clock_t;
-void fil_block_hook(void *uc, uint64_t address, uint32_t size, void *user_data);
-"""
-_SOURCE = "#include <stdint.h>\n" + _CDEF + r"""
-typedef int (*fil_reg_read_t)(void *uc, int regid, void *value);
-typedef int (*fil_stop_t)(void *uc);
-
-/* ARM state only (the LPC2148 image has no Thumb code): 4 bytes per instruction.
- * A stop requested here takes effect before the block runs, so a block is
- * counted only when it is about to run. */
-void fil_block_hook(void *uc, uint64_t address, uint32_t size, void *user_data)
-{
-    fil_clock_t *c = (fil_clock_t *)user_data;
-    if (!c->irq_wait && address >= c->idle_lo && address < c->idle_hi && c->insns < c->deadline) {
-        c->idle_skipped += c->deadline - c->insns;   /* idle poll: jump to the next event */
-        c->insns = c->deadline;
-    }
-    if (c->insns >= c->deadline) {
-        ((fil_stop_t)c->emu_stop)(uc);
-        return;
-    }
-    if (c->irq_wait) {
-        uint32_t cpsr = 0u;
-        ((fil_reg_read_t)c->reg_read)(uc, c->cpsr_reg, &cpsr);
-        if ((cpsr & 0x80u) == 0u) {
-            ((fil_stop_t)c->emu_stop)(uc);
-            return;
-        }
-    }
-    c->insns += size / 4u;
-}
-"""
-_MODULE: Any = None
 _NEVER = (1 << 63)
 _SCB, _TIMER0, _UART0, _PINSEL, _VIC = 0xE01FC000, 0xE0004000, 0xE000C000, 0xE002C000, 0xFFFFF000
 _STOP_ADDRESS = 0x3FFFFFF0  # never executed: emu_start's "until"
 _SEMIHOST_SWI = 0x123456
+_HERE = Path(__file__).resolve().parent
 
 
 def _clock_module():
-    """The cffi module with the native block clock (built once, cached like the host builds)."""
-    global _MODULE
-    if _MODULE is None:
-        key = hashlib.sha256((_SOURCE + sys.version).encode()).hexdigest()[:16]
-        _MODULE = compile_cached(f"_pygen_fil_clock_{key}", _CDEF, _SOURCE, files={})
-    return _MODULE
+    """The cffi module of ``fil_clock.c`` (built once, cached like the host builds)."""
+    return native_module("_pygen_fil_clock", _HERE / "fil_clock.h", _HERE / "fil_clock.c")
 
 
 class _Board:

@@ -46,6 +46,7 @@ from host_sim.timing import TIMING_MODELS
 from pygen.codegen.q31 import quantised_realisation
 from pygen.codegen.render import generate, spec_from_design
 from pygen.codegen.render_q31 import Q31_TARGETS
+from pygen.core.targets import FIRMWARE_TARGETS
 from pygen.core.config import config_from_dict
 from pygen.core.errors import ConfigError, PygenError, shown
 from pygen.core.output_dir import prepare_output_dir, write_output_dir
@@ -76,7 +77,7 @@ Q31_ROWS = (("step", "modal/q31"), ("step_q31", "modal/q31 int"))
 
 BASELINE = ("dense", "loops")
 CONFIGS = tuple((r, s) for r in ("dense", "delta", "modal") for s in ("loops", "straight"))
-MCU_TARGETS = ("lpc2148", "cortex-m3", "cortex-m4f")
+MCU_TARGETS = FIRMWARE_TARGETS
 # The paper scenario has 6,000 steps at 10 ms and 60,000 at 1 ms; --qemu picks that many of them.
 _MAX_QEMU_STEPS = 60_000
 

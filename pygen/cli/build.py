@@ -10,21 +10,20 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import os
-import shutil
-import subprocess
 import sys
 import time
 from pathlib import Path
 
 from pygen.codegen.realise import REALISATIONS
-from pygen.codegen.render import HOST_CFLAGS, STYLES, generate, spec_from_design, spec_from_json
+from pygen.codegen.render import STYLES, generate, spec_from_design, spec_from_json
 from pygen.codegen.render_q31 import Q31_TARGETS
 from pygen.core.config import ARITHMETICS, MCU_TARGETS, load_config
 from pygen.core.errors import BuildError, shown
 from pygen.core.names import name_problem
 from pygen.core.output_dir import prepare_output_dir, write_output_dir
 from pygen.design.pipeline import run_design
+from pygen.toolchain.compile import compile_host_object
+from pygen.toolchain.compiler import host_compiler
 from pygen.toolchain.firmware import build_firmware, cross_compiler, firmware_root
 
 __all__ = ["add_arguments", "run", "build"]
@@ -70,19 +69,10 @@ def _arithmetic(arg: str | None, default: str) -> str:
 
 
 def _host_compile(directory: Path, name: str) -> dict:
-    cc = os.environ.get("CC", "cc")
-    if shutil.which(cc) is None:
-        raise BuildError(f"host C compiler {cc!r} not found on PATH; install gcc")
     obj = directory / "host" / f"{name}.o"
     obj.parent.mkdir()
-    proc = subprocess.run(
-        [cc, *HOST_CFLAGS, "-c", f"{name}.c", "-o", str(obj.relative_to(directory))],
-        cwd=directory, capture_output=True, text=True,
-    )
-    if proc.returncode != 0:
-        first = next((l for l in proc.stderr.splitlines() if "error" in l), proc.stderr.strip())
-        raise BuildError(f"host: compiling {name}.c failed: {first}")
-    return {"object": f"host/{name}.o", "cflags": list(HOST_CFLAGS), "compiler": cc}
+    flags = compile_host_object(directory / f"{name}.c", obj)
+    return {"object": f"host/{name}.o", "cflags": flags, "compiler": host_compiler()}
 
 
 def _check_name(name: str, flag: str) -> None:
@@ -151,7 +141,7 @@ def build(args: argparse.Namespace) -> dict:
         if mcus:
 
             for target in mcus:
-                image = build_firmware(target, tmp, name, tmp / target, tick_hz=1.0 / spec.dt)
+                image = build_firmware(target, tmp, name, tmp / target, spec.dt)
                 manifest["targets"][target] = image.manifest_entry(tmp)
         (tmp / f"{name}.json").write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n", encoding="utf-8")
 

@@ -32,7 +32,6 @@ from pygen.core.resources import data_root
 from pygen.core.stages import numerical_stage
 
 __all__ = [
-    "HOST_CFLAGS",
     "STYLES",
     "STATUSES",
     "ControllerSpec",
@@ -51,14 +50,6 @@ __all__ = [
 ]
 
 STYLES = ("straight", "loops")
-# The generated C is clean under these on the host (pygen build's host target,
-# the cffi build and the benchmarks all use them); -ffp-contract=off keeps
-# a*b+c unfused, which bit-identity with the float32 reference depends on.
-HOST_CFLAGS = (
-    "-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion",
-    "-Wdouble-promotion", "-Wfloat-conversion", "-Wswitch-default", "-Werror", "-ffp-contract=off",
-    "-fno-fast-math",
-)
 # (suffix, value, meaning): the single list the enum, its strings and the cdef come from.
 STATUSES = (
     ("OK", 0, "step computed normally"),

@@ -11,14 +11,13 @@ from typing import Any
 import jinja2
 
 from pygen.core.config import ARITHMETICS
+from pygen.core.targets import Q31_TARGETS  # the FPU-less parts and the host (cortex-m4f: use float32)
 from pygen.codegen.q31 import Q31Program, QSum, q31_program
 from pygen.codegen.realise import Realisation
 from pygen.codegen.safety import Safety
 
 __all__ = ["ARITHMETICS", "Q31_TARGETS", "render_q31", "q31_manifest", "sum_expression", "shifted_expression"]
 
-# targets the q31 step is built for: the FPU-less parts (cortex-m4f has an FPU: use float32)
-Q31_TARGETS = ("lpc2148", "cortex-m3", "host")
 _C_VARS = {"v": "v", "e": "e", "u": "uq", "d": "d"}
 
 

@@ -18,6 +18,7 @@ from typing import Any
 from pygen.core.errors import ConfigError, PygenError, one_line, shown
 from pygen.core.model import PlantParams
 from pygen.core.names import name_problem
+from pygen.core.targets import BUILD_TARGETS
 
 __all__ = [
     "WeightSpec",
@@ -56,7 +57,7 @@ REGULARISATIONS = ("shift", "none")
 REDUCTION_METHODS = ("matchdc", "truncate")
 DISCRETISATION_METHODS = ("tustin", "zoh")
 ANTI_WINDUP = ("conditional", "none")
-MCU_TARGETS = ("lpc2148", "cortex-m3", "cortex-m4f", "host")
+MCU_TARGETS = BUILD_TARGETS
 ARITHMETICS = ("float32", "q31")
 VEHICLE_MODELS = ("ideal", "quadrotor")
 

@@ -1,5 +1,16 @@
-"""Toolchain: the one source of compiler flags and targets, the ARM cross compiler, and
-the firmware build (compile, link, size, stack usage).
+"""Toolchain: the one source of compiler flags and targets, the compilers, and the
+firmware build.
+
+=================  ===================================================================
+``targets``        target names, every compiler and linker flag, ``target.json`` boards
+``compiler``       finding arm-none-eabi-gcc, its binutils and the host compiler;
+                   running a tool with a one-line error
+``compile``        the one ARM compile and the one host compile
+``link``           the one ARM link, objcopy
+``measure``        image sizes, the one ``.su`` (stack usage) reader
+``cache``          the one compile cache (cffi modules keyed by content hash)
+``firmware``       the firmware image: sources, tick timer, link, measurements
+=================  ===================================================================
 
 Imports :mod:`pygen.core` (and the generated sources it is handed).
 """
