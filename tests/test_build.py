@@ -173,6 +173,14 @@ def test_wheel_installs_and_builds_outside_the_repo(tmp_path):
     where = subprocess.run([str(py), "-c", "import pygen, pygen.codegen.render as c; print(pygen.__file__); print(c.templates_root())"],
                            cwd=outside, capture_output=True, text=True, check=True).stdout.split()
     assert str(env_dir) in where[0] and str(env_dir) in where[1], where
+    # the hand-written C host_sim compiles ships next to the Python that compiles it
+    shipped = subprocess.run([str(py), "-c", "import host_sim, pathlib; root = pathlib.Path(host_sim.__file__).parent; "
+                              "print(' '.join(sorted(p.relative_to(root).as_posix() for p in root.rglob('*.[chl]*') "
+                              "if p.suffix in ('.c', '.h', '.ld', '.in'))))"],
+                             cwd=outside, capture_output=True, text=True, check=True).stdout.split()
+    in_repo = sorted(p.relative_to(REPO / "host_sim").as_posix() for p in (REPO / "host_sim").rglob("*")
+                     if p.suffix in (".c", ".h", ".ld", ".in"))
+    assert in_repo and shipped == in_repo, (shipped, in_repo)
     r = subprocess.run([str(env_dir / "bin" / "pygen"), "build", "--out", "b"], cwd=outside, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert (outside / "b" / "lpc2148" / "hinf_lpc2148.elf").is_file()
