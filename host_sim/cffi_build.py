@@ -19,7 +19,17 @@ __all__ = ["HOST_CFLAGS", "HostController", "build_host_module", "cache_dir", "c
 
 @dataclass
 class HostController:
-    """A loaded cffi module with convenience wrappers around ``NAME_step``."""
+    """A loaded cffi module with convenience wrappers around ``NAME_step``.
+
+    Attributes
+    ----------
+    name : str
+        Controller name.
+    ffi, lib : object
+        The cffi module's ``ffi`` and ``lib`` (``lib.NAME_run_batch`` steps over arrays).
+    nx, ne, nu : int
+        States, inputs and outputs.
+    """
 
     name: str
     ffi: Any
@@ -29,11 +39,34 @@ class HostController:
     nu: int
 
     def new_state(self):
+        """A new, initialised state (``NAME_init``).
+
+        Returns
+        -------
+        cffi pointer
+            ``NAME_state_t *`` owned by Python.
+        """
         s = self.ffi.new(f"{self.name}_state_t *")
         getattr(self.lib, f"{self.name}_init")(s)
         return s
 
     def step(self, state, e) -> tuple[list[float], int]:
+        """One ``NAME_step`` call.
+
+        Parameters
+        ----------
+        state : cffi pointer
+            From :meth:`new_state`.
+        e : sequence of float
+            The NE inputs.
+
+        Returns
+        -------
+        u : list of float
+            The NU outputs.
+        status : int
+            The step's status.
+        """
         e_buf = self.ffi.new("float[]", [float(v) for v in e])
         u_buf = self.ffi.new("float[]", self.nu)
         status = getattr(self.lib, f"{self.name}_step")(state, e_buf, u_buf)
@@ -59,7 +92,26 @@ def _wrapper_source(name: str, ne: int, nu: int) -> str:
 
 
 def build_host_module(files: dict[str, str], name: str, nx: int, ne: int, nu: int) -> HostController:
-    """Build (or reuse) the cffi module for the generated ``files`` and import it."""
+    """Build (or reuse) the cffi module for the generated files and import it.
+
+    Parameters
+    ----------
+    files : dict of str to str
+        The generated files; ``NAME.h``, ``NAME.c`` and ``NAME.cdef.h`` are used.
+    name : str
+        Controller name.
+    nx, ne, nu : int
+        States, inputs and outputs.
+
+    Returns
+    -------
+    HostController
+
+    Raises
+    ------
+    BuildError
+        If ``NAME.c`` does not compile clean under the strict host flags.
+    """
     header, source, cdef = files[f"{name}.h"], files[f"{name}.c"], files[f"{name}.cdef.h"]
     key = content_key([header, source, cdef, " ".join(HOST_CFLAGS)])
     module = compile_cached(

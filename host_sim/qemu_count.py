@@ -79,7 +79,17 @@ def _singlestep_flags(program: str) -> list[str]:
 
 
 def qemu_available(target: str) -> bool:
-    """Whether the QEMU program for ``target`` is on PATH."""
+    """Whether the QEMU program for a target is on ``PATH``.
+
+    Parameters
+    ----------
+    target : str
+        One of the keys of :data:`QEMU_MACHINES`.
+
+    Returns
+    -------
+    bool
+    """
     return shutil.which(QEMU_MACHINES[target][0]) is not None
 
 

@@ -112,7 +112,27 @@ class InsnTiming:
 
 
 def mul_early_termination(rs: int, signed: bool) -> int:
-    """ARM7TDMI multiplier cycles ``m`` (1-4) for multiplier operand ``rs`` (DDI 0210 6.x)."""
+    """ARM7TDMI multiplier cycles ``m`` for a multiplier operand (DDI 0210 6.x).
+
+    The same early termination ``pil_counter.c`` applies at run time (``pil_mul_m``).
+
+    Parameters
+    ----------
+    rs : int
+        The multiplier operand (taken as 32 bits).
+    signed : bool
+        Whether the multiply is signed (then all-ones top bytes also terminate early).
+
+    Returns
+    -------
+    int
+        1 to 4.
+
+    Examples
+    --------
+    >>> mul_early_termination(0xFF, signed=False), mul_early_termination(-1, signed=True)
+    (1, 1)
+    """
     rs &= 0xFFFFFFFF
     for m, shift in ((1, 8), (2, 16), (3, 24)):
         top = rs >> shift

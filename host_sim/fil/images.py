@@ -60,7 +60,27 @@ class FilImage:
 
 
 def fil_spec(target: str, transport: str) -> tuple[BoardSpec, str]:
-    """The target description of a FIL build and a one-line account of the changes."""
+    """The board description of a FIL build and a one-line account of the changes.
+
+    Parameters
+    ----------
+    target : str
+        Target name.
+    transport : str
+        One of :data:`TRANSPORTS`.
+
+    Returns
+    -------
+    board : BoardSpec
+        The shipped board with the FIL's sources and linker script.
+    differences : str
+        What differs from the shipped image.
+
+    Raises
+    ------
+    ConfigError
+        If `transport` is unknown.
+    """
     if transport not in TRANSPORTS:
         raise ConfigError(f"unknown transport {transport!r}; choose one of {', '.join(TRANSPORTS)}")
     spec = load_target(target)

@@ -1,22 +1,35 @@
 """Recorded controller inputs and the bitwise comparison of two output sequences."""
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from host_sim.plant_fast import nonlinear_plant
 from host_sim.scenarios import get_scenario
 from host_sim.simulate import CController, simulate
+from pygen.codegen.render import GeneratedCode
+from pygen.design.pipeline import Design
 
 __all__ = ["RecordedInputs", "paper_inputs", "first_difference"]
 
 
 @dataclass(frozen=True)
 class RecordedInputs:
-    """Controller inputs of one closed-loop run, exactly as fed (float32), and the
-    host C controller's outputs and statuses in that run."""
+    """Controller inputs of one closed-loop run, exactly as fed, and the host C controller's answers.
+
+    Attributes
+    ----------
+    e : numpy.ndarray
+        Inputs, (n, NE) float32.
+    u : numpy.ndarray
+        The host C controller's outputs, (n, NU) float32.
+    status : numpy.ndarray or None
+        Its statuses, (n,) int32 (``None`` if the run did not record them).
+    source : str
+        Where the inputs come from, for reports.
+    """
 
     e: np.ndarray
     u: np.ndarray
@@ -24,9 +37,22 @@ class RecordedInputs:
     source: str
 
 
-def paper_inputs(design: Any, code: Any, scenario: str = "paper") -> RecordedInputs:
-    """Run ``scenario`` in closed loop (:func:`host_sim.simulate.simulate`, nonlinear
-    plant, host C build of ``code``) and record what the controller was fed."""
+def paper_inputs(design: Design, code: GeneratedCode, scenario: str = "paper") -> RecordedInputs:
+    """Run a scenario in closed loop and record what the controller was fed.
+
+    Parameters
+    ----------
+    design : Design
+        The design (its config's plant is simulated, nonlinear).
+    code : GeneratedCode
+        The generated C, built for the host.
+    scenario : str, optional
+        Scenario name (:func:`host_sim.scenarios.get_scenario`).
+
+    Returns
+    -------
+    RecordedInputs
+    """
 
     res = simulate(CController.from_code(code), nonlinear_plant(design.config.plant), get_scenario(scenario))
     status = None if res.status is None else np.asarray(res.status, dtype=np.int32)
@@ -34,9 +60,30 @@ def paper_inputs(design: Any, code: Any, scenario: str = "paper") -> RecordedInp
                           f"host_sim.simulate: nonlinear plant, '{scenario}' scenario, host C controller")
 
 
-def first_difference(e: np.ndarray, a: np.ndarray, b: np.ndarray, labels=("a", "b")) -> str | None:
-    """``None`` if ``a`` and ``b`` are bitwise equal (uint32 view), else a message naming
-    the first differing step, its input and both outputs (values and hex)."""
+def first_difference(e: np.ndarray, a: np.ndarray, b: np.ndarray, labels: Sequence[str] = ("a", "b")) -> str | None:
+    """Compare two output sequences bit for bit.
+
+    Parameters
+    ----------
+    e : numpy.ndarray
+        The inputs, (n, NE), for the message.
+    a, b : numpy.ndarray
+        Outputs, (n, NU), compared as float32 bit patterns.
+    labels : sequence of str, optional
+        Names of `a` and `b` in the message.
+
+    Returns
+    -------
+    str or None
+        ``None`` if `a` and `b` are bitwise equal, else a message naming the first
+        differing step, its input and both outputs (values and hex).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> first_difference(np.zeros((2, 1)), np.array([[1.0], [2.0]]), np.array([[1.0], [2.0]])) is None
+    True
+    """
     a32 = np.ascontiguousarray(a, dtype=np.float32)
     b32 = np.ascontiguousarray(b, dtype=np.float32)
     if a32.shape != b32.shape:

@@ -36,17 +36,38 @@ _EMU_TIMEOUT_US = 20_000_000
 
 @dataclass(frozen=True)
 class StepTimes:
-    """Per-step instruction counts (exact) and cycle estimates of ``NAME_step``."""
+    """Per-step instruction counts (exact) and cycle estimates of ``NAME_step``.
+
+    Attributes
+    ----------
+    instructions, cycles : numpy.ndarray
+        Per step, (n,) int64: executed instructions and estimated cycles of the step
+        and the helpers it calls.
+    outputs : numpy.ndarray
+        The step's outputs, (n, NU).
+    status : numpy.ndarray
+        The step's statuses, (n,) int32.
+    approx : int
+        IT-slot costs charged as executed because flags changed inside the block.
+    functions : dict of str to (int, int)
+        Function name to (instructions, cycles) over the whole run.
+    """
 
     instructions: np.ndarray
     cycles: np.ndarray
     outputs: np.ndarray
     status: np.ndarray
-    approx: int  # IT-slot costs charged as executed because flags changed inside the block
-    functions: dict[str, tuple[int, int]] = field(default_factory=dict)  # name: (insns, cycles) over the run
+    approx: int
+    functions: dict[str, tuple[int, int]] = field(default_factory=dict)
 
     def summary(self) -> dict[str, dict[str, float]]:
-        """``{"instructions": {min, median, max}, "cycles": {...}}``."""
+        """Minimum, median and maximum of the counts.
+
+        Returns
+        -------
+        dict
+            ``{"instructions": {"min", "median", "max"}, "cycles": {...}}``.
+        """
         return {
             key: {"min": int(v.min()), "median": float(np.median(v)), "max": int(v.max())}
             for key, v in (("instructions", self.instructions), ("cycles", self.cycles))
@@ -59,9 +80,20 @@ class PilRunner:
     Parameters
     ----------
     image : PilImage
-        From :func:`build_image`.
+        From :func:`~host_sim.pil.image.build_image`.
     timing : bool
         Install the native block counter (needed by :meth:`run_timed`).
+
+    Attributes
+    ----------
+    image : PilImage
+        The loaded image.
+    uc : unicorn.Uc
+        The emulator.
+    counter : Counter or None
+        The native counter (``timing=True``).
+    state : int
+        Address of the controller's state (the harness's ``pil_state``).
     """
 
     def __init__(self, image: PilImage, *, timing: bool = False) -> None:
@@ -100,7 +132,25 @@ class PilRunner:
 
     # -- calls -------------------------------------------------------------
     def call(self, function: str, *args: int) -> int:
-        """Call ``function`` (a symbol of the image) with integer arguments; returns r0."""
+        """Call a function of the image with integer arguments.
+
+        Parameters
+        ----------
+        function : str
+            A symbol of the image.
+        *args : int
+            Up to four arguments, in r0-r3.
+
+        Returns
+        -------
+        int
+            r0 on return (unsigned 32-bit).
+
+        Raises
+        ------
+        PilError
+            If the function does not return to the sentinel.
+        """
         a = self._a
         regs = (a.UC_ARM_REG_R0, a.UC_ARM_REG_R1, a.UC_ARM_REG_R2, a.UC_ARM_REG_R3)
         for reg, value in zip(regs, args):
@@ -115,36 +165,73 @@ class PilRunner:
         return self.uc.reg_read(a.UC_ARM_REG_R0)
 
     def init(self) -> None:
+        """Call ``NAME_init`` on the emulated state."""
         self.call(f"{self.image.name}_init", self.state)
 
     def reset(self) -> None:
+        """Call ``NAME_reset`` on the emulated state."""
         self.call(f"{self.image.name}_reset", self.state)
 
     def step(self, e) -> tuple[np.ndarray, int]:
-        """One ``NAME_step``: returns (u as float32, status)."""
+        """One ``NAME_step`` call.
+
+        Parameters
+        ----------
+        e : array_like
+            The NE inputs (float32).
+
+        Returns
+        -------
+        u : numpy.ndarray
+            The NU outputs, float32.
+        status : int
+            The step's status (signed).
+        """
         img = self.image
         self.uc.mem_write(_IO_BASE, np.ascontiguousarray(e, dtype=np.float32).tobytes())
         status = self.call(f"{img.name}_step", self.state, _IO_BASE, self._u_addr)
         u = np.frombuffer(bytes(self.uc.mem_read(self._u_addr, 4 * img.nu)), dtype=np.float32).copy()
         return u, _signed(status)
 
-    def run(self, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Step through every row of ``e`` (n, NE) inside the emulator; returns (u (n, NU), status (n,))."""
+    def _batches(self, e: np.ndarray):
+        """``(first row, rows)`` of `e` in blocks that fit the emulator's I/O region."""
         img = self.image
         e = np.ascontiguousarray(e, dtype=img.io_dtype).reshape(-1, img.ne)
-        n = len(e)
-        per = 4 * (img.ne + img.nu + 1)
-        chunk = _IO_SIZE // per
+        chunk = _IO_SIZE // (4 * (img.ne + img.nu + 1))
+        for k0 in range(0, len(e), chunk):
+            yield k0, e[k0:k0 + chunk]
+
+    def _run_batch(self, block: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Run the harness's ``pil_run`` over `block`; returns (u (m, NU), status (m,))."""
+        img = self.image
+        m = len(block)
+        eu, uu, su = _IO_BASE, _IO_BASE + 4 * img.ne * m, _IO_BASE + 4 * (img.ne + img.nu) * m
+        self.uc.mem_write(eu, block.tobytes())
+        self.call("pil_run", eu, uu, su, m)
+        u = np.frombuffer(bytes(self.uc.mem_read(uu, 4 * img.nu * m)), dtype=img.io_dtype).reshape(m, img.nu)
+        return u, np.frombuffer(bytes(self.uc.mem_read(su, 4 * m)), dtype=np.int32)
+
+    def run(self, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Step through every row of `e` inside the emulator.
+
+        Parameters
+        ----------
+        e : numpy.ndarray
+            Inputs, (n, NE), of the image's :attr:`~PilImage.io_dtype`.
+
+        Returns
+        -------
+        u : numpy.ndarray
+            Outputs, (n, NU).
+        status : numpy.ndarray
+            Statuses, (n,) int32.
+        """
+        img = self.image
+        n = len(np.reshape(e, (-1, img.ne)))
         u = np.empty((n, img.nu), dtype=img.io_dtype)
         st = np.empty(n, dtype=np.int32)
-        for k0 in range(0, n, chunk):
-            block = e[k0:k0 + chunk]
-            m = len(block)
-            eu, uu, su = _IO_BASE, _IO_BASE + 4 * img.ne * m, _IO_BASE + 4 * (img.ne + img.nu) * m
-            self.uc.mem_write(eu, block.tobytes())
-            self.call("pil_run", eu, uu, su, m)
-            u[k0:k0 + m] = np.frombuffer(bytes(self.uc.mem_read(uu, 4 * img.nu * m)), dtype=img.io_dtype).reshape(m, img.nu)
-            st[k0:k0 + m] = np.frombuffer(bytes(self.uc.mem_read(su, 4 * m)), dtype=np.int32)
+        for k0, block in self._batches(e):
+            u[k0:k0 + len(block)], st[k0:k0 + len(block)] = self._run_batch(block)
         return u, st
 
     def run_timed(self, e: np.ndarray) -> StepTimes:
@@ -154,15 +241,27 @@ class PilRunner:
         the running totals each time ``NAME_step`` is entered, and the harness's
         own blocks are not counted, so each step's figures cover exactly
         ``NAME_step`` and the helpers it calls, its return included.
+
+        Parameters
+        ----------
+        e : numpy.ndarray
+            Inputs, (n, NE), of the image's :attr:`~PilImage.io_dtype`.
+
+        Returns
+        -------
+        StepTimes
+
+        Raises
+        ------
+        PilError
+            If the runner was made without ``timing=True``, or the counter did not see
+            one entry into the step per input row.
         """
         if self.counter is None:
             raise PilError("run_timed needs PilRunner(image, timing=True)")
         img = self.image
-        e = np.ascontiguousarray(e, dtype=img.io_dtype).reshape(-1, img.ne)
-        n = len(e)
+        n = len(np.reshape(e, (-1, img.ne)))
         ffi, lib, acc = self.counter.ffi, self.counter.lib, self.counter.acc
-        per = 4 * (img.ne + img.nu + 1)
-        chunk = _IO_SIZE // per
         insns = np.empty(n, dtype=np.int64)
         cycles = np.empty(n, dtype=np.int64)
         u = np.empty((n, img.nu), dtype=img.io_dtype)
@@ -171,17 +270,14 @@ class PilRunner:
         nf = max(1, len(img.functions))
         ffi.memmove(acc.func_insns, bytes(8 * nf), 8 * nf)
         ffi.memmove(acc.func_cycles, bytes(8 * nf), 8 * nf)
-        for k0 in range(0, n, chunk):
-            block = e[k0:k0 + chunk]
+        for k0, block in self._batches(e):
             m = len(block)
             marks_i = ffi.new("uint64_t[]", m + 1)
             marks_c = ffi.new("uint64_t[]", m + 1)
             lib.pil_clear(acc)
             acc.mark_insns, acc.mark_cycles, acc.mark_cap = marks_i, marks_c, m
-            eu, uu, su = _IO_BASE, _IO_BASE + 4 * img.ne * m, _IO_BASE + 4 * (img.ne + img.nu) * m
-            self.uc.mem_write(eu, block.tobytes())
             try:
-                self.call("pil_run", eu, uu, su, m)
+                u[k0:k0 + m], st[k0:k0 + m] = self._run_batch(block)
             finally:
                 acc.mark_cap = 0
             lib.pil_finish(acc, self._sentinel)
@@ -193,15 +289,19 @@ class PilRunner:
             insns[k0:k0 + m] = np.diff(mi)
             cycles[k0:k0 + m] = np.diff(mc)
             approx += acc.approx
-            u[k0:k0 + m] = np.frombuffer(bytes(self.uc.mem_read(uu, 4 * img.nu * m)), dtype=img.io_dtype).reshape(m, img.nu)
-            st[k0:k0 + m] = np.frombuffer(bytes(self.uc.mem_read(su, 4 * m)), dtype=np.int32)
         fi = np.frombuffer(ffi.buffer(acc.func_insns, 8 * nf), dtype=np.uint64)
         fc = np.frombuffer(ffi.buffer(acc.func_cycles, 8 * nf), dtype=np.uint64)
         functions = {name: (int(fi[i]), int(fc[i])) for i, (_a, name) in enumerate(img.functions) if fi[i] or fc[i]}
         return StepTimes(insns, cycles, u, st, approx, functions)
 
     def stack_used(self) -> int:
-        """Deepest stack use seen so far (bytes below the initial ``sp``), from the painted stack."""
+        """Deepest stack use seen so far, from the painted stack.
+
+        Returns
+        -------
+        int
+            Bytes below the initial ``sp`` that were written since the runner was made.
+        """
         data = bytes(self.uc.mem_read(self._paint_lo, self._stack_top - self._paint_lo))
         untouched = len(data) - len(data.lstrip(bytes([_STACK_PAINT])))
         return len(data) - untouched
