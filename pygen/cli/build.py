@@ -28,8 +28,6 @@ from pygen.toolchain.firmware import build_firmware, cross_compiler, firmware_ro
 
 __all__ = ["add_arguments", "run", "build"]
 
-_MCUS = tuple(t for t in MCU_TARGETS if t != "host")
-
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", metavar="FILE", help="design TOML file (default: the paper's design)")
