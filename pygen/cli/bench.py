@@ -46,10 +46,10 @@ from host_sim.timing import TIMING_MODELS
 from pygen.codegen.q31 import quantised_realisation
 from pygen.codegen.render import generate, spec_from_design
 from pygen.codegen.render_q31 import Q31_TARGETS
-from pygen.core.targets import FIRMWARE_TARGETS
 from pygen.core.config import config_from_dict
 from pygen.core.errors import ConfigError, PygenError, shown
 from pygen.core.output_dir import prepare_output_dir, write_output_dir
+from pygen.core.targets import FIRMWARE_TARGETS
 from pygen.design.pipeline import run_design
 
 __all__ = [
