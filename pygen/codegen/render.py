@@ -24,6 +24,7 @@ from pygen.codegen.q31 import Q31Program
 from pygen.codegen.realise import Realisation, REALISATIONS, StepProgram, realise, step_program
 from pygen.codegen.render_q31 import ARITHMETICS, q31_manifest, render_q31
 from pygen.codegen.safety import FLOAT32_MAX, FLOAT32_TINY, MARGINAL_TOLERANCE, Safety, safety_for, safety_program, spectral_radius
+from pygen.codegen.setpoint import setpoint_context, setpoint_for, setpoint_manifest
 from pygen.core.config import LimitsSpec, config_from_dict, config_hash, read_text_limited
 from pygen.core.errors import BuildError, ConfigError, shown
 from pygen.core.limits import force_limits
@@ -603,6 +604,8 @@ def generate(spec: ControllerSpec) -> GeneratedCode:
                                "u_max": safety.u_max[None, :]})
         prog = program_of(r, spec.style, safety)
         ctx = _context(spec, r, prog)
+        setpoint = setpoint_for(ctx["nu"], r.trim, safety.u_min, safety.u_max, spec.limits.max_tilt_deg)
+        ctx.update(setpoint_context(setpoint if spec.arithmetic == "float32" else None))
     env = _environment()
     qprog = None
     if spec.arithmetic not in ARITHMETICS:
@@ -672,6 +675,9 @@ def generate(spec: ControllerSpec) -> GeneratedCode:
         "source_sha256": source_hash,
         "targets": {},
     }
+    if ctx["setpoint"]:
+        manifest["setpoint"] = setpoint_manifest(setpoint)
+        manifest["symbols"]["force_to_setpoint"] = f"{spec.name}_force_to_setpoint"
     if qprog is not None:
         manifest["q31"] = q31_manifest(qprog)
         manifest["symbols"]["step_q31"] = f"{spec.name}_step_q31"
