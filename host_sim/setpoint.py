@@ -33,9 +33,8 @@ class Setpoint:
 def constants_from_manifest(manifest: dict) -> SetpointConstants:
     """The constants of a generated controller, from its manifest's ``setpoint`` record."""
     sp = manifest["setpoint"]
-    t_max = _F(sp["thrust_max"])
     return SetpointConstants(
-        thrust_min=sp["thrust_min"], thrust_max=sp["thrust_max"], thrust_max_sq=float(t_max * t_max),
+        thrust_min=sp["thrust_min"], thrust_max=sp["thrust_max"],
         tan_tilt_sq=sp["tan_tilt_sq"], thrust_hover=sp["thrust_hover"], max_tilt_deg=sp["max_tilt_deg"],
         yaw_max=sp["yaw_max"],
     )
@@ -119,7 +118,7 @@ def force_to_setpoint(f: np.ndarray, yaw: np.ndarray, k: SetpointConstants) -> S
         v2 = v * v
         h2 = (fx * fx) + (fy * fy)
         lim2 = v2 * _F(k.tan_tilt_sq)
-        top = _F(k.thrust_max_sq) - v2
+        top = (t_max - v) * (t_max + v)
         lim2 = np.where(top < lim2, top, lim2)
         level = lim2 <= _F(0.0)
         scale = ~level & (h2 > lim2)

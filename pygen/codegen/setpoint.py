@@ -64,7 +64,6 @@ class SetpointConstants:
 
     thrust_min: float
     thrust_max: float
-    thrust_max_sq: float
     tan_tilt_sq: float
     thrust_hover: float  # the safe thrust for an invalid input: hover weight clamped to the thrust range
     max_tilt_deg: float
@@ -103,7 +102,6 @@ def setpoint_constants(trim: np.ndarray, u_min: np.ndarray, u_max: np.ndarray, m
     tan_tilt = math.tan(math.radians(max_tilt_deg))
     return SetpointConstants(
         thrust_min=t_min, thrust_max=t_max,
-        thrust_max_sq=float(np.float32(t_max) * np.float32(t_max)),
         tan_tilt_sq=f(tan_tilt * tan_tilt), thrust_hover=hover, max_tilt_deg=float(max_tilt_deg),
     )
 
@@ -136,7 +134,6 @@ def setpoint_context(k: SetpointConstants | None) -> dict:
         "setpoint": True,
         "sp_thrust_min": lit(k.thrust_min),
         "sp_thrust_max": lit(k.thrust_max),
-        "sp_thrust_max_sq": lit(k.thrust_max_sq),
         "sp_tan_tilt_sq": lit(k.tan_tilt_sq),
         "sp_thrust_hover": lit(k.thrust_hover),
         "sp_max_tilt_text": f"{k.max_tilt_deg:g}",

@@ -292,3 +292,222 @@ tiny_status_t tiny_set_output(tiny_state_t *s, const float u0[TINY_NU], const fl
     s->bad_count = 0u;
     return (clamped != 0) ? TINY_SATURATED : TINY_OK;
 }
+
+/* ---- force -> thrust and attitude set-points (templates/setpoint.c.j2) -------------
+ * Only + - * /, comparisons and bit operations, each one float32 operation in the
+ * order written (host_sim/setpoint.py executes the same sequence bit for bit). */
+
+/* Thrust range [N] ([0, 401.608]: -u_max_z .. -u_min_z),
+ * tan^2 of the tilt limit (35 deg) and the thrust of an invalid input. */
+#define TINY_SP_THRUST_MIN 0.0f
+#define TINY_SP_THRUST_MAX 401.60803f
+#define TINY_SP_TAN_TILT_SQ 0.49029058f
+#define TINY_SP_THRUST_HOVER 26.46f
+/* Bit pattern of the largest accepted |yaw| = 4096.0f [rad], and of infinity. */
+#define TINY_SP_YAW_MAX_BITS 0x45800000u
+#define TINY_SP_INF_BITS 0x7f800000u
+
+static uint32_t tiny_sp_bits(float f)
+{
+    union {
+        float f;
+        uint32_t u;
+    } c;
+    c.f = f;
+    return c.u;
+}
+
+static float tiny_sp_float(uint32_t u)
+{
+    union {
+        float f;
+        uint32_t u;
+    } c;
+    c.u = u;
+    return c.f;
+}
+
+/* sqrt(x) for 0 <= x <= FLT_MAX, within 1 ulp: a bit-pattern guess (4 %), then Newton. */
+static float tiny_sp_sqrt(float x)
+{
+    float y;
+    float scaled = x;
+    float unscale = 1.0f;
+    int i;
+    if (x <= 0.0f) {
+        return 0.0f;
+    }
+    if (x < 5.421011e-20f) {
+        /* subnormal or tiny: the guess needs a normal number; powers of two scale exactly */
+        scaled = x * 1.8446744e19f;
+        unscale = 2.3283064e-10f;
+    }
+    y = tiny_sp_float(0x1fbd1df5u + (tiny_sp_bits(scaled) >> 1));
+    for (i = 0; i < 3; ++i) {
+        y = 0.5f * (y + (scaled / y));
+    }
+    return y * unscale;
+}
+
+/* atan(num / den) for finite num and den >= 0 (0 when den is 0). */
+static float tiny_sp_angle(float num, float den)
+{
+    float t;
+    float a;
+    float z;
+    float r;
+    float offset = 0.0f;
+    int invert = 0;
+    if (den <= 0.0f) {
+        return 0.0f;
+    }
+    t = num / den;
+    a = (t < 0.0f) ? -t : t;
+    if (a > 1.0f) {
+        a = 1.0f / a;
+        invert = 1;
+    }
+    if (a > 0.2679492f) {
+        /* atan a = pi/6 + atan((a sqrt3 - 1) / (a + sqrt3)), the argument within tan(pi/12) */
+        a = ((a * 1.7320508f) - 1.0f) / (a + 1.7320508f);
+        offset = 0.5235988f;
+    }
+    z = a * a;
+    r = offset + (a + ((a * z) * (-0.33333334f + (z * (0.2f + (z * (-0.14285715f + (z * (0.11111111f + (z * -0.09090909f))))))))));
+    if (invert != 0) {
+        r = 1.5707964f - r;
+    }
+    return (t < 0.0f) ? -r : r;
+}
+
+/* sin and cos of yaw, |yaw| <= 4096: yaw = k pi/2 + r with |r| <= pi/4 (pi/2 in
+ * three parts, the first two of 12 bits so that k times them is exact). */
+static void tiny_sp_sincos(float yaw, float *sn, float *cs)
+{
+    float fk = yaw * 0.63661975f;
+    float rounded = fk + ((fk < 0.0f) ? -0.5f : 0.5f);
+    int32_t k = (int32_t)rounded;
+    float kf = (float)k;
+    float r = ((yaw - (kf * 1.5708008f)) - (kf * -4.4535846e-6f)) - (kf * -8.7055163e-10f);
+    float z = r * r;
+    float s = r + ((r * z) * (-0.16666667f + (z * (0.008333334f + (z * (-0.0001984127f + (z * 2.7557319e-6f)))))));
+    float c = 1.0f + (z * (-0.5f + (z * (0.041666668f + (z * (-0.0013888889f + (z * (2.4801588e-5f + (z * -2.755732e-7f)))))))));
+    uint32_t quadrant = ((uint32_t)k) & 3u;
+    switch (quadrant) {
+    case 0u:
+        *sn = s;
+        *cs = c;
+        break;
+    case 1u:
+        *sn = c;
+        *cs = -s;
+        break;
+    case 2u:
+        *sn = -s;
+        *cs = -c;
+        break;
+    default:
+        *sn = -c;
+        *cs = s;
+        break;
+    }
+}
+
+tiny_status_t tiny_force_to_setpoint(const float f[3], float yaw, float *thrust, float *roll, float *pitch)
+{
+    float fx;
+    float fy;
+    float v;
+    float v2;
+    float h2;
+    float lim2;
+    float top;
+    float m;
+    float sn;
+    float cs;
+    float bx;
+    float by;
+    float t;
+    int clamped = 0;
+    int finite = 1;
+    int i;
+
+    for (i = 0; i < 3; ++i) {
+        if ((tiny_sp_bits(f[i]) & 0x7fffffffu) >= TINY_SP_INF_BITS) {
+            finite = 0;
+        }
+    }
+    if ((finite == 0) || ((tiny_sp_bits(yaw) & 0x7fffffffu) > TINY_SP_YAW_MAX_BITS)) {
+        /* no direction to trust: level, hover thrust */
+        *thrust = TINY_SP_THRUST_HOVER;
+        *roll = 0.0f;
+        *pitch = 0.0f;
+        return TINY_INVALID_INPUT;
+    }
+    fx = f[0];
+    fy = f[1];
+    /* vertical first: the upward force within the thrust range */
+    v = -f[2];
+    if (v < TINY_SP_THRUST_MIN) {
+        v = TINY_SP_THRUST_MIN;
+        clamped = 1;
+    } else if (v > TINY_SP_THRUST_MAX) {
+        v = TINY_SP_THRUST_MAX;
+        clamped = 1;
+    } else {
+        /* within the range */
+    }
+    /* horizontal: direction kept; components beyond T_max scaled first so no square overflows */
+    m = (fx < 0.0f) ? -fx : fx;
+    t = (fy < 0.0f) ? -fy : fy;
+    if (t > m) {
+        m = t;
+    }
+    if (m > TINY_SP_THRUST_MAX) {
+        t = TINY_SP_THRUST_MAX / m;
+        fx = fx * t;
+        fy = fy * t;
+        clamped = 1;
+    }
+    /* |h|^2 <= min(v^2 tan^2(tilt), T_max^2 - v^2): the tilt limit and the thrust limit */
+    v2 = v * v;
+    h2 = (fx * fx) + (fy * fy);
+    lim2 = v2 * TINY_SP_TAN_TILT_SQ;
+    /* T_max^2 - v^2 as a product: T_max - v is exact (v >= T_max / 2 where it matters) */
+    top = (TINY_SP_THRUST_MAX - v) * (TINY_SP_THRUST_MAX + v);
+    if (top < lim2) {
+        lim2 = top;
+    }
+    if (lim2 <= 0.0f) {
+        if (m > 0.0f) {
+            clamped = 1;
+        }
+        fx = 0.0f;
+        fy = 0.0f;
+        h2 = 0.0f;
+    } else if (h2 > lim2) {
+        t = tiny_sp_sqrt(lim2) / tiny_sp_sqrt(h2);
+        fx = fx * t;
+        fy = fy * t;
+        h2 = (fx * fx) + (fy * fy);
+        clamped = 1;
+    } else {
+        /* within the tilt and thrust limits */
+    }
+    t = tiny_sp_sqrt(h2 + v2);
+    if (t < TINY_SP_THRUST_MIN) {
+        t = TINY_SP_THRUST_MIN;
+    } else if (t > TINY_SP_THRUST_MAX) {
+        t = TINY_SP_THRUST_MAX;
+    } else {
+        /* rounding kept it in range */
+    }
+    /* the force in the yaw frame: b = Rz(-yaw) f; then -b / T = (sin p cos r, -sin r, cos p cos r) */
+    tiny_sp_sincos(yaw, &sn, &cs);
+    bx = (cs * fx) + (sn * fy);
+    by = (cs * fy) - (sn * fx);
+    *thrust = t;
+    *pitch = tiny_sp_angle(-bx, v);
+    *roll = tiny_sp_angle(by, tiny_sp_sqrt((bx * bx) + v2));
+    return (clamped != 0) ? TINY_SATURATED : TINY_OK;
+}

@@ -62,6 +62,24 @@ tiny_status_t tiny_set_output(tiny_state_t *s, const float u0[TINY_NU], const fl
 /* Name of a status code, e.g. "TINY_OK". */
 const char *tiny_status_str(tiny_status_t status);
 
+/* Thrust and attitude set-points from a force command (templates/setpoint.h.j2).
+ *
+ * f[3]: force [N], NED, world frame (e.g. u of tiny_step); yaw [rad], the vehicle's
+ * heading. Rotation convention: ZYX Euler angles, R = Rz(yaw) Ry(pitch) Rx(roll) maps
+ * body to world, body z down, thrust along -z_b: f = -thrust R (0, 0, 1). Outputs:
+ * *thrust [N] in [0, 401.608] (-u_max_z .. -u_min_z), *roll and *pitch [rad].
+ *   Within the limits (thrust range, tilt acos(cos roll cos pitch) <= 35 deg)
+ *   the set-points reproduce f to float32 rounding (TINY_OK).
+ *   Outside them (TINY_SATURATED), in this order: -f_z is clamped to the thrust
+ *   range; the horizontal force keeps its direction and is scaled down to
+ *   |f_h| <= min(-f_z tan(tilt limit), sqrt(T_max^2 - f_z^2)). So the vertical force has
+ *   priority; a downward (f_z >= 0) demand gives the minimum thrust, level.
+ *   A NaN or infinite f, or a yaw that is NaN, infinite or beyond +-4096 rad,
+ *   gives the safe set-point: level (roll = pitch = 0), thrust 26.46 N (the hover
+ *   trim within the thrust range), TINY_INVALID_INPUT.
+ * Every output is finite for every input. No libm: + - * / and a Newton square root. */
+tiny_status_t tiny_force_to_setpoint(const float f[3], float yaw, float *thrust, float *roll, float *pitch);
+
 #ifdef __cplusplus
 }
 #endif
