@@ -1,6 +1,7 @@
 """NAME_force_to_setpoint: bit-exact with its numpy float32 twin, round trip to float32 rounding
 within the limits, the documented clamp outside them, the safe output on invalid input,
 reproducible and strict-flag clean; the libFuzzer run with sanitizers."""
+import json
 import math
 import shutil
 import subprocess
@@ -15,6 +16,7 @@ from pygen.codegen.render import generate, spec_from_design, spec_from_matrices
 from pygen.codegen.setpoint import THRUST_CAP
 from pygen.core.config import config_from_dict, load_config
 from pygen.design.pipeline import run_design
+from pygen.toolchain import firmware as fw
 from user_controllers import large_coefficients
 
 N = 100_000
@@ -273,3 +275,77 @@ def test_libfuzzer_setpoint_no_sanitizer_report(tmp_path, design):
     calls, invalid = int(counts[0]), int(counts[2])
     print(f"libFuzzer force_to_setpoint: {calls} calls, {invalid} invalid inputs, no sanitizer report")
     assert calls >= 1_000_000 and invalid > 0, (calls, invalid)
+
+
+MAIN_DRIVER_C = r"""
+#include <stdio.h>
+#include <stdint.h>
+#include "board.h"
+#include "port.h"
+
+int pygen_service_tick(void);
+void pygen_on_tick(void);
+int pygen_port_start_tick(uint32_t counts) { (void)counts; return 0; }
+void pygen_port_irq_disable(void) {}
+void pygen_port_irq_enable(void) {}
+void pygen_port_wait(void) {}
+
+static char order[8];
+static unsigned n_order;
+static float force[3];
+static float attitude[3];
+void board_init(void) {}
+void board_read_velocity(float v[3]) { v[0] = -3.0f; v[1] = 1.5f; v[2] = 0.5f; }
+void board_read_reference(float r[3]) { r[0] = 0.0f; r[1] = 0.0f; r[2] = 0.0f; }
+void board_write_force(const float f[3])
+{
+    force[0] = f[0]; force[1] = f[1]; force[2] = f[2];
+    order[n_order++] = 'F';
+}
+float board_read_yaw(void) { order[n_order++] = 'Y'; return 0.75f; }
+void board_write_attitude(float thrust, float roll, float pitch)
+{
+    attitude[0] = thrust; attitude[1] = roll; attitude[2] = pitch;
+    order[n_order++] = 'A';
+}
+void board_on_fault(int status) { (void)status; order[n_order++] = 'X'; }
+
+int main(void)
+{
+    pygen_on_tick();
+    if (pygen_service_tick() != 1) {
+        return 1;
+    }
+    order[n_order] = '\0';
+    printf("%s %a %a %a %a %a %a\n", order, (double)force[0], (double)force[1], (double)force[2],
+           (double)attitude[0], (double)attitude[1], (double)attitude[2]);
+    return 0;
+}
+"""
+
+
+def test_firmware_loop_writes_the_setpoint_of_the_force_through_the_board(tmp_path, paper):
+    """main.c (host-compiled with the generated controller): force first, then yaw, then the
+    attitude set-point, which is the twin's set-point of that force at that yaw, bit for bit."""
+    code, _, k = paper
+    cc = shutil.which("cc") or shutil.which("gcc")
+    assert cc is not None, "no host C compiler"
+    common = fw.firmware_root() / "common"
+    strict = json.loads((common / "build.json").read_text())["c_std_and_warnings"]
+    for name, text in code.files.items():
+        (tmp_path / name).write_text(text)
+    (tmp_path / "driver.c").write_text(MAIN_DRIVER_C)
+    subprocess.run([cc, *strict, "-O1", "-ffp-contract=off", f"-I{common}", f"-I{tmp_path}", "-DPYGEN_NAME=hinf",
+                    "-DPYGEN_NAME_UPPER=HINF", "-DPYGEN_TIMER_COUNTS=1000u", "-Dmain=pygen_firmware_main",
+                    "-c", str(common / "main.c"), "-o", str(tmp_path / "main.o")], check=True, capture_output=True, text=True)
+    exe = tmp_path / "loop"
+    subprocess.run([cc, *strict, "-ffp-contract=off", f"-I{common}", str(tmp_path / "driver.c"), str(tmp_path / "main.o"),
+                    str(tmp_path / "hinf.c"), "-o", str(exe)], check=True, capture_output=True, text=True)
+    fields = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split()
+    assert fields[0] in ("FYA", "XFYA"), fields
+    force = np.array([float.fromhex(x) for x in fields[1:4]], dtype=F32)
+    attitude = np.array([float.fromhex(x) for x in fields[4:7]], dtype=F32)
+    sp = force_to_setpoint(force[None, :], np.array([0.75], dtype=F32), k)
+    np.testing.assert_array_equal(attitude.view(np.uint32),
+                                  np.array([sp.thrust[0], sp.roll[0], sp.pitch[0]], dtype=F32).view(np.uint32))
+    assert abs(attitude[1]) + abs(attitude[2]) > 0.01  # a non-trivial tilt

@@ -25,6 +25,15 @@
  *                                       a failsafe
  *     board_write_force(u)              total force command, N, NED
  *                                       (hover trim included)
+ *   and, when the controller has NAME_force_to_setpoint (float32 builds):
+ *     board_read_yaw()                  current yaw, rad (heading of the
+ *                                       body x axis from north)
+ *     NAME_force_to_setpoint(u, yaw)    -> thrust, roll, pitch
+ *     board_write_attitude(thrust, roll, pitch)
+ *                                       collective thrust, N, and the
+ *                                       roll/pitch set-points, rad (ZYX
+ *                                       Euler, body z down; see NAME.h)
+ *                                       for the attitude loop
  *
  * board_on_fault() also receives the negative PYGEN_FAULT_* codes below.
  * After a negative code the firmware stops: it never returns to the loop.
@@ -55,6 +64,8 @@ void board_init(void);
 void board_read_velocity(float v[3]);
 void board_read_reference(float r[3]);
 void board_write_force(const float f[3]);
+float board_read_yaw(void);
+void board_write_attitude(float thrust, float roll, float pitch);
 void board_on_fault(int status);
 
 /* Counters kept by main.c, readable by a debugger or by board code.

@@ -13,6 +13,8 @@
  *   board_read_reference the reference of the same frame
  *   board_write_force    one FORCE frame: force, status, tick numbers,
  *                        latency, counters
+ *   board_read_yaw       0 (no attitude sensor on the link)
+ *   board_write_attitude keeps the set-point in pygen_link_attitude
  * Frames with a bad checksum, length or type are ignored and counted in
  * pygen_link_bad_frames; they never reach the controller.
  *
@@ -278,6 +280,23 @@ __attribute__((weak)) void board_write_force(const float f[3])
     put_u32(pay + 44, pygen_link_missing_frames);
     link_out_seq = link_out_seq + 1u;
     link_send(frame, PYGEN_LINK_FORCE, PYGEN_LINK_FORCE_BYTES);
+}
+
+/* The link carries velocity in and force out; the attitude set-point is
+ * kept here for a debugger or board code (link.h has no frame for it).
+ * The default yaw is 0: the vehicle's x axis points north. */
+volatile float pygen_link_attitude[3];
+
+__attribute__((weak)) float board_read_yaw(void)
+{
+    return 0.0f;
+}
+
+__attribute__((weak)) void board_write_attitude(float thrust, float roll, float pitch)
+{
+    pygen_link_attitude[0] = thrust;
+    pygen_link_attitude[1] = roll;
+    pygen_link_attitude[2] = pitch;
 }
 
 __attribute__((weak)) void board_on_fault(int status)

@@ -42,6 +42,8 @@
  * steps that found no new setpoint frame (the last one was held). */
 extern volatile uint32_t pygen_link_bad_frames;
 extern volatile uint32_t pygen_link_missing_frames;
+/* Last set-point of board_write_attitude: thrust [N], roll, pitch [rad]. */
+extern volatile float pygen_link_attitude[3];
 
 /* CRC-16/CCITT-FALSE of n bytes. */
 uint16_t pygen_link_crc16(const uint8_t *p, uint32_t n);

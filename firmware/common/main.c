@@ -13,7 +13,10 @@
  * Timing model.  The target's timer interrupt calls pygen_on_tick() once
  * per controller period; it only counts.  The thread-mode loop below waits
  * for a new tick, then runs one controller tick: read the velocity and the
- * reference, form e = r - v, call NAME_step once, write the force.
+ * reference, form e = r - v, call NAME_step once, write the force; then,
+ * when the controller has NAME_force_to_setpoint (a float32 force
+ * controller; the q31 build has none), read the yaw and write the thrust
+ * and roll/pitch set-points for the attitude loop.
  *
  * Overruns.  A tick is an overrun when it arrives while the previous tick
  * has not been fully served: the step or a board hook is still running, or
@@ -51,6 +54,8 @@
 #define PYGEN_NE PYGEN_MACRO(_NE)
 #define PYGEN_NU PYGEN_MACRO(_NU)
 #define PYGEN_OK PYGEN_MACRO(_OK)
+/* 1 when the header declares NAME_force_to_setpoint (an undefined macro is 0 in #if). */
+#define PYGEN_HAS_SETPOINT PYGEN_MACRO(_HAS_FORCE_TO_SETPOINT)
 
 typedef PYGEN_FN(_state_t) pygen_ctrl_state_t;
 typedef PYGEN_FN(_status_t) pygen_ctrl_status_t;
@@ -135,6 +140,17 @@ int pygen_service_tick(void)
         board_on_fault((int)status);
     }
     board_write_force(u);
+#if PYGEN_HAS_SETPOINT
+    {
+        float thrust;
+        float roll;
+        float pitch;
+        /* its status is the set-point's own (SATURATED: tilt or thrust limited);
+         * the outputs are valid set-points whatever it is */
+        (void)PYGEN_FN(_force_to_setpoint)(u, board_read_yaw(), &thrust, &roll, &pitch);
+        board_write_attitude(thrust, roll, pitch);
+    }
+#endif
 
     pygen_busy = 0u;
     return 1;
