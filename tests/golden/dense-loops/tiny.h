@@ -78,6 +78,7 @@ const char *tiny_status_str(tiny_status_t status);
  *   gives the safe set-point: level (roll = pitch = 0), thrust 26.46 N (the hover
  *   trim within the thrust range), TINY_INVALID_INPUT.
  * Every output is finite for every input. No libm: + - * / and a Newton square root. */
+#define TINY_HAS_FORCE_TO_SETPOINT 1
 tiny_status_t tiny_force_to_setpoint(const float f[3], float yaw, float *thrust, float *roll, float *pitch);
 
 #ifdef __cplusplus
