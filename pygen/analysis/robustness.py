@@ -22,27 +22,42 @@ stays below 0.1 m/s over the last 5 s of the run (the error is back down by
 the end). The wind keeps blowing until the end, so this is also a measure of
 wind rejection, not of stability alone.
 
-Samples are drawn from ``numpy.random.default_rng(seed)``, so a seed gives the
-same samples and outcomes whatever the number of worker processes. Each
-worker process builds (or loads from the content-hash cache) its own cffi
-modules of the generated C. Several controllers share one batch and fly the
-same samples (common random numbers), so their distributions compare
-sample by sample.
+Each sample also draws the inner loop of a quadrotor: attitude bandwidth
+``U(4, 10)`` rad/s, motor lag ``U(0.01, 0.04)`` s and measurement delay
+``U(0, 0.04)`` s (:data:`VEHICLE_RANGES`). They are recorded with the sample
+but have **no effect yet**: the simulator flies the ``ideal`` vehicle (the
+force acts at once) until its quadrotor model exists. They are drawn after the
+plant parameters and seeds, so those are the values they always were.
+
+Samples are drawn from ``numpy.random.default_rng(seed)`` in the submitting
+process, each with its own scenario seed, and every outcome is stored at its
+sample's index, so a seed gives the same samples, outcomes and summary whatever
+the number of workers. The runs go through ``dask.distributed``: a
+``LocalCluster`` of ``jobs`` single-threaded worker processes bound to
+127.0.0.1 (no dashboard), or an existing cluster given by its scheduler
+address. Each worker builds (or loads from the content-hash cache) its own cffi
+modules of the generated C. A sample whose run raises is reported as failed
+(``McOutcome.failed``, the exception in ``reason``), never dropped. Several
+controllers share one campaign and fly the same samples (common random
+numbers), so their distributions compare sample by sample.
 """
 from __future__ import annotations
 
-import concurrent.futures as cf
 import contextlib
 import dataclasses
-import multiprocessing
+import logging
+import math
 import os
 import signal
 import threading
+import time
 import types
-from collections.abc import Mapping
+import uuid
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Callable
 
+import distributed
 import numpy as np
 
 from host_sim.plant_fast import nonlinear_plant
@@ -56,6 +71,7 @@ from pygen.design.discretise import discrete_loop_poles
 
 __all__ = [
     "RANGES",
+    "VEHICLE_RANGES",
     "STABILITY_RULE",
     "TRACKING_RULE",
     "FINAL_WINDOW",
@@ -67,11 +83,17 @@ __all__ = [
     "evaluate_run",
     "run_sample",
     "run_monte_carlo",
+    "connect_scheduler",
     "percentiles",
 ]
 
 #: Uniform ranges: absolute for m_L [kg] and L [m], relative to the nominal for d.
 RANGES = {"m_L": (0.1, 0.4), "L": (1.5, 2.5), "d_factor": (0.5, 1.5)}
+#: Uniform ranges of the quadrotor's inner loop: attitude bandwidth [rad/s], motor lag and
+#: measurement delay [s]. Recorded per sample; no effect until the simulator models a quadrotor.
+VEHICLE_RANGES = {"attitude_bandwidth": (4.0, 10.0), "motor_tau": (0.01, 0.04), "delay": (0.0, 0.04)}
+#: Seconds to wait for an existing scheduler before ``--scheduler`` is refused.
+CONNECT_TIMEOUT = 5.0
 FINAL_WINDOW = 5.0  # s
 ERROR_BOUND = 0.1  # m/s
 MAX_ANGLE_DEG = 80.0
@@ -91,6 +113,10 @@ class McSample:
     L: float
     d: float
     seed: int  # scenario seed (wind and noise)
+    # the quadrotor's inner loop (VEHICLE_RANGES): recorded, no effect on the ideal vehicle yet
+    attitude_bandwidth: float = math.nan
+    motor_tau: float = math.nan
+    delay: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -105,6 +131,7 @@ class McOutcome:
     final_error: float  # m/s, max |r - v| over the last FINAL_WINDOW s
     rms_error: float  # m/s, RMS over the run of max_i |r_i - v_i|
     peak_force: float  # N
+    failed: bool = False  # the run raised (reason says what): counted, never dropped
 
 
 @dataclass(frozen=True)
@@ -128,6 +155,20 @@ class McResult:
     def fraction_tracking(self) -> float:
         return sum(o.tracking for o in self.outcomes) / self.n
 
+    @property
+    def failed(self) -> tuple[McOutcome, ...]:
+        """The samples whose run raised (not stable, the exception in ``reason``)."""
+        return tuple(o for o in self.outcomes if o.failed)
+
+    def summary(self) -> dict[str, Any]:
+        """Fractions, failures and percentiles of the outcomes: the same for any number of workers."""
+        return {
+            "n": self.n, "fraction_stable": self.fraction_stable, "fraction_tracking": self.fraction_tracking,
+            "failed": [o.sample.index for o in self.failed],
+            **{f"{k}_pct": percentiles(self.column(k)) for k in
+               ("peak_swing_deg", "rms_swing_deg", "final_error", "rms_error", "peak_force", "max_abs_z")},
+        }
+
     def column(self, name: str, stable_only: bool = False) -> np.ndarray:
         rows = [o for o in self.outcomes if o.stable or not stable_only]
         if name in ("m_L", "L", "d"):
@@ -144,7 +185,9 @@ def draw_samples(n: int, seed: int, nominal: PlantParams) -> list[McSample]:
     L = rng.uniform(*RANGES["L"], n)
     d = nominal.d * rng.uniform(*RANGES["d_factor"], n)
     seeds = rng.integers(0, 2**31 - 1, n)
-    return [McSample(i, float(m_L[i]), float(L[i]), float(d[i]), int(seeds[i])) for i in range(n)]
+    inner = {k: rng.uniform(lo, hi, n) for k, (lo, hi) in VEHICLE_RANGES.items()}  # after: the above unchanged
+    return [McSample(i, float(m_L[i]), float(L[i]), float(d[i]), int(seeds[i]),
+                     **{k: float(v[i]) for k, v in inner.items()}) for i in range(n)]
 
 
 def evaluate_run(sample: McSample, result: Any, max_abs_z: float) -> McOutcome:
@@ -215,16 +258,95 @@ def run_sample(case: str, sample: McSample) -> McOutcome:
     return evaluate_run(sample, result, max_z)
 
 
+def _run_guarded(case: str, sample: McSample) -> McOutcome:
+    """:func:`run_sample`, with any exception turned into a failed outcome that says what it was."""
+    try:
+        return run_sample(case, sample)
+    except Exception as exc:  # noqa: BLE001 - reported per sample, not hidden, not fatal to the campaign
+        nan = float("nan")
+        reason = f"sample failed: {type(exc).__name__}: {exc}"
+        return McOutcome(sample, False, False, reason, nan, nan, nan, nan, nan, nan, failed=True)
+
+
+_INIT_LOCK = threading.Lock()
+
+
+def _run_batch(key: str, setup: dict[str, Any], nominal: PlantParams, scenario: Any,
+               batch: list[tuple[str, McSample]]) -> list[tuple[str, int, McOutcome]]:
+    """One dask task: load the campaign's controllers once per worker (``key``), fly ``batch``."""
+    with _INIT_LOCK:  # an external cluster may run several tasks per worker process at once
+        if _WORKER.get("key") != key:
+            _init_worker(setup, nominal, scenario)
+            _WORKER["key"] = key
+    return [(name, s.index, _run_guarded(name, s)) for name, s in batch]
+
+
+def connect_scheduler(address: str, timeout: float = CONNECT_TIMEOUT) -> distributed.Client:
+    """A client of the dask scheduler at ``address``; one ``ConfigError`` line if there is none."""
+    try:
+        return distributed.Client(address, timeout=timeout, set_as_default=False)
+    except (OSError, TimeoutError, ValueError, TypeError) as exc:
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ConfigError(f"--scheduler: cannot connect to a dask scheduler at {address!r}: {reason}") from None
+
+
+@contextlib.contextmanager
+def _client(jobs: int, scheduler: str | None) -> Iterator[tuple[distributed.Client, int]]:
+    """``(client, workers)``: the given scheduler's, or a LocalCluster of ``jobs`` processes on 127.0.0.1."""
+    if scheduler is not None:
+        client = connect_scheduler(scheduler)
+        try:
+            yield client, max(1, len(client.scheduler_info().get("workers", {})))
+        finally:
+            client.close()
+        return
+    # Workers inherit an ignored SIGINT (Ctrl-C reaches this process alone and ends the run with
+    # one line) and one BLAS thread each (the matrices are tiny).
+    with _single_threaded_blas(), _sigint_ignored():
+        cluster = distributed.LocalCluster(
+            n_workers=jobs, threads_per_worker=1, processes=True, host="127.0.0.1", protocol="tcp",
+            dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
+        )
+    try:
+        client = distributed.Client(cluster, set_as_default=False)
+        try:
+            yield client, jobs
+        finally:
+            client.close()
+    finally:
+        cluster.close()
+
+
+def _batch_result(fut: distributed.Future, batch: list[tuple[str, McSample]]) -> list[tuple[str, int, McOutcome]]:
+    """The batch's outcomes; if the task itself failed (say its worker died in the C), each of its
+    samples is reported failed with that reason."""
+    try:
+        return fut.result()
+    except Exception as exc:  # noqa: BLE001 - the samples are reported, the campaign goes on
+        nan = float("nan")
+        reason = f"sample failed: batch lost ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})"
+        return [(name, s.index, McOutcome(s, False, False, reason, nan, nan, nan, nan, nan, nan, failed=True))
+                for name, s in batch]
+
+
+def _batches(tasks: list[tuple[str, McSample]], workers: int) -> list[list[tuple[str, McSample]]]:
+    """About eight batches per worker (balance) of at most 50 runs (progress, task overhead)."""
+    size = max(1, min(50, math.ceil(len(tasks) / (8 * workers))))
+    return [tasks[i:i + size] for i in range(0, len(tasks), size)]
+
+
 def run_monte_carlo(
     cases: Mapping[str, tuple[Any, Any]],
     nominal: PlantParams,
     n: int,
     seed: int,
-    jobs: int = 2,
+    jobs: int | None = None,
     scenario: Any = None,
     progress: Callable[[int, int], None] | None = None,
+    scheduler: str | None = None,
+    samples: Sequence[McSample] | None = None,
 ) -> dict[str, McResult]:
-    """Fly every controller of ``cases`` on the same ``n`` sampled plants and seeds.
+    """Fly every controller of ``cases`` on the same ``n`` sampled plants and seeds, on dask.
 
     Parameters
     ----------
@@ -236,58 +358,52 @@ def run_monte_carlo(
         The plant the controllers were designed for; ``d`` scales the damping range.
     n, seed : int
         Samples per controller and the seed they are drawn from.
-    jobs : int
-        Worker processes (spawned; each loads its own cffi modules). 1 runs here.
+    jobs : int, optional
+        Worker processes of the LocalCluster (default: the machine's cores); ignored
+        with ``scheduler``.
     scenario : Scenario, optional
         Default: the built-in ``wind`` scenario; its seed is replaced per sample.
     progress : callable, optional
-        ``progress(done, total)`` after every run (``total = n * len(cases)``).
+        ``progress(done, total)`` as batches finish (``total = n * len(cases)``).
+    scheduler : str, optional
+        Address of an existing dask scheduler (``tcp://host:8786``); its workers must
+        import this pygen. Unreachable: :class:`ConfigError`.
+    samples : sequence of McSample, optional
+        Fly these instead of ``draw_samples(n, seed, nominal)`` (``n`` is then ignored).
 
     Returns
     -------
     dict
-        ``name -> McResult``, samples in draw order whatever ``jobs`` is.
+        ``name -> McResult``, samples in draw order whatever the number of workers.
     """
-    import time
-
-
+    jobs = (os.cpu_count() or 1) if jobs is None else jobs
     if jobs < 1:
         raise ConfigError(f"--jobs: need at least 1 worker, got {jobs}")
     scenario = scenario or get_scenario("wind")
-    samples = draw_samples(n, seed, nominal)
+    samples = list(samples) if samples is not None else draw_samples(n, seed, nominal)
     start = time.perf_counter()
     setup = {name: (dict(code.files), code.manifest, discrete.sys, float(discrete.dt))
              for name, (code, discrete) in cases.items()}
     tasks = [(name, s) for name in cases for s in samples]
-    outcomes: dict[str, list[McOutcome | None]] = {name: [None] * n for name in cases}
-    total = len(tasks)
+    outcomes: dict[str, list[McOutcome | None]] = {name: [None] * len(samples) for name in cases}
+    position = {s.index: i for i, s in enumerate(samples)}
+    total, done = len(tasks), 0
     if progress:
         progress(0, total)
-    if jobs == 1:
-        _init_worker(setup, nominal, scenario)
-        for done, (name, s) in enumerate(tasks, 1):
-            outcomes[name][s.index] = run_sample(name, s)
+    with _client(jobs, scheduler) as (client, workers):
+        [shared] = client.scatter([setup], broadcast=True, hash=False)
+        key = uuid.uuid4().hex
+        futures = {client.submit(_run_batch, key, shared, nominal, scenario, batch, pure=False): batch
+                   for batch in _batches(tasks, workers)}
+        for fut in distributed.as_completed(futures, loop=client.loop):
+            for name, index, outcome in _batch_result(fut, futures[fut]):
+                outcomes[name][position[index]] = outcome
+                done += 1
             if progress:
                 progress(done, total)
-    else:
-        ctx = multiprocessing.get_context("spawn")
-        pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_init_worker,
-                                      initargs=(setup, nominal, scenario))
-        try:
-            # Workers start while the pool is fed; they inherit an ignored SIGINT, so Ctrl-C
-            # reaches this process alone and ends the run with one line, not a traceback each.
-            with _single_threaded_blas(), _sigint_ignored():
-                futures = {pool.submit(run_sample, name, s): (name, s.index) for name, s in tasks}
-            for done, fut in enumerate(cf.as_completed(futures), 1):
-                name, i = futures[fut]
-                outcomes[name][i] = fut.result()
-                if progress:
-                    progress(done, total)
-        finally:
-            pool.shutdown(wait=True, cancel_futures=True)
     seconds = time.perf_counter() - start
     return {
-        name: McResult(outcomes=tuple(outs), seed=seed, jobs=jobs, scenario=scenario.name,  # type: ignore[arg-type]
+        name: McResult(outcomes=tuple(outs), seed=seed, jobs=workers, scenario=scenario.name,  # type: ignore[arg-type]
                        nominal=nominal, seconds=seconds)
         for name, outs in outcomes.items()
     }
