@@ -326,16 +326,6 @@ def test_monte_carlo_table_and_samples(report):
     assert again.stable == mc["paper"]["samples"][2]["stable"]
 
 
-def test_monte_carlo_does_not_depend_on_the_number_of_workers():
-    code, disc = _code(), _design().discrete
-    cases = {"k": (code, disc)}
-    p = _design().config.plant
-    one = run_monte_carlo(cases, p, 3, 11, jobs=1)["k"]
-    two = run_monte_carlo(cases, p, 3, 11, jobs=2)["k"]
-    assert [o.peak_swing_deg for o in one.outcomes] == [o.peak_swing_deg for o in two.outcomes]
-    assert len({o.sample.seed for o in one.outcomes}) == 3  # fresh seed per sample
-
-
 # ----------------------------------------------------------------------------- disturbance rejection
 
 

@@ -40,7 +40,7 @@ from host_sim.scenarios import ForceStep, Scenario, get_scenario
 from host_sim.simulate import CController, DoubleController, simulate
 from pygen.analysis.frequency import db, frequency_grid, loop_response, singular_values, slope_db_per_decade, weight_diagonal, weighted_peak
 from pygen.analysis.lqr import StateFeedback, rise_time, simulate_state_feedback, tune_lqr
-from pygen.analysis.robustness import ERROR_BOUND, FINAL_WINDOW, McResult, RANGES, STABILITY_RULE, TRACKING_RULE, percentiles, run_monte_carlo
+from pygen.analysis.robustness import ERROR_BOUND, FINAL_WINDOW, McResult, RANGES, STABILITY_RULE, TRACKING_RULE, VEHICLE_RANGES, percentiles, run_monte_carlo
 from pygen.codegen.render import generate, spec_from_design
 from pygen.core.config import DesignConfig, WEIGHT_PRESETS, config_from_dict, config_to_dict
 from pygen.core.errors import DesignError
@@ -284,9 +284,10 @@ class Report:
 
 class _Builder:
     def __init__(self, cfg: DesignConfig, out: Path, mc: int, seed: int, jobs: int,
-                 log: Callable[[str], None], progress: Callable[[int, int], None] | None) -> None:
+                 log: Callable[[str], None], progress: Callable[[int, int], None] | None,
+                 scheduler: str | None = None) -> None:
         self.cfg, self.out, self.mc, self.seed, self.jobs = cfg, out, mc, seed, jobs
-        self.log, self.progress = log, progress
+        self.log, self.progress, self.scheduler = log, progress, scheduler
         self.doc = Doc()
         self.data: dict[str, Any] = {}
         self.figures: list[str] = []
@@ -896,12 +897,13 @@ class _Builder:
     # -- 5. Monte Carlo
 
     def robustness(self) -> None:
-        self.log(f"Monte Carlo, {self.mc} samples x 2 controllers, {self.jobs} job(s)")
+        where = f"scheduler {self.scheduler}" if self.scheduler else f"{self.jobs} job(s)"
+        self.log(f"Monte Carlo, {self.mc} samples x 2 controllers, {where}")
         cfg = self.cfg
         cases = {key: (self.code(key, cfg.limits.saturation), self.designs[key].discrete)
                  for key in ("main", "alt_form")}
         results: dict[str, McResult] = run_monte_carlo(cases, cfg.plant, self.mc, self.seed, self.jobs,
-                                                       progress=self.progress)
+                                                       progress=self.progress, scheduler=self.scheduler)
         self.mc_results = results
         doc = self.doc
         doc.h(2, "5. Robustness (Monte Carlo)")
@@ -913,13 +915,17 @@ class _Builder:
             f"d ~ U({lo_d}, {hi_d}) x {cfg.plant.d:g}; each flies the `wind` scenario (paper pulses, Gauss-Markov "
             "wind force, velocity sensor noise) with a fresh seed on the nonlinear plant, with the C controller "
             f"designed for the nominal plant (limits {_limits_label(cfg, cfg.limits.saturation)}). "
-            f"**Stable**: {STABILITY_RULE}. **Tracking**: {TRACKING_RULE}."
+            f"**Stable**: {STABILITY_RULE}. **Tracking**: {TRACKING_RULE}. Each sample also records a quadrotor "
+            "inner loop (" + ", ".join(f"{k} ~ U({lo:g}, {hi:g})" for k, (lo, hi) in VEHICLE_RANGES.items())
+            + "; rad/s and s), which has no effect yet: the simulator flies the ideal vehicle."
         )
         rows = []
         mcdata = {}
+        results_by_form = {}
         for key, r in results.items():
             d = self.designs[key]
             form = d.config.synthesis.formulation
+            results_by_form[form] = r
             sw = percentiles(r.column("peak_swing_deg"))
             fe = percentiles(r.column("final_error"))
             re = percentiles(r.column("rms_error"))
@@ -930,8 +936,14 @@ class _Builder:
             mcdata[form] = {"n": r.n, "fraction_stable": r.fraction_stable, "fraction_tracking": r.fraction_tracking,
                             "peak_swing_pct": sw, "final_error_pct": fe, "rms_error_pct": re,
                             "max_abs_z": worst.max_abs_z, "jobs": r.jobs,
+                            "failed": [o.sample.index for o in r.failed],
                             "samples": [dataclasses.asdict(o) for o in r.outcomes]}
         self.data["monte_carlo"] = mcdata
+        for form, m in mcdata.items():
+            if m["failed"]:  # counted as not stable above; say which and why
+                bad = [o for o in results_by_form[form].failed][:5]
+                doc.p(f"**{len(m['failed'])} sample(s) failed** ({form}): "
+                      + "; ".join(f"sample {o.sample.index}: {o.reason}" for o in bad))
         doc.table(["formulation", "samples", "fraction stable", "fraction tracking",
                    "peak swing [deg] p5 / p50 / p95 / max", f"final error (last {FINAL_WINDOW:g} s) [m/s] p5 / p50 / p95 / max",
                    "RMS velocity error [m/s] p5 / p50 / p95 / max", "worst linearised max abs(z)"], rows)
@@ -1099,6 +1111,7 @@ def build_report(
     jobs: int = 2,
     log: Callable[[str], None] | None = None,
     progress: Callable[[int, int], None] | None = None,
+    scheduler: str | None = None,
 ) -> Report:
     """Run every analysis, draw the figures into ``out`` and return the document and its data.
 
@@ -1111,14 +1124,17 @@ def build_report(
         Existing directory for the figures.
     mc, seed, jobs : int
         Monte Carlo samples per controller, their seed, worker processes.
+    scheduler : str, optional
+        Address of an existing dask scheduler for the Monte Carlo (``jobs`` is then unused).
     log, progress : callable, optional
         ``log(section)`` and ``progress(done, total)`` for the Monte Carlo.
     """
     start = time.perf_counter()
-    b = _Builder(cfg, Path(out), mc, seed, jobs, log or (lambda s: None), progress)
+    b = _Builder(cfg, Path(out), mc, seed, jobs, log or (lambda s: None), progress, scheduler)
     b.build()
     elapsed = time.perf_counter() - start
-    b.doc.p(f"Analyses, simulations and figures took {elapsed:.1f} s (Monte Carlo with {jobs} worker process(es)).")
+    workers = next(iter(b.mc_results.values())).jobs if getattr(b, "mc_results", None) else jobs
+    b.doc.p(f"Analyses, simulations and figures took {elapsed:.1f} s (Monte Carlo with {workers} worker process(es)).")
     b.data["seconds"] = elapsed
     b.data["figures"] = list(b.figures)
     return Report(doc=b.doc, data=b.data, figures=list(b.figures), seconds=elapsed)

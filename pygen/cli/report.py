@@ -4,18 +4,21 @@ Writes PNG figures, ``report.md``, ``report.html`` and ``report.json`` into
 ``--out`` (default ``report``). Everything goes to a temporary directory beside
 ``--out`` first and is renamed into place only when the whole report
 succeeded (:mod:`pygen.core.output_dir`), so a failed run never leaves a
-half-written report, and only files pygen wrote are ever replaced. The Monte Carlo prints a progress bar on
-stderr; the elapsed time is printed at the end.
+half-written report, and only files pygen wrote are ever replaced. The Monte Carlo runs on dask.distributed
+(a LocalCluster of ``--jobs`` worker processes on 127.0.0.1, or the cluster of ``--scheduler ADDRESS``) and
+prints a progress bar when stderr is a terminal; the elapsed time is printed at the end.
 """
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
 from typing import TextIO
 
 from pygen.analysis.report import FIGURES, build_report, write_report
+from pygen.analysis.robustness import connect_scheduler
 from pygen.core.config import load_config
 from pygen.core.errors import ConfigError, shown
 from pygen.core.output_dir import prepare_output_dir, write_output_dir
@@ -35,7 +38,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mc", default=str(DEFAULT_MC), metavar="N",
                    help=f"Monte Carlo samples per controller (default: {DEFAULT_MC})")
     p.add_argument("--seed", default="0", metavar="S", help="Monte Carlo seed (default: 0)")
-    p.add_argument("--jobs", default="2", metavar="J", help="Monte Carlo worker processes (default: 2)")
+    p.add_argument("--jobs", default=None, metavar="J",
+                   help="Monte Carlo worker processes of the local dask cluster (default: the machine's cores)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run the Monte Carlo on the existing dask cluster of this scheduler (e.g. tcp://host:8786)")
 
 
 # Upper bounds: a Monte Carlo of a million samples per controller takes days, more worker
@@ -81,7 +87,9 @@ def run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     mc = _whole("--mc", args.mc, 1, _MAX_MC)
     seed = _whole("--seed", args.seed, 0, _MAX_SEED)
-    jobs = _whole("--jobs", args.jobs, 1, _MAX_JOBS)
+    jobs = _whole("--jobs", args.jobs, 1, _MAX_JOBS) if args.jobs is not None else min(os.cpu_count() or 1, _MAX_JOBS)
+    if args.scheduler is not None:
+        connect_scheduler(args.scheduler).close()  # refused now, not after minutes of work
     target = prepare_output_dir(args.out, "report", force=args.force)  # now, not after minutes of work
     cfg = load_config(args.config)
     out = Path(args.out)
@@ -91,7 +99,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"pygen report: {section} ({time.perf_counter() - start:.1f} s)", file=sys.stderr, flush=True)
 
     def fill(tmp: Path) -> None:
-        report = build_report(cfg, tmp, mc=mc, seed=seed, jobs=jobs, log=log, progress=ProgressBar("monte carlo"))
+        bar = ProgressBar("monte carlo") if sys.stderr.isatty() else None  # no bar in logs and pipes
+        report = build_report(cfg, tmp, mc=mc, seed=seed, jobs=jobs, log=log, progress=bar, scheduler=args.scheduler)
         written.extend(report.figures)
         written.extend(write_report(report, tmp))
 
