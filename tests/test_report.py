@@ -99,9 +99,11 @@ def _fresh(preset, saturation, plant, scenario="paper", formulation=DesignConfig
 # ----------------------------------------------------------------------------- output files
 
 
-def test_cli_prints_elapsed_time_and_progress(report):
+def test_cli_prints_elapsed_time_and_no_progress_bar_off_a_terminal(report):
     assert "elapsed" in report["stdout"].splitlines()[-1]
-    assert f"{2 * MC}/{2 * MC}" in report["stderr"]  # progress bar reached the end
+    # stderr is a pipe here: no bar (tests/test_robustness.py draws it on a terminal)
+    assert "monte carlo [" not in report["stderr"] and f"{2 * MC}/{2 * MC}" not in report["stderr"]
+    assert "Monte Carlo, 6 samples x 2 controllers, 2 job(s)" in report["stderr"]
 
 
 def test_every_figure_is_written_and_not_blank(report):
