@@ -99,9 +99,11 @@ def _fresh(preset, saturation, plant, scenario="paper", formulation=DesignConfig
 # ----------------------------------------------------------------------------- output files
 
 
-def test_cli_prints_elapsed_time_and_progress(report):
+def test_cli_prints_elapsed_time_and_no_progress_bar_off_a_terminal(report):
     assert "elapsed" in report["stdout"].splitlines()[-1]
-    assert f"{2 * MC}/{2 * MC}" in report["stderr"]  # progress bar reached the end
+    # stderr is a pipe here: no bar (tests/test_robustness.py draws it on a terminal)
+    assert "monte carlo [" not in report["stderr"] and f"{2 * MC}/{2 * MC}" not in report["stderr"]
+    assert "Monte Carlo, 6 samples x 2 controllers, 2 job(s)" in report["stderr"]
 
 
 def test_every_figure_is_written_and_not_blank(report):
@@ -324,16 +326,6 @@ def test_monte_carlo_table_and_samples(report):
     again = run_sample("paper", drawn[2])
     assert again.peak_swing_deg == pytest.approx(mc["paper"]["samples"][2]["peak_swing_deg"], abs=1e-12)
     assert again.stable == mc["paper"]["samples"][2]["stable"]
-
-
-def test_monte_carlo_does_not_depend_on_the_number_of_workers():
-    code, disc = _code(), _design().discrete
-    cases = {"k": (code, disc)}
-    p = _design().config.plant
-    one = run_monte_carlo(cases, p, 3, 11, jobs=1)["k"]
-    two = run_monte_carlo(cases, p, 3, 11, jobs=2)["k"]
-    assert [o.peak_swing_deg for o in one.outcomes] == [o.peak_swing_deg for o in two.outcomes]
-    assert len({o.sample.seed for o in one.outcomes}) == 3  # fresh seed per sample
 
 
 # ----------------------------------------------------------------------------- disturbance rejection

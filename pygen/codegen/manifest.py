@@ -86,11 +86,12 @@ SCHEMA: dict[str, Any] = {
     "symbols": {
         "header": str, "source": str, "state_type": str, "status_type": str, "init": str, "reset": str,
         "step": str, "status_str": str, "set_output": str, "macros": {str: str}, "statuses": {str: int},
-        "step_q31?": str,
+        "step_q31?": str, "force_to_setpoint?": str,
     },
     "source_sha256": str,
     "targets": {str: {str: object}},
     "q31?": {str: object},
+    "setpoint?": {str: float},
     "warnings?": [str],
 }
 
@@ -204,6 +205,7 @@ class Symbols:
     macros: dict[str, str]
     statuses: dict[str, int]
     step_q31: str | None = None
+    force_to_setpoint: str | None = None
 
 
 @dataclass(frozen=True)
@@ -215,7 +217,7 @@ class Generator:
 
 
 # Optional fields that are left out of the JSON when None (a null gamma stays: it is data).
-_OMITTED_WHEN_NONE = frozenset({"step_q31", "q31", "warnings"})
+_OMITTED_WHEN_NONE = frozenset({"step_q31", "force_to_setpoint", "q31", "setpoint", "warnings"})
 
 
 @dataclass(frozen=True)
@@ -248,6 +250,8 @@ class Manifest:
         Target name -> build record, filled by ``pygen build``.
     q31 : dict or None
         The fixed-point formats (arithmetic ``"q31"``).
+    setpoint : dict or None
+        The thrust and tilt limits of ``NAME_force_to_setpoint`` (3-output float32 controllers).
     warnings : list of str or None
         The design's warnings, as ``pygen build`` printed them.
     """
@@ -273,6 +277,7 @@ class Manifest:
     source_sha256: str
     targets: dict[str, dict[str, Any]] = field(default_factory=dict)
     q31: dict[str, Any] | None = None
+    setpoint: dict[str, float] | None = None
     warnings: list[str] | None = None
     manifest_version: int = MANIFEST_VERSION
 
@@ -382,7 +387,7 @@ def _safety_record(safety: Safety) -> SafetyRecord:
     )
 
 
-def _symbols(name: str, q31: bool) -> Symbols:
+def _symbols(name: str, q31: bool, setpoint: bool) -> Symbols:
     NAME = name.upper()
     macros = {k: f"{NAME}_{k}" for k in ("NX", "NE", "NU", "DT")}
     if q31:
@@ -392,11 +397,12 @@ def _symbols(name: str, q31: bool) -> Symbols:
         init=f"{name}_init", reset=f"{name}_reset", step=f"{name}_step", status_str=f"{name}_status_str",
         set_output=f"{name}_set_output", macros=macros, statuses={f"{NAME}_{s}": v for s, v, _ in STATUSES},
         step_q31=f"{name}_step_q31" if q31 else None,
+        force_to_setpoint=f"{name}_force_to_setpoint" if setpoint else None,
     )
 
 
 def build_manifest(spec: ControllerSpec, r: Realisation, prog: StepProgram, files: dict[str, str],
-                   qprog: Q31Program | None = None) -> Manifest:
+                   qprog: Q31Program | None = None, setpoint: dict[str, float] | None = None) -> Manifest:
     """The manifest of one generation.
 
     Parameters
@@ -411,6 +417,9 @@ def build_manifest(spec: ControllerSpec, r: Realisation, prog: StepProgram, file
         File name -> generated text (hashed into ``source_sha256``).
     qprog : Q31Program, optional
         The fixed-point program, for arithmetic ``"q31"``.
+    setpoint : dict, optional
+        The limits of ``NAME_force_to_setpoint`` when the C has it
+        (:func:`pygen.codegen.setpoint.setpoint_manifest`).
 
     Returns
     -------
@@ -431,7 +440,8 @@ def build_manifest(spec: ControllerSpec, r: Realisation, prog: StepProgram, file
         trim=TrimRecord(float64=[float(v) for v in spec.trim], float32_hex=[f32_hex(float(v)) for v in spec.trim]),
         safety=_safety_record(safety),
         multiply_adds=sum(len(a.terms) for a in prog.outputs + prog.states),
-        symbols=_symbols(spec.name, qprog is not None),
+        symbols=_symbols(spec.name, qprog is not None, setpoint is not None),
         source_sha256=hashlib.sha256("".join(files[k] for k in sorted(files)).encode()).hexdigest(),
         q31=q31_manifest(qprog) if qprog is not None else None,
+        setpoint=setpoint,
     )

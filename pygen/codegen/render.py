@@ -29,6 +29,7 @@ from pygen.codegen.spec import (STYLES, ControllerSpec, spec_from_design, spec_f
                                 spec_from_statespace)
 from pygen.codegen.statuses import STATUSES
 from pygen.core.errors import BuildError
+from pygen.codegen.setpoint import setpoint_context, setpoint_for, setpoint_manifest
 from pygen.core.resources import data_root
 from pygen.core.stages import numerical_stage
 
@@ -179,6 +180,8 @@ def generate(spec: ControllerSpec) -> GeneratedCode:
                                "u_max": safety.u_max[None, :]})
         prog = program_of(r, spec.style, safety)
         ctx = template_context(spec, r, prog)
+        setpoint = setpoint_for(ctx["nu"], r.trim, safety.u_min, safety.u_max, spec.limits.max_tilt_deg)
+        ctx.update(setpoint_context(setpoint if spec.arithmetic == "float32" else None))
     env = _environment()
     qprog = None
     if spec.arithmetic not in ARITHMETICS:
@@ -193,5 +196,6 @@ def generate(spec: ControllerSpec) -> GeneratedCode:
             f"{spec.name}.c": env.get_template(TEMPLATE_C).render(ctx),
             f"{spec.name}.cdef.h": env.get_template(TEMPLATE_CDEF).render(ctx),
         }
-    manifest = build_manifest(spec, r, prog, files, qprog)
+    setpoint_record = setpoint_manifest(setpoint) if ctx["setpoint"] else None
+    manifest = build_manifest(spec, r, prog, files, qprog, setpoint_record)
     return GeneratedCode(files=files, manifest=manifest, realisation=r, program=prog, q31=qprog)
