@@ -1,7 +1,6 @@
 """NAME_force_to_setpoint: bit-exact with its numpy float32 twin, round trip to float32 rounding
 within the limits, the documented clamp outside them, the safe output on invalid input,
 reproducible and strict-flag clean; the libFuzzer run with sanitizers."""
-import json
 import math
 import shutil
 import subprocess
@@ -17,6 +16,7 @@ from pygen.codegen.setpoint import THRUST_CAP
 from pygen.core.config import config_from_dict, load_config
 from pygen.design.pipeline import run_design
 from pygen.toolchain import firmware as fw
+from pygen.toolchain.targets import STRICT_WARNINGS
 from user_controllers import large_coefficients
 
 N = 100_000
@@ -331,7 +331,7 @@ def test_firmware_loop_writes_the_setpoint_of_the_force_through_the_board(tmp_pa
     cc = shutil.which("cc") or shutil.which("gcc")
     assert cc is not None, "no host C compiler"
     common = fw.firmware_root() / "common"
-    strict = json.loads((common / "build.json").read_text())["c_std_and_warnings"]
+    strict = list(STRICT_WARNINGS)
     for name, text in code.files.items():
         (tmp_path / name).write_text(text)
     (tmp_path / "driver.c").write_text(MAIN_DRIVER_C)
