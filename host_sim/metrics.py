@@ -43,6 +43,8 @@ SETTLING_BAND = 0.02
 
 @dataclass(frozen=True)
 class AngleStats:
+    """Peak and RMS of one load angle over a run."""
+
     name: str
     peak_deg: float  # signed value of the largest |angle|
     peak_time: float  # s
@@ -51,6 +53,8 @@ class AngleStats:
 
 @dataclass(frozen=True)
 class PulseStats:
+    """Overshoot and 2 % settling of the velocity over one reference pulse."""
+
     axis: str
     amplitude: float  # m/s
     start: float  # s, rising edge
@@ -61,6 +65,8 @@ class PulseStats:
 
 @dataclass(frozen=True)
 class AxisStats:
+    """Force and tracking-error extremes of one axis."""
+
     axis: str
     peak_force_dev: float  # N, max |F - trim|
     max_error: float  # m/s, max |r - v|
@@ -78,6 +84,8 @@ class Deviation:
 
 @dataclass(frozen=True)
 class Metrics:
+    """Every metric of one run (see the module docstring), with what the run was."""
+
     scenario: str
     controller: str
     plant: str
@@ -124,7 +132,25 @@ def _pulse_stats(result: SimResult, axis: int, amplitude: float, start: float, w
 def compute_metrics(
     result: SimResult, params: PlantParams | None = None, deviation: Deviation | None = None
 ) -> Metrics:
-    """Metrics of ``result``; ``params`` gives the hover trim (default paper values)."""
+    """Metrics of ``result``.
+
+    Parameters
+    ----------
+    result : host_sim.simulate.SimResult
+    params : pygen.core.model.PlantParams, optional
+        Gives the hover trim (default: the paper's values).
+    deviation : Deviation, optional
+        Carried into the result (see :func:`deviation`).
+
+    Returns
+    -------
+    Metrics
+
+    Raises
+    ------
+    SimulationError
+        A reference pulse lies outside the run.
+    """
     trim = hover_force(params or PlantParams())
     t = result.time
     ang = result.angles_deg
@@ -174,7 +200,22 @@ def compute_metrics(
 
 
 def deviation(result: SimResult, other: SimResult) -> Deviation:
-    """Largest ``|dv|`` (m/s, any axis) and ``|d angle|`` (deg) between two runs."""
+    """Largest ``|dv|`` (m/s, any axis) and ``|d angle|`` (deg) between two runs.
+
+    Parameters
+    ----------
+    result, other : host_sim.simulate.SimResult
+        Runs over the same periods.
+
+    Returns
+    -------
+    Deviation
+
+    Raises
+    ------
+    SimulationError
+        The runs do not cover the same periods.
+    """
     if result.state.shape != other.state.shape or not np.array_equal(result.time, other.time):
         raise SimulationError("deviation: the two runs do not cover the same periods")
     dv = float(np.max(np.abs(result.velocity - other.velocity)))
@@ -193,7 +234,16 @@ def _clean(value: Any) -> Any:
 
 
 def metrics_to_dict(m: Metrics) -> dict[str, Any]:
-    """Plain JSON-able data (non-finite numbers become ``None``)."""
+    """Plain JSON-able data (non-finite numbers become ``None``).
+
+    Parameters
+    ----------
+    m : Metrics
+
+    Returns
+    -------
+    dict
+    """
     return _clean(asdict(m))
 
 
@@ -202,7 +252,16 @@ def _fmt(v: float | None, spec: str) -> str:
 
 
 def format_metrics(m: Metrics) -> str:
-    """A readable table of ``m``."""
+    """A readable table of ``m`` (what ``pygen sim`` prints).
+
+    Parameters
+    ----------
+    m : Metrics
+
+    Returns
+    -------
+    str
+    """
     lines = [
         f"pygen sim: scenario '{m.scenario}', controller {m.controller}, plant {m.plant}, "
         f"dt {m.dt:g} s ({m.substeps} RK4 step{'s' if m.substeps > 1 else ''}/period), "

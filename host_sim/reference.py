@@ -18,13 +18,50 @@ import numpy as np
 
 from pygen.codegen.float32 import f32_bits, f32_key
 from pygen.codegen.realise import Realisation, StepProgram
+from pygen.codegen.render import STATUSES
 from pygen.codegen.safety import Safety
 
-__all__ = ["Float32Reference", "Float64Controller", "STATUS"]
+__all__ = ["Float32Reference", "Float64Controller", "STATUS", "step_status_code"]
 
-# Status codes of the generated C (pygen.codegen.render.STATUSES).
-STATUS = {"OK": 0, "SATURATED": 1, "INVALID_INPUT": 2, "FAULT": 3, "STATE_RESET": 4}
+#: Status codes of the generated C, name -> value (from :data:`pygen.codegen.render.STATUSES`).
+STATUS = {name: value for name, value, _ in STATUSES}
 _F32 = np.float32
+
+
+def step_status_code(state_reset, saturated):
+    """Status of a step that passed the input guard: ``STATE_RESET`` before ``SATURATED`` before ``OK``.
+
+    Parameters
+    ----------
+    state_reset, saturated : bool or numpy.ndarray of bool
+        The new state left its bound; an output was clamped (elementwise for arrays).
+
+    Returns
+    -------
+    int or numpy.ndarray
+        The code, or the codes elementwise.
+    """
+    codes = np.where(state_reset, STATUS["STATE_RESET"], np.where(saturated, STATUS["SATURATED"], STATUS["OK"]))
+    return int(codes) if codes.ndim == 0 else codes
+
+
+def _end_step(ref, u: np.ndarray, xn: np.ndarray, in_bound: bool, saturated: bool) -> tuple[np.ndarray, int]:
+    """The end of a step of either reference: keep ``xn``, or reset a state that left its bound."""
+    if in_bound:
+        ref.x = xn
+    else:
+        ref.reset()
+    return u, step_status_code(not in_bound, saturated)
+
+
+def _reject(ref, fault_after: int, u_safe: np.ndarray) -> tuple[np.ndarray, int]:
+    """A rejected input: hold the last output, or after ``fault_after`` in a row reset and output ``u_safe``."""
+    ref.bad_count = min(ref.bad_count + 1, fault_after)
+    if ref.bad_count >= fault_after:
+        ref.reset()
+        ref.u_last = np.array(u_safe, copy=True)
+        return ref.u_last.copy(), STATUS["FAULT"]
+    return ref.u_last.copy(), STATUS["INVALID_INPUT"]
 
 
 @dataclass
@@ -67,11 +104,13 @@ class Float32Reference:
         return [(self._tables[t.table][t.row, t.col], t.var, t.col) for t in terms]
 
     def init(self) -> None:
+        """``NAME_init``: zero state, last output the safe output, no rejected inputs."""
         self.x = np.zeros(self.realisation.F.shape[0], dtype=np.float32)
         self.u_last = self._u_safe.copy()
         self.bad_count = 0
 
     def reset(self) -> None:
+        """``NAME_reset``: zero state."""
         self.x = np.zeros_like(self.x)
 
     @staticmethod
@@ -86,15 +125,6 @@ class Float32Reference:
     def _valid(v, bound_bits: int) -> bool:
         """Magnitude check on the bit patterns, as the C does (NaN never passes)."""
         return bool(np.all((np.asarray(v, np.float32).view(np.uint32) & 0x7FFFFFFF) <= bound_bits))
-
-    def _reject(self) -> tuple[np.ndarray, int]:
-        if self.bad_count < self._fault_after:
-            self.bad_count += 1
-        if self.bad_count >= self._fault_after:
-            self.reset()
-            self.u_last = self._u_safe.copy()
-            return self.u_last.copy(), STATUS["FAULT"]
-        return self.u_last.copy(), STATUS["INVALID_INPUT"]
 
     def _clamp(self, v) -> tuple[np.ndarray, bool]:
         """``NAME_clamp``: each entry to its limits by the order keys (a NaN goes to a limit too)."""
@@ -111,11 +141,24 @@ class Float32Reference:
         return out, clamped
 
     def step_status(self, e) -> tuple[np.ndarray, int]:
-        """One step; returns (u, status) like the C."""
+        """One step, bit for bit the C's ``NAME_step``.
+
+        Parameters
+        ----------
+        e : array_like
+            Velocity error (NE), rounded to float32.
+
+        Returns
+        -------
+        u : numpy.ndarray
+            float32 force (NU).
+        status : int
+            A :data:`STATUS` code.
+        """
         e = np.asarray(e, dtype=np.float32)
         with np.errstate(all="ignore"):
             if not self._valid(e, self._max_error_bits):
-                return self._reject()
+                return _reject(self, self._fault_after, self._u_safe)
             self.bad_count = 0
             x = self.x
             vars_ = {"x": x, "e": e}
@@ -140,13 +183,11 @@ class Float32Reference:
                     dx = np.array([_F32(xn[i] - x[i]) for i in range(len(xn))], dtype=np.float32)
                     for i, terms in self._aw:
                         xn[i] = _F32(xn[i] - self._sum(terms, {"dx": dx}))
-            if np.any((xn.view(np.uint32) & 0x7FFFFFFF) > self._x_bits):
-                self.reset()
-                return u, STATUS["STATE_RESET"]
-            self.x = xn
-        return u, STATUS["SATURATED"] if saturated else STATUS["OK"]
+            in_bound = not np.any((xn.view(np.uint32) & 0x7FFFFFFF) > self._x_bits)
+            return _end_step(self, u, xn, in_bound, saturated)
 
     def step(self, e) -> np.ndarray:
+        """:meth:`step_status` without the status."""
         return self.step_status(e)[0]
 
     def set_output(self, u0, e0) -> int:
@@ -208,23 +249,34 @@ class Float64Controller:
                    safety=code.safety, T=code.realisation.T)
 
     def init(self) -> None:
+        """Zero state, last output the safe output (the trim without safety), no rejected inputs."""
         self.x = np.zeros(self.A.shape[0])
         self.u_last = np.array(self.safety.u_safe if self.safety is not None else self.trim, dtype=float)
         self.bad_count = 0
 
     def reset(self) -> None:
+        """Zero state."""
         self.x = np.zeros(self.A.shape[0])
 
     def step_status(self, e) -> tuple[np.ndarray, int]:
+        """One step in float64 with the C's guard, clamp and anti-windup.
+
+        Parameters
+        ----------
+        e : array_like
+            Velocity error (3) [m/s].
+
+        Returns
+        -------
+        u : numpy.ndarray
+            Total force (3) [N].
+        status : int
+            A :data:`STATUS` code.
+        """
         e = np.asarray(e, dtype=np.float64)
         s = self.safety
         if s is not None and not np.all(np.abs(e) <= s.max_error):
-            self.bad_count = min(self.bad_count + 1, s.fault_after)
-            if self.bad_count >= s.fault_after:
-                self.reset()
-                self.u_last = np.array(s.u_safe, dtype=float)
-                return self.u_last.copy(), STATUS["FAULT"]
-            return self.u_last.copy(), STATUS["INVALID_INPUT"]
+            return _reject(self, s.fault_after, np.asarray(s.u_safe, dtype=float))
         self.bad_count = 0
         uc = self.C @ self.x + self.D @ e + self.trim
         u = np.clip(uc, s.u_min, s.u_max) if s is not None else uc
@@ -233,16 +285,19 @@ class Float64Controller:
         if saturated:
             xn = xn - self._Q @ (xn - self.x)
         self.u_last = u.copy()
-        if s is not None and not np.all(np.abs(self._Ti @ xn) <= s.x_bound):
-            self.reset()
-            return u, STATUS["STATE_RESET"]
-        self.x = xn
-        return u, STATUS["SATURATED"] if saturated else STATUS["OK"]
+        in_bound = s is None or bool(np.all(np.abs(self._Ti @ xn) <= s.x_bound))
+        return _end_step(self, u, xn, in_bound, saturated)
 
     def step(self, e) -> np.ndarray:
+        """:meth:`step_status` without the status."""
         return self.step_status(e)[0]
 
     def set_output(self, u0, e0) -> int:
+        """Set the state so that the output for input ``e0`` is ``u0`` (clamped to the limits).
+
+        Returns a :data:`STATUS` code: ``INVALID_INPUT`` (state kept) when that
+        state would leave its bound, ``SATURATED`` when ``u0`` was clamped.
+        """
         u0, e0 = np.asarray(u0, float), np.asarray(e0, float)
         s = self.safety
         ut = np.clip(u0, s.u_min, s.u_max) if s is not None else u0

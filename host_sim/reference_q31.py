@@ -17,9 +17,10 @@ import numpy as np
 
 from pygen.codegen.q31 import ACC_LIMIT, VIEW_LIMIT, VIEW_SHIFT, Q31Program, QSum
 
+from host_sim.reference import STATUS, step_status_code
+
 __all__ = ["Q31Reference", "Q31OverflowError", "q_from_f32", "f32_from_q"]
 
-STATUS = {"OK": 0, "SATURATED": 1, "INVALID_INPUT": 2, "FAULT": 3, "STATE_RESET": 4}
 _I64 = np.int64
 
 
@@ -160,8 +161,7 @@ class Q31Reference:
         self.x[keep] = xn[keep]
         reset = ok & out_of_bound
         self.x[reset] = 0
-        status[ok] = np.where(out_of_bound[ok], STATUS["STATE_RESET"],
-                              np.where(sat[ok], STATUS["SATURATED"], STATUS["OK"]))
+        status[ok] = step_status_code(out_of_bound[ok], sat[ok])
 
     def step_q31(self, eq) -> tuple[np.ndarray, np.ndarray]:
         """``NAME_step_q31`` on int32 inputs ``eq`` (batch, NE): (u_q (batch, NU), status (batch,))."""
@@ -189,10 +189,12 @@ class Q31Reference:
 
     # single-instance conveniences (batch == 1), the interface of host_sim.reference
     def step_status(self, e) -> tuple[np.ndarray, int]:
+        """:meth:`step_f32` of one instance: ``(u float32 (NU), status)``, as the float32 references."""
         u, st = self.step_f32(np.asarray(e, dtype=np.float32).reshape(1, -1))
         return u[0], int(st[0])
 
     def step(self, e) -> np.ndarray:
+        """:meth:`step_status` without the status."""
         return self.step_status(e)[0]
 
     def set_output(self, u0, e0) -> int:

@@ -114,6 +114,7 @@ class ScenarioSignals:
 
     @property
     def n(self) -> int:
+        """Number of controller periods."""
         return len(self.time)
 
 
@@ -138,7 +139,22 @@ SCENARIOS: dict[str, Scenario] = {
 
 
 def get_scenario(name: str) -> Scenario:
-    """The built-in scenario ``name``; :class:`ScenarioError` when unknown."""
+    """The built-in scenario ``name``.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`SCENARIOS`.
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ScenarioError
+        ``name`` is not a built-in scenario.
+    """
     try:
         return SCENARIOS[name]
     except KeyError:
@@ -146,7 +162,19 @@ def get_scenario(name: str) -> Scenario:
 
 
 def scaled(scenario: Scenario, factor: float, name: str | None = None) -> Scenario:
-    """A copy with every pulse amplitude multiplied by ``factor`` (small-signal runs)."""
+    """A copy with every pulse amplitude multiplied by ``factor`` (small-signal runs).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    factor : float
+    name : str, optional
+        The copy's name (default ``"<name>x<factor>"``).
+
+    Returns
+    -------
+    Scenario
+    """
     pulses = tuple(dataclasses.replace(p, amplitude=p.amplitude * factor) for p in scenario.pulses)
     return dataclasses.replace(scenario, pulses=pulses, name=name or f"{scenario.name}x{factor:g}")
 
@@ -179,6 +207,21 @@ def scenario_signals(scenario: Scenario, dt: float) -> ScenarioSignals:
     The random streams (wind, noise) come from ``numpy.random.SeedSequence(seed)``
     spawned into independent children, so the same seed and ``dt`` always give the
     same arrays and different seeds different ones.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    dt : float
+        Controller period [s].
+
+    Returns
+    -------
+    ScenarioSignals
+
+    Raises
+    ------
+    ScenarioError
+        A non-positive ``dt``, a duration shorter than ``dt`` or a value out of range.
     """
     _validate(scenario, dt)
     n = int(math.floor(scenario.duration / dt + 1e-9))

@@ -14,6 +14,8 @@ import sys
 import numpy as np
 import pytest
 
+from host_sim.fil.plant import HostLoop
+from host_sim.fil.protocol import ForceFrame
 from host_sim.metrics import compute_metrics, deviation, format_metrics, metrics_to_dict
 from host_sim.plant_fast import linear_plant, load_plant_module, nonlinear_plant
 from host_sim.scenarios import (
@@ -185,7 +187,7 @@ def test_split_run_equals_one_run_bit_for_bit():
     whole = simulate(_c(dt), plant, sc)
     ctrl = _c(dt)
     first = simulate(ctrl, plant, sc, stop=2345)  # mid-pulse, controller and delay line busy
-    assert first.final.k == 2345 and first.final.vbuf.shape == (2, 3)
+    assert first.final.k == 2345 and first.final.delay_line.shape == (2, 10)
     second = simulate(ctrl, plant, sc, initial=first.final)
     for field in ("state", "force", "f_env", "reference", "time"):
         joined = np.concatenate([getattr(first, field), getattr(second, field)])
@@ -338,7 +340,7 @@ def _synthetic(time, velocity, angles, force, pulses):
     return SimResult(
         scenario=sc, controller="test", plant="test", dt=float(time[1] - time[0]), substeps=1,
         time=time, reference=ref, state=state, force=force, e=np.zeros((n, 3), np.float32),
-        f_env=np.zeros((n, 3)), final=SimState(k=n, plant=state[-1], vbuf=np.zeros((0, 3))),
+        f_env=np.zeros((n, 3)), final=SimState(k=n, plant=state[-1], delay_line=np.zeros((0, 10))),
     )
 
 
@@ -438,3 +440,52 @@ def test_paper_scenario_60s_at_1ms_runs_in_one_substep_per_period():
     res = simulate(ctrl, plant, get_scenario("paper"))
     assert len(res.time) == 60_000 and res.substeps == 1
     assert np.all(np.isfinite(res.state)) and np.all(np.isfinite(res.force))
+
+
+# ---------------------------------------------------------------- one loop, shipped sources
+
+
+def _force_frame(tick, in_seq, force):
+    values = dict(tick=tick, tick_now=tick, in_seq=in_seq, force=np.asarray(force, np.float32))
+    return ForceFrame(**{f.name: values.get(f.name, 0) for f in dataclasses.fields(ForceFrame)})
+
+
+def test_fil_host_loop_measures_and_integrates_like_the_c_loop():
+    """The FIL host (pg_measure + pg_advance driven frame by frame) and pg_run see the same
+    plant, delay line and noise: a float32 twin flown through both gives the same bits."""
+    dt = 0.01
+    code = _design(dt)[1]
+    sc = dataclasses.replace(get_scenario("wind"), delay_periods=3, duration=6.0)
+    signals = scenario_signals(sc, dt)
+    whole = simulate(Float32Controller.from_code(code), nonlinear_plant(PARAMS), sc)
+    loop = HostLoop(nonlinear_plant(PARAMS), signals, signals.n)
+    twin = Float32Controller.from_code(code)
+    loop.first_setpoint(0)
+    tick = 1000
+    while not loop.done:
+        v, r = loop.sent[loop.row & 0xFFFF]
+        loop.on_force(_force_frame(tick, loop.row & 0xFFFF, twin.step(r - v)))
+        tick += 1
+    record = loop.record()
+    n = len(record.row)
+    assert n == signals.n and _bits_equal(record.state, whole.state)
+    assert np.array_equal(record.e.view(np.uint32), whole.e[:n].view(np.uint32))
+    assert np.array_equal(record.force, whole.force[:n].astype(np.float32))
+
+
+def test_plant_c_sources_ship_as_package_data():
+    """Every file the plant loader reads is matched by the wheel's package-data globs."""
+    import fnmatch
+    import tomllib
+    from pathlib import Path
+
+    import host_sim.plant_fast as pf
+
+    root = Path(__file__).resolve().parents[1]
+    globs = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]["host_sim"]
+    package = Path(pf.__file__).resolve().parent
+    sources = sorted(p for p in pf.C_SOURCES.iterdir() if p.is_file())
+    assert {p.name for p in sources} >= set(pf._PLANT_FILES + pf._ADAPTER_FILES)
+    for p in sources:
+        rel = p.relative_to(package).as_posix()
+        assert any(fnmatch.fnmatch(rel, g) for g in globs), rel

@@ -14,8 +14,9 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from host_sim.plant_fast import linear_plant, nonlinear_plant
+from host_sim.plant_fast import linear_plant, load_plant_module, nonlinear_plant
 from host_sim.scenarios import ForceStep, Pulse, Scenario, get_scenario, scenario_signals
+from host_sim.simulate import simulate
 from pygen.core.config import config_from_dict
 from pygen.core.errors import DesignError
 from pygen.core.linearise import hover_linearisation, reduce_to_velocity_model
@@ -145,3 +146,67 @@ def test_linear_plant_run_has_the_tuned_rise_time():
     res = simulate_state_feedback(sf, linear_plant(_plant(), PARAMS), get_scenario("paper"))
     assert rise_time(res.time, res.velocity[:, 0], 20.0, 5.0) == pytest.approx(lq.rise_time, abs=1e-6)
     assert np.max(np.abs(res.reference[-1] - res.velocity[-1])) < 1e-6
+
+
+def _python_loop_delayed(sf, scenario, nsub=10):
+    """:func:`_python_loop` with the scenario's measurement delay on the whole measured state."""
+    sig = scenario_signals(scenario, sf.dt)
+    s = np.zeros(10)
+    history = [np.zeros(10)] * sig.delay_periods
+    h = sf.dt / nsub
+    xs, us = [], []
+    for k in range(sig.n):
+        history.append(s.copy())
+        measured = history.pop(0)
+        e = sig.reference[k] - (measured[5:8] + sig.noise[k])
+        u, _ = sf.step(e, measured[[3, 4, 8, 9]])
+        xs.append(s.copy())
+        us.append(u.copy())
+        for _ in range(nsub):
+            k1 = state_derivative(s, u, PARAMS, sig.f_env[k])
+            k2 = state_derivative(s + 0.5 * h * k1, u, PARAMS, sig.f_env[k])
+            k3 = state_derivative(s + 0.5 * h * k2, u, PARAMS, sig.f_env[k])
+            k4 = state_derivative(s + h * k3, u, PARAMS, sig.f_env[k])
+            s = s + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return np.array(xs), np.array(us)
+
+
+def test_state_feedback_runs_in_the_c_loop_like_its_python_twin_with_a_delay():
+    """The LQR law in C (pg_sf_ctrl) and called back into Python give the same bits; the
+    pendulum states are as delayed as the velocity."""
+    sf = StateFeedback.from_design(_tuned(), PARAMS, CFG.limits)
+    scen = Scenario(name="delayed", duration=3.0, pulses=(Pulse(0, 3.0, 0.5, 1.5), Pulse(1, -1.0, 0.2, 2.0)),
+                    steps=(ForceStep(2, 0.7, 0.2),), noise_sigma=0.02, delay_periods=3, seed=5)
+    in_c = simulate(sf, nonlinear_plant(PARAMS), scen)
+    via_python = simulate(sf, nonlinear_plant(PARAMS), scen, python_loop=True)
+    for field in ("state", "force", "e", "status"):
+        a, b = np.asarray(getattr(in_c, field)), np.asarray(getattr(via_python, field))
+        assert np.array_equal(a.view(np.uint8), b.view(np.uint8)), field
+    assert in_c.controller == "lqr" and in_c.status.max() == 1 and in_c.status_names == {0: "OK", 1: "SATURATED"}
+    xs, us = _python_loop_delayed(sf, scen)
+    np.testing.assert_allclose(in_c.state, xs, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(in_c.force, us, rtol=0, atol=1e-7)
+    undelayed = simulate(sf, nonlinear_plant(PARAMS), dataclasses.replace(scen, delay_periods=0))
+    assert np.abs(undelayed.force - in_c.force).max() > 1e-2  # the delay mattered
+
+
+def test_c_state_feedback_law_equals_python_step_on_random_and_non_finite_inputs():
+    lq = _tuned()
+    module = load_plant_module()
+    ffi = module.ffi
+    rng = np.random.default_rng(3)
+    specials = np.array([np.nan, np.inf, -np.inf, 1e308, -0.0, 0.0])
+    for limits in (CFG.limits, dataclasses.replace(CFG.limits, saturation=False)):
+        sf = StateFeedback.from_design(lq, PARAMS, limits)
+        ctx = sf.context(ffi)
+        for trial in range(3000):
+            e = rng.normal(scale=10.0 ** rng.integers(-3, 3), size=3)
+            y = rng.normal(size=10)
+            if trial % 10 == 0:
+                e[rng.integers(3)] = rng.choice(specials)
+            u = np.empty(3)
+            with np.errstate(all="ignore"):
+                code = module.lib.pg_sf_ctrl(ctx, ffi.from_buffer("double[]", e), ffi.from_buffer("double[]", y),
+                                             ffi.from_buffer("double[]", u))
+                want, want_code = sf.step_measured(e, y)
+            assert code == want_code and np.array_equal(u.view(np.uint64), want.view(np.uint64)), (e, y)

@@ -15,7 +15,7 @@ import numpy as np
 
 from host_sim.plant_fast import FastPlant, load_plant_module
 from host_sim.scenarios import ScenarioSignals
-from host_sim.simulate import SimulationError, default_substeps
+from host_sim.simulate import STATE_SIZE, SimulationError, default_substeps
 from host_sim.fil.protocol import ForceFrame, setpoint_frame
 
 __all__ = ["LinkFault", "HostLoop", "LoopRecord"]
@@ -92,8 +92,9 @@ class HostLoop:
         self.module = load_plant_module()
         self._plant = plant.struct(self.module)
         self.nsub = default_substeps(signals.dt) if substeps is None else int(substeps)
-        self.s = np.zeros(10)
-        self.vbuf = np.zeros((signals.delay_periods, 3))
+        self.s = np.zeros(STATE_SIZE)
+        # the C loop's delay line of true states (pg_measure), oldest first
+        self.delay_line = np.zeros(max(signals.delay_periods, 1) * STATE_SIZE)
         self.row = 0
         self.meas = self._measure()
         self.force = None
@@ -107,21 +108,21 @@ class HostLoop:
 
     # -- plant -----------------------------------------------------------------------
     def _measure(self) -> np.ndarray:
-        v = self.s[5:8].copy()
-        if len(self.vbuf):
-            meas = self.vbuf[0].copy()
-            self.vbuf = np.vstack([self.vbuf[1:], v])
-        else:
-            meas = v
-        return meas + self.signals.noise[self.row]
+        """The measured velocity of this row: the C loop's ``pg_measure`` plus the row's noise."""
+        buf = self.module.ffi.from_buffer
+        y = np.empty(STATE_SIZE)
+        self.module.lib.pg_measure(buf("double[]", self.s), buf("double[]", self.delay_line),
+                                   self.signals.delay_periods, buf("double[]", y))
+        return y[5:8] + self.signals.noise[self.row]
 
     def _advance(self) -> None:
-        ffi = self.module.ffi
+        """The C loop's ``pg_advance``: the held force over one period, then the next measurement."""
+        buf = self.module.ffi.from_buffer
         f = np.ascontiguousarray(self.force, dtype=np.float64)
         fe = np.ascontiguousarray(self.signals.f_env[self.row])
-        self.module.lib.pg_rk4(self._plant, ffi.from_buffer("double[]", self.s), ffi.from_buffer("double[]", f),
-                               ffi.from_buffer("double[]", fe), self.signals.dt / self.nsub, self.nsub)
-        if not np.all(np.isfinite(self.s)):
+        code = self.module.lib.pg_advance(self._plant, buf("double[]", self.s), buf("double[]", f),
+                                          buf("double[]", fe), self.signals.dt / self.nsub, self.nsub)
+        if code != 0:
             raise SimulationError(f"plant state is no longer finite at row {self.row}")
         self.row += 1
         if self.row < self.signals.n:
@@ -145,6 +146,7 @@ class HostLoop:
         return frame
 
     def first_setpoint(self, clock_fault: int) -> bytes | None:
+        """The setpoint frame of row 0 (after the boot frame reported ``clock_fault``)."""
         self.clock_fault = clock_fault
         return self._setpoint()
 
@@ -169,6 +171,13 @@ class HostLoop:
         return self._setpoint()
 
     def record(self, host_bad_frames: int = 0) -> LoopRecord:
+        """The run so far, one row per force frame; ``host_bad_frames`` as the runner counted them.
+
+        Raises
+        ------
+        SimulationError
+            No force frame came, or one names a setpoint the host never sent.
+        """
         fr = self.frames
         if not fr:
             raise SimulationError("the firmware sent no force frame")

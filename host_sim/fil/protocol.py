@@ -72,10 +72,12 @@ class ForceFrame:
 
     @property
     def held(self) -> bool:
+        """The firmware held its previous output (no fresh setpoint this step)."""
         return bool(self.flags & FLAG_HELD)
 
     @property
     def clock_fault(self) -> int:
+        """The clock-fault code the firmware reports in bits 8..15 of ``flags``."""
         return (self.flags >> 8) & 0xFF
 
 
@@ -98,6 +100,7 @@ class FrameParser:
         self.bad = 0
 
     def feed(self, data: bytes) -> list:
+        """Append ``data``; return the frames completed by it (bad bytes are counted in ``bad``)."""
         self.buf += data
         out = []
         while True:

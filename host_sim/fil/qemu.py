@@ -20,6 +20,7 @@ import select
 import shutil
 import subprocess
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -60,6 +61,49 @@ def _fifo(path: Path) -> int:
     return os.open(path, os.O_RDWR | os.O_NONBLOCK)
 
 
+def _command(program: str, target: str, elf: Path, transport: str, workdir: Path) -> tuple[list[str], int, int]:
+    """QEMU's command line and the (to-firmware, from-firmware) FIFO descriptors."""
+    # semihosting: time stands still while the host answers, so an idle CPU may jump
+    # to the next tick at once (sleep=off). UART: an idle CPU sleeps in real time
+    # (sleep=on), which gives the host and QEMU's one-byte USART model the idle part of
+    # each period to deliver the next setpoint, as a companion computer would.
+    sleep = "off" if transport == "semihosting" else "on"
+    cmd = [program, "-M", QEMU_MACHINES[target], "-nographic", "-monitor", "none",
+           "-icount", f"shift={ICOUNT_SHIFT},sleep={sleep}", "-kernel", str(elf)]
+    if transport == "semihosting":
+        rx, tx = _fifo(workdir / "fil_rx"), _fifo(workdir / "fil_tx")
+        cmd += ["-serial", "none", "-semihosting-config", "enable=on,target=native"]
+    else:
+        rx, tx = _fifo(workdir / "serial.in"), _fifo(workdir / "serial.out")
+        cmd += ["-serial", f"pipe:{workdir / 'serial'}"]
+    return cmd, rx, tx
+
+
+def _serve(proc: subprocess.Popen, tx: int, parser: FrameParser, loop: HostLoop, send: Callable,
+           target: str, workdir: Path, start: float) -> float | None:
+    """Answer the firmware's frames until ``loop.done``; the wall time to the boot frame."""
+    boot_wall = None
+    while not loop.done:
+        ready, _, _ = select.select([tx], [], [], _SILENCE_S)
+        if not ready:
+            raise FilRunError(f"{target}: no frame from the firmware for {_SILENCE_S:.0f} s "
+                              f"({len(loop.frames)} steps done)")
+        data = os.read(tx, 65536)
+        for frame in parser.feed(data):
+            if isinstance(frame, BootFrame):
+                boot_wall = time.perf_counter() - start
+                send(loop.first_setpoint(frame.clock_fault))
+            elif isinstance(frame, ForceFrame):
+                reply = loop.on_force(frame)
+                if loop.done:
+                    break
+                send(reply)
+        if proc.poll() is not None and not loop.done:
+            raise FilRunError(f"{target}: qemu-system-arm exited with status {proc.returncode} "
+                              f"after {len(loop.frames)} steps (see {workdir / 'qemu.log'})")
+    return boot_wall
+
+
 def run_qemu(target: str, elf: Path, transport: str, loop: HostLoop, workdir: Path) -> EmulatorRun:
     """Boot ``elf`` in QEMU and serve its frames with ``loop`` until ``loop.done``.
 
@@ -91,19 +135,7 @@ def run_qemu(target: str, elf: Path, transport: str, loop: HostLoop, workdir: Pa
         raise FilRunError("qemu-system-arm not found on PATH; run scripts/setup")
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
-    # semihosting: time stands still while the host answers, so an idle CPU may jump
-    # to the next tick at once (sleep=off). UART: an idle CPU sleeps in real time
-    # (sleep=on), which gives the host and QEMU's one-byte USART model the idle part of
-    # each period to deliver the next setpoint, as a companion computer would.
-    sleep = "off" if transport == "semihosting" else "on"
-    cmd = [program, "-M", QEMU_MACHINES[target], "-nographic", "-monitor", "none",
-           "-icount", f"shift={ICOUNT_SHIFT},sleep={sleep}", "-kernel", str(elf)]
-    if transport == "semihosting":
-        rx, tx = _fifo(workdir / "fil_rx"), _fifo(workdir / "fil_tx")
-        cmd += ["-serial", "none", "-semihosting-config", "enable=on,target=native"]
-    else:
-        rx, tx = _fifo(workdir / "serial.in"), _fifo(workdir / "serial.out")
-        cmd += ["-serial", f"pipe:{workdir / 'serial'}"]
+    cmd, rx, tx = _command(program, target, elf, transport, workdir)
 
     def send(data: bytes | None) -> None:
         if transport == "semihosting":
@@ -115,27 +147,9 @@ def run_qemu(target: str, elf: Path, transport: str, loop: HostLoop, workdir: Pa
     parser = FrameParser()
     log = (workdir / "qemu.log").open("wb")
     start = time.perf_counter()
-    boot_wall = None
     proc = subprocess.Popen(cmd, cwd=workdir, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT)
     try:
-        while not loop.done:
-            ready, _, _ = select.select([tx], [], [], _SILENCE_S)
-            if not ready:
-                raise FilRunError(f"{target}: no frame from the firmware for {_SILENCE_S:.0f} s "
-                                  f"({len(loop.frames)} steps done)")
-            data = os.read(tx, 65536)
-            for frame in parser.feed(data):
-                if isinstance(frame, BootFrame):
-                    boot_wall = time.perf_counter() - start
-                    send(loop.first_setpoint(frame.clock_fault))
-                elif isinstance(frame, ForceFrame):
-                    reply = loop.on_force(frame)
-                    if loop.done:
-                        break
-                    send(reply)
-            if proc.poll() is not None and not loop.done:
-                raise FilRunError(f"{target}: qemu-system-arm exited with status {proc.returncode} "
-                                  f"after {len(loop.frames)} steps (see {workdir / 'qemu.log'})")
+        boot_wall = _serve(proc, tx, parser, loop, send, target, workdir, start)
     finally:
         wall = time.perf_counter() - start
         if proc.poll() is None:

@@ -55,6 +55,7 @@ class FilResult:
     record: LoopRecord = field(repr=False, compare=False)
 
     def summary(self) -> dict[str, Any]:
+        """The figures as plain JSON-able data (what ``pygen fil`` prints)."""
         return {
             "target": self.target, "transport": self.transport, "emulator": self.emulator,
             "steps": self.steps, "differing_force_bits": self.differing_force_bits,

@@ -29,23 +29,22 @@ comparison can be measured:
   weighted, the loop's speed is set by the ratio of the velocity and swing
   weights and stays above 1 s however cheap the force.
 
-:func:`simulate_state_feedback` runs the law through the host simulator's C
-plant (:mod:`host_sim.plant_fast`) with the same period semantics as
-:func:`host_sim.simulate.simulate` and returns a ``SimResult``, so
+:func:`simulate_state_feedback` runs the law in the host simulator's C loop
+(:func:`host_sim.simulate.simulate`, the law itself in C), the same loop as the
+H-infinity controller's, and returns a ``SimResult``, so
 :func:`host_sim.metrics.compute_metrics` applies unchanged.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
-
 import numpy as np
 import scipy.linalg as sla
 
-from host_sim.plant_fast import load_plant_module
-from host_sim.scenarios import scenario_signals
-from host_sim.simulate import SimResult, SimState, SimulationError, default_substeps
+from host_sim.controllers import StateFeedbackController
+from host_sim.plant_fast import FastPlant
+from host_sim.scenarios import Scenario
+from host_sim.simulate import SimResult, simulate
 from pygen.analysis.frequency import zoh_plant
 from pygen.core.config import LimitsSpec
 from pygen.core.errors import DesignError
@@ -72,7 +71,6 @@ BRYSON_X_MAX = (
     math.radians(20.0), math.radians(20.0), 1.0, 1.0, 1.0, math.radians(20.0), math.radians(20.0),
 )
 _VELOCITY = slice(2, 5)
-_PENDULUM = [0, 1, 5, 6]
 
 
 @dataclass(frozen=True)
@@ -220,79 +218,54 @@ def tune_lqr(
 
 
 @dataclass
-class StateFeedback:
-    """The LQR law as a controller of the measured state, with optional output clamping."""
+class StateFeedback(StateFeedbackController):
+    """The LQR law as a controller of the measured state, with optional output clamping.
 
-    K: np.ndarray
-    trim: np.ndarray
-    dt: float
-    u_min: np.ndarray | None = None
-    u_max: np.ndarray | None = None
-    kind: str = "lqr"
+    A :class:`host_sim.controllers.StateFeedbackController` (the simulator runs it
+    in its C loop) made from an :class:`LqrDesign`.
+    """
 
     @classmethod
     def from_design(cls, design: LqrDesign, params: PlantParams, limits: LimitsSpec) -> "StateFeedback":
-        """With the force limits of ``limits`` when ``limits.saturation``, else unclamped."""
+        """With the force limits of ``limits`` when ``limits.saturation``, else unclamped.
+
+        Parameters
+        ----------
+        design : LqrDesign
+        params : pygen.core.model.PlantParams
+            The vehicle (its force limits).
+        limits : pygen.core.config.LimitsSpec
+
+        Returns
+        -------
+        StateFeedback
+        """
         if limits.saturation:
             u_min, u_max = force_limits(params, limits)
             return cls(design.K, design.trim, design.dt, u_min, u_max)
         return cls(design.K, design.trim, design.dt)
 
-    def step(self, e: np.ndarray, x_pend: np.ndarray) -> tuple[np.ndarray, int]:
-        """Force for velocity error ``e`` and pendulum states ``[phi, theta, dphi, dtheta]``."""
-        u = self.trim + self.K[:, _VELOCITY] @ e - self.K[:, _PENDULUM] @ x_pend
-        if self.u_min is None:
-            return u, 0
-        uc = np.clip(u, self.u_min, self.u_max)
-        return uc, int(np.any(uc != u))
 
+def simulate_state_feedback(controller: StateFeedback, plant: FastPlant, scenario: Scenario,
+                            substeps: int | None = None) -> SimResult:
+    """Closed loop of ``controller`` with ``plant`` through ``scenario``.
 
-def simulate_state_feedback(controller: StateFeedback, plant: Any, scenario: Any, substeps: int | None = None) -> Any:
-    """Closed loop of ``controller`` with a :class:`host_sim.plant_fast.FastPlant`.
-
-    Same semantics as :func:`host_sim.simulate.simulate`: per period the
+    The host simulator's loop (:func:`host_sim.simulate.simulate`): per period the
     measurement (``delay_periods`` old; velocity plus the scenario's noise,
     pendulum states exact) gives ``e = r - v_meas``, the force is held over the
     period and the C plant integrates it with RK4 (``substeps`` per period,
     default :func:`host_sim.simulate.default_substeps`) under ``f_env``.
-    Status 1 marks a clamped output.
-    """
+    Status 1 (``SATURATED``) marks a clamped output.
 
-    dt = controller.dt
-    sig = scenario_signals(scenario, dt)
-    nsub = default_substeps(dt) if substeps is None else int(substeps)
-    module = load_plant_module()
-    ffi, lib = module.ffi, module.lib
-    pstruct = plant.struct(module)
-    n, delay = sig.n, sig.delay_periods
-    s = np.zeros(10)
-    u = np.zeros(3)
-    s_ptr, u_ptr = ffi.from_buffer("double[]", s), ffi.from_buffer("double[]", u)
-    fe = np.ascontiguousarray(sig.f_env)
-    fe_ptr = ffi.from_buffer("double[]", fe)
-    xs, es, us = np.empty((n, 10)), np.empty((n, 3)), np.empty((n, 3))
-    st = np.zeros(n, dtype=np.int32)
-    buf = np.zeros((delay, 10))
-    h = dt / nsub
-    for k in range(n):
-        if delay:
-            meas = buf[0].copy()
-            buf[:-1] = buf[1:]
-            buf[-1] = s
-        else:
-            meas = s
-        e = sig.reference[k] - (meas[5:8] + sig.noise[k])
-        xs[k] = s
-        es[k] = e
-        u[:], st[k] = controller.step(e, meas[[3, 4, 8, 9]])
-        us[k] = u
-        lib.pg_rk4(pstruct, s_ptr, u_ptr, fe_ptr + 3 * k, h, nsub)
-        if not np.all(np.isfinite(s)):
-            raise SimulationError(f"LQR closed loop stopped at t = {(k + 1) * dt:.6g} s: plant state is no longer finite")
-    names = {int(c): ("OK" if c == 0 else "SATURATED") for c in np.unique(st).tolist()}
-    return SimResult(
-        scenario=scenario, controller=controller.kind, plant=plant.kind, dt=dt, substeps=nsub,
-        time=sig.time.copy(), reference=sig.reference, state=xs, force=us, e=es, f_env=fe,
-        final=SimState(k=n, plant=s.copy(), vbuf=np.zeros((delay, 3))),
-        status=st, status_names=names,
-    )
+    Parameters
+    ----------
+    controller : StateFeedback
+    plant : host_sim.plant_fast.FastPlant
+    scenario : host_sim.scenarios.Scenario
+    substeps : int, optional
+
+    Returns
+    -------
+    host_sim.simulate.SimResult
+    """
+    return simulate(controller, plant, scenario, substeps=substeps)

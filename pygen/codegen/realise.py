@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from pygen.core.errors import DesignError
+from pygen.core.graph import connected_components
 
 __all__ = [
     "REALISATIONS",
@@ -143,30 +144,10 @@ def _modal_transform(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> tuple[np.nd
 def _state_groups(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> list[list[int]]:
     """States that A, B and C connect (through shared inputs or outputs): the
     controller's decoupled parts, each a modal transform of its own."""
-    n = A.shape[0]
-    parent = list(range(n))
-
-    def find(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    def join(members) -> None:
-        members = list(members)
-        for m in members[1:]:
-            parent[find(int(m))] = find(int(members[0]))
-
-    for i, j in zip(*np.nonzero(A)):
-        join((i, j))
-    for col in B.T:
-        join(np.nonzero(col)[0])
-    for row in C:
-        join(np.nonzero(row)[0])
-    groups: dict[int, list[int]] = {}
-    for i in range(n):
-        groups.setdefault(find(i), []).append(i)
-    return sorted(groups.values(), key=lambda g: g[0])
+    edges = [(i, j) for i, j in zip(*np.nonzero(A))]
+    for members in [np.nonzero(col)[0] for col in B.T] + [np.nonzero(row)[0] for row in C]:
+        edges += [(members[0], m) for m in members[1:]]
+    return connected_components(A.shape[0], edges)
 
 
 def _structured_modal_transform(A: np.ndarray, B: np.ndarray, C: np.ndarray):

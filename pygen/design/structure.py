@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pygen.core.graph import connected_components
 from pygen.core.linearise import LinearPlant
 from pygen.core.ss import SS
 
@@ -37,30 +38,13 @@ def plant_blocks(plant: LinearPlant) -> tuple[Block, ...]:
     ny = C.shape[0]
     if ny != nu:
         return (Block(tuple(range(n)), tuple(range(nu))),)
-    parent = list(range(n + nu))  # nodes: states 0..n-1, axes n..n+nu-1
-
-    def find(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    def join(i: int, j: int) -> None:
-        parent[find(i)] = find(j)
-
-    for i, j in zip(*np.nonzero(A)):
-        join(int(i), int(j))
-    for i, j in zip(*np.nonzero(B)):
-        join(int(i), n + int(j))
-    for k, i in zip(*np.nonzero(C)):
-        join(n + int(k), int(i))
-    for k, j in zip(*np.nonzero(plant.D)):
-        join(n + int(k), n + int(j))
-    groups: dict[int, tuple[list[int], list[int]]] = {}
-    for node in range(n + nu):
-        states, axes = groups.setdefault(find(node), ([], []))
-        (states if node < n else axes).append(node if node < n else node - n)
-    blocks = [Block(tuple(s), tuple(a)) for s, a in groups.values()]
+    # nodes: states 0..n-1, axes n..n+nu-1
+    edges = [(int(i), int(j)) for i, j in zip(*np.nonzero(A))]
+    edges += [(int(i), n + int(j)) for i, j in zip(*np.nonzero(B))]
+    edges += [(n + int(k), int(i)) for k, i in zip(*np.nonzero(C))]
+    edges += [(n + int(k), n + int(j)) for k, j in zip(*np.nonzero(plant.D))]
+    groups = [([v for v in c if v < n], [v - n for v in c if v >= n]) for c in connected_components(n + nu, edges)]
+    blocks = [Block(tuple(s), tuple(a)) for s, a in groups]
     if any(not b.axes for b in blocks):  # a state group no axis touches: keep it whole
         return (Block(tuple(range(n)), tuple(range(nu))),)
     return tuple(sorted(blocks, key=lambda b: b.axes[0]))
