@@ -174,14 +174,8 @@ class _ReferenceController:
 
 @dataclass
 class Float32Controller(_ReferenceController):
-    """The numpy float32 reference, bit-identical to the C step.
-
-    Parameters
-    ----------
-    inner : host_sim.reference.Float32Reference
-    dt : float
-        Controller period [s].
-    """
+    """The numpy float32 reference, bit-identical to the C step: ``Float32Controller(inner, dt)``
+    with ``inner`` a :class:`host_sim.reference.Float32Reference` and ``dt`` the period [s]."""
 
     kind: str = "float32"
     input_dtype: type = np.float32
@@ -194,14 +188,8 @@ class Float32Controller(_ReferenceController):
 
 @dataclass
 class DoubleController(_ReferenceController):
-    """The discrete design in float64.
-
-    Parameters
-    ----------
-    inner : host_sim.reference.Float64Controller
-    dt : float
-        Controller period [s].
-    """
+    """The discrete design in float64: ``DoubleController(inner, dt)`` with ``inner`` a
+    :class:`host_sim.reference.Float64Controller` and ``dt`` the period [s]."""
 
     kind: str = "float64"
     input_dtype: type = np.float64
@@ -265,15 +253,8 @@ class StateFeedbackController:
         return self.u_min is not None and self.u_max is not None
 
     def step(self, e: np.ndarray, x_pend: np.ndarray) -> tuple[np.ndarray, int]:
-        """Force and status for velocity error ``e`` (3) and pendulum states ``x_pend`` (4).
-
-        Returns
-        -------
-        u : numpy.ndarray
-            Total force (3) [N].
-        status : int
-            1 when an entry was clamped, else 0.
-        """
+        """``(u, status)`` for velocity error ``e`` (3) and pendulum states ``x_pend`` (4):
+        the total force (3, N) and 1 when an entry was clamped, else 0."""
         K = np.asarray(self.K, dtype=np.float64)
         e = [float(v) for v in e]
         x = [float(v) for v in x_pend]

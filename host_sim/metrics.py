@@ -234,16 +234,7 @@ def _clean(value: Any) -> Any:
 
 
 def metrics_to_dict(m: Metrics) -> dict[str, Any]:
-    """Plain JSON-able data (non-finite numbers become ``None``).
-
-    Parameters
-    ----------
-    m : Metrics
-
-    Returns
-    -------
-    dict
-    """
+    """``m`` as plain JSON-able data (a dict; non-finite numbers become ``None``)."""
     return _clean(asdict(m))
 
 
@@ -252,16 +243,7 @@ def _fmt(v: float | None, spec: str) -> str:
 
 
 def format_metrics(m: Metrics) -> str:
-    """A readable table of ``m`` (what ``pygen sim`` prints).
-
-    Parameters
-    ----------
-    m : Metrics
-
-    Returns
-    -------
-    str
-    """
+    """``m`` as the readable table ``pygen sim`` prints (one string, lines joined)."""
     lines = [
         f"pygen sim: scenario '{m.scenario}', controller {m.controller}, plant {m.plant}, "
         f"dt {m.dt:g} s ({m.substeps} RK4 step{'s' if m.substeps > 1 else ''}/period), "

@@ -261,17 +261,8 @@ class Float64Controller:
     def step_status(self, e) -> tuple[np.ndarray, int]:
         """One step in float64 with the C's guard, clamp and anti-windup.
 
-        Parameters
-        ----------
-        e : array_like
-            Velocity error (3) [m/s].
-
-        Returns
-        -------
-        u : numpy.ndarray
-            Total force (3) [N].
-        status : int
-            A :data:`STATUS` code.
+        ``e`` is the velocity error (3, m/s); returns the total force (3, N) and a
+        :data:`STATUS` code.
         """
         e = np.asarray(e, dtype=np.float64)
         s = self.safety

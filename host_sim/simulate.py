@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from host_sim import controllers
 from host_sim.controllers import (
     CONTROLLER_KINDS, CController, Controller, DoubleController, Float32Controller,
     StateFeedbackController,
@@ -35,15 +36,10 @@ from host_sim.plant_fast import FastPlant, PlantModule, load_plant_module
 from host_sim.scenarios import Scenario, ScenarioSignals, scenario_signals
 from pygen.core.errors import PygenError
 
-# The controller classes live in host_sim.controllers; they are named here too, where
-# the simulator's users have always imported them from.
+# The controllers live in host_sim.controllers; they are named here too, where the
+# simulator's users have always imported them from.
 __all__ = [
-    "CONTROLLER_KINDS",
-    "Controller",
-    "CController",
-    "Float32Controller",
-    "DoubleController",
-    "StateFeedbackController",
+    *(name for name in controllers.__all__ if name != "status_name"),
     "STATE_SIZE",
     "SimState",
     "SimResult",
@@ -151,34 +147,12 @@ class SimResult:
 
 
 def default_substeps(dt: float, max_step: float = 1e-3) -> int:
-    """RK4 sub-steps per period so that the plant step is at most ``max_step`` s.
-
-    Parameters
-    ----------
-    dt : float
-        Controller period [s].
-    max_step : float
-        Largest plant step [s].
-
-    Returns
-    -------
-    int
-    """
+    """RK4 sub-steps per controller period ``dt`` so that the plant step is at most ``max_step`` s."""
     return max(1, math.ceil(dt / max_step - 1e-9))
 
 
 def initial_state(signals: ScenarioSignals) -> SimState:
-    """At rest at hover, the delay line full of that rest state.
-
-    Parameters
-    ----------
-    signals : ScenarioSignals
-        Gives the delay line's length.
-
-    Returns
-    -------
-    SimState
-    """
+    """At rest at hover, the delay line (``signals.delay_periods`` long) full of that rest state."""
     return SimState(k=0, plant=np.zeros(STATE_SIZE), delay_line=np.zeros((signals.delay_periods, STATE_SIZE)))
 
 
