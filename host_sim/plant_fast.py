@@ -28,13 +28,14 @@ import hashlib
 import re
 import sys
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import cffi
 import numpy as np
 
+from pygen.core.config import VehicleSpec
 from pygen.core.errors import BuildError
 from pygen.core.linearise import LinearPlant
 from pygen.core.model import PlantParams
@@ -46,16 +47,24 @@ __all__ = [
     "C_SOURCES",
     "PlantModule",
     "FastPlant",
+    "Sensor",
+    "LoopState",
+    "STATE_SIZE",
+    "VEHICLE_STATE_SIZE",
     "load_plant_module",
     "nonlinear_plant",
     "linear_plant",
 ]
 
 PLANT_KINDS = ("nonlinear", "linear")
+#: Plant state: ``[x, y, z, phi_L, theta_L, vx, vy, vz, dphi_L, dtheta_L]``.
+STATE_SIZE = 10
+#: Vehicle state (quadrotor): ``[roll, pitch, roll rate, pitch rate, thrust]`` (rad, rad/s, N).
+VEHICLE_STATE_SIZE = 5
 
 #: Folder of the plant's C sources (shipped as package data of ``host_sim``).
 C_SOURCES = Path(__file__).resolve().parent / "plant"
-_PLANT_FILES = ("pg_plant.h", "pg_model.c", "pg_loop.c")
+_PLANT_FILES = ("pg_plant.h", "pg_model.c", "pg_vehicle.c", "pg_loop.c")
 _ADAPTER_FILES = ("pg_adapter.h", "pg_adapter.c")
 _PY_CALLBACK = 'extern "Python" int pg_py_ctrl(void *ctx, const double *e, const double *y, double *u);\n'
 
@@ -179,6 +188,11 @@ class FastPlant:
         Masses, cable length, gravity, damping and inertia.
     A, B, trim : numpy.ndarray or None
         Linear only: ``ds = A s + B (F - trim + f_e)`` (10 x 10, 10 x 3, 3).
+    vehicle : pygen.core.config.VehicleSpec
+        What turns the commanded force into the force on the airframe:
+        ``ideal`` (at once; the default) or ``quadrotor`` (thrust and attitude
+        set-points, attitude loop, motor lag; its sensor's delay, noise and rate
+        are applied by the loop, see :func:`host_sim.simulate.sensor_for`).
     """
 
     kind: str
@@ -186,6 +200,19 @@ class FastPlant:
     A: np.ndarray | None = None
     B: np.ndarray | None = None
     trim: np.ndarray | None = None
+    vehicle: VehicleSpec = field(default_factory=VehicleSpec)
+
+    @property
+    def label(self) -> str:
+        """``kind``, with the vehicle when it is not the ideal one (``"nonlinear, quadrotor"``)."""
+        return self.kind if self.vehicle.model == "ideal" else f"{self.kind}, {self.vehicle.model}"
+
+    @property
+    def hover_thrust(self) -> float:
+        """Thrust [N] that holds the vehicle at rest: the weight, or the linear model's trim."""
+        if self.kind == "linear":
+            return float(np.linalg.norm(self.trim))
+        return float((self.params.m_c + self.params.m_L) * self.params.g)
 
     def struct(self, module: PlantModule) -> Any:
         """A ``pg_plant_t *`` for ``module`` describing this plant."""
@@ -198,6 +225,11 @@ class FastPlant:
             s.A = [float(v) for v in self.A.ravel()]
             s.B = [float(v) for v in self.B.ravel()]
             s.trim = [float(v) for v in self.trim]
+        q = self.vehicle
+        s.vehicle.kind = 0 if q.model == "ideal" else 1
+        s.vehicle.order = int(q.attitude_order)
+        s.vehicle.omega, s.vehicle.zeta = float(q.attitude_bandwidth), float(q.attitude_damping)
+        s.vehicle.motor_tau, s.vehicle.yaw = float(q.motor_tau), 0.0
         return s
 
     def derivative(self, state, force, f_env=None, module: PlantModule | None = None) -> np.ndarray:
@@ -223,21 +255,23 @@ class FastPlant:
         return module, s, [self.struct(module), buf("double[]", s), buf("double[]", f), buf("double[]", fe)]
 
 
-def nonlinear_plant(params: PlantParams) -> FastPlant:
+def nonlinear_plant(params: PlantParams, vehicle: VehicleSpec | None = None) -> FastPlant:
     """The corrected Kane model of :mod:`pygen.core.model`.
 
     Parameters
     ----------
     params : pygen.core.model.PlantParams
+    vehicle : pygen.core.config.VehicleSpec, optional
+        Default: the ideal vehicle (the force acts at once).
 
     Returns
     -------
     FastPlant
     """
-    return FastPlant(kind="nonlinear", params=params)
+    return FastPlant(kind="nonlinear", params=params, vehicle=vehicle or VehicleSpec())
 
 
-def linear_plant(plant: LinearPlant, params: PlantParams) -> FastPlant:
+def linear_plant(plant: LinearPlant, params: PlantParams, vehicle: VehicleSpec | None = None) -> FastPlant:
     """The 7-state hover model as a 10-state one (positions integrate velocities).
 
     The 7 states ``[phi, theta, vx, vy, vz, dphi, dtheta]`` sit at indices 3..9
@@ -249,6 +283,8 @@ def linear_plant(plant: LinearPlant, params: PlantParams) -> FastPlant:
         The 7-state, 3-input hover model.
     params : pygen.core.model.PlantParams
         Kept with the plant (metrics read the trim from it).
+    vehicle : pygen.core.config.VehicleSpec, optional
+        Default: the ideal vehicle.
 
     Returns
     -------
@@ -266,4 +302,85 @@ def linear_plant(plant: LinearPlant, params: PlantParams) -> FastPlant:
     A[3:, 3:] = plant.A
     B = np.zeros((10, 3))
     B[3:, :] = plant.B
-    return FastPlant(kind="linear", params=params, A=A, B=B, trim=np.asarray(plant.trim_force, dtype=float))
+    return FastPlant(kind="linear", params=params, A=A, B=B, trim=np.asarray(plant.trim_force, dtype=float),
+                     vehicle=vehicle or VehicleSpec())
+
+
+@dataclass(frozen=True)
+class Sensor:
+    """How the loop measures the state, in plant steps ``h = dt / substeps``.
+
+    Attributes
+    ----------
+    delay_steps : int
+        A sample is the true state this many plant steps old.
+    hold_steps : int
+        Plant steps between samples (the controller reads the latest; zero-order hold).
+    noise : numpy.ndarray or None
+        ``(samples, 3)`` noise added to the velocity of sample ``j`` (taken at plant
+        step ``j hold_steps`` of the scenario); ``None``: none.
+    """
+
+    delay_steps: int
+    hold_steps: int
+    noise: np.ndarray | None = None
+
+    @property
+    def line_cap(self) -> int:
+        """States the delay line holds at most: ``ceil(delay_steps / hold_steps)``."""
+        return -(-self.delay_steps // self.hold_steps)
+
+
+class LoopState:
+    """A ``pg_sim_t`` of ``module``: plant and vehicle state, held sample, delay line, step count.
+
+    Parameters
+    ----------
+    module : PlantModule
+    sensor : Sensor
+    plant, vehicle, held : array_like
+        States (10, 5, 10).
+    line : array_like
+        ``(count, 10)`` states taken but not yet due, oldest first (count <= ``sensor.line_cap``).
+    step : int
+        Plant steps since the start of the scenario.
+    """
+
+    def __init__(self, module: PlantModule, sensor: Sensor, plant, vehicle, held, line, step: int) -> None:
+        ffi = module.ffi
+        line = np.asarray(line, dtype=np.float64).reshape(-1, STATE_SIZE)
+        if len(line) > sensor.line_cap:
+            raise BuildError(f"delay line of {len(line)} states, the sensor holds at most {sensor.line_cap}")
+        self.ffi = ffi
+        self._line = np.zeros((max(sensor.line_cap, 1), STATE_SIZE))
+        self._line[: len(line)] = line
+        self._noise = None if sensor.noise is None else np.ascontiguousarray(sensor.noise, dtype=np.float64)
+        self.sim = ffi.new("pg_sim_t *")
+        self.sim.s = [float(v) for v in np.asarray(plant, dtype=np.float64)]
+        self.sim.v = [float(v) for v in np.asarray(vehicle, dtype=np.float64)]
+        self.sim.held = [float(v) for v in np.asarray(held, dtype=np.float64)]
+        self.sim.line = ffi.from_buffer("double[]", self._line)
+        self.sim.line_len, self.sim.line_cap = len(line), sensor.line_cap
+        self.sim.delay_steps, self.sim.hold_steps = sensor.delay_steps, sensor.hold_steps
+        self.sim.step = int(step)
+
+    @property
+    def sensor_noise(self) -> Any:
+        """The ``sensor_noise`` pointer of ``pg_sample`` / ``pg_period`` (``NULL``: none)."""
+        return self.ffi.NULL if self._noise is None else self.ffi.from_buffer("double[]", self._noise)
+
+    def plant(self) -> np.ndarray:
+        """Plant state (10, a copy)."""
+        return np.array(list(self.sim.s))
+
+    def vehicle(self) -> np.ndarray:
+        """Vehicle state (5, a copy)."""
+        return np.array(list(self.sim.v))
+
+    def held(self) -> np.ndarray:
+        """The held sample (10, a copy)."""
+        return np.array(list(self.sim.held))
+
+    def line(self) -> np.ndarray:
+        """The delay line's states, oldest first (``(count, 10)``, a copy)."""
+        return self._line[: self.sim.line_len].copy()

@@ -40,6 +40,7 @@ __all__ = [
     "get_scenario",
     "scaled",
     "scenario_signals",
+    "sensor_noise",
 ]
 
 AXES = ("x", "y", "z")
@@ -250,3 +251,26 @@ def scenario_signals(scenario: Scenario, dt: float) -> ScenarioSignals:
         dt=float(dt), time=time, reference=ref, f_env=f_env, noise=noise,
         delay_periods=int(scenario.delay_periods),
     )
+
+
+def sensor_noise(scenario: Scenario, samples: int, sigma: float) -> np.ndarray:
+    """White noise of a vehicle's velocity sensor: ``(samples, 3)``, standard deviation ``sigma`` [m/s].
+
+    Drawn from a third child of ``numpy.random.SeedSequence(scenario.seed)`` (the
+    wind and the scenario's own noise are the first two, unchanged), so it is
+    reproducible, independent of them, and sample ``j`` is the same however long
+    the run.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    samples : int
+        Number of sensor samples.
+    sigma : float
+
+    Returns
+    -------
+    numpy.ndarray
+    """
+    child = np.random.SeedSequence(scenario.seed).spawn(3)[2]
+    return sigma * np.random.default_rng(child).standard_normal((int(samples), 3))

@@ -32,8 +32,10 @@ from host_sim.controllers import (
     CONTROLLER_KINDS, CController, Controller, DoubleController, Float32Controller,
     StateFeedbackController,
 )
-from host_sim.plant_fast import FastPlant, PlantModule, load_plant_module
-from host_sim.scenarios import Scenario, ScenarioSignals, scenario_signals
+from host_sim.plant_fast import (
+    STATE_SIZE, VEHICLE_STATE_SIZE, FastPlant, LoopState, PlantModule, Sensor, load_plant_module,
+)
+from host_sim.scenarios import Scenario, ScenarioSignals, scenario_signals, sensor_noise
 from pygen.core.errors import PygenError
 
 # The controllers live in host_sim.controllers; they are named here too, where the
@@ -41,16 +43,15 @@ from pygen.core.errors import PygenError
 __all__ = [
     *(name for name in controllers.__all__ if name != "status_name"),
     "STATE_SIZE",
+    "Sensor",
     "SimState",
     "SimResult",
     "SimulationError",
     "default_substeps",
     "initial_state",
+    "sensor_for",
     "simulate",
 ]
-
-#: Plant state: ``[x, y, z, phi_L, theta_L, vx, vy, vz, dphi_L, dtheta_L]``.
-STATE_SIZE = 10
 
 
 class SimulationError(PygenError, RuntimeError):
@@ -68,12 +69,19 @@ class SimState:
     plant : numpy.ndarray
         Plant state (10).
     delay_line : numpy.ndarray
-        ``(delay_periods, 10)`` true plant states not yet measured, oldest first.
+        ``(count, 10)`` true plant states taken by the sensor but not yet due, oldest
+        first (for the ideal vehicle: the last ``delay_periods`` period states).
+    vehicle : numpy.ndarray
+        Vehicle state (5; quadrotor: roll, pitch, their rates, thrust).
+    held : numpy.ndarray
+        The sensor's latest sample (10).
     """
 
     k: int
     plant: np.ndarray
     delay_line: np.ndarray
+    vehicle: np.ndarray = field(default_factory=lambda: np.zeros(VEHICLE_STATE_SIZE))
+    held: np.ndarray = field(default_factory=lambda: np.zeros(STATE_SIZE))
 
 
 @dataclass(frozen=True)
@@ -106,6 +114,8 @@ class SimResult:
         Environmental force (n, 3) [N].
     final : SimState
         Where the run stopped (to continue it).
+    vehicle_state : numpy.ndarray or None
+        Vehicle state (n, 5) per row (zeros for the ideal vehicle).
     status : numpy.ndarray or None
         The controller's status per period (0 = normal).
     status_names : dict of int to str
@@ -129,6 +139,7 @@ class SimResult:
     status: np.ndarray | None = None
     status_names: dict[int, str] = field(default_factory=dict)
     seconds: float = field(default=0.0, compare=False)
+    vehicle_state: np.ndarray | None = None
 
     @property
     def velocity(self) -> np.ndarray:
@@ -151,9 +162,61 @@ def default_substeps(dt: float, max_step: float = 1e-3) -> int:
     return max(1, math.ceil(dt / max_step - 1e-9))
 
 
-def initial_state(signals: ScenarioSignals) -> SimState:
-    """At rest at hover, the delay line (``signals.delay_periods`` long) full of that rest state."""
-    return SimState(k=0, plant=np.zeros(STATE_SIZE), delay_line=np.zeros((signals.delay_periods, STATE_SIZE)))
+def sensor_for(plant: FastPlant, scenario: Scenario | None, signals: ScenarioSignals, substeps: int) -> Sensor:
+    """The loop's sensor for ``plant`` flying ``scenario`` with ``substeps`` plant steps per period.
+
+    The ideal vehicle's sensor samples every period, ``signals.delay_periods`` old,
+    exactly as the paper's loop. A quadrotor's adds the vehicle's delay (rounded
+    to the plant step ``h = dt / substeps``), samples at ``measurement_rate`` Hz
+    (the period rounded to a whole number of plant steps; 0: every controller
+    period) and adds white noise of ``noise`` m/s per sample
+    (:func:`host_sim.scenarios.sensor_noise`, seeded by the scenario).
+
+    Parameters
+    ----------
+    plant : host_sim.plant_fast.FastPlant
+    scenario : Scenario or None
+        Its seed draws the sensor noise (may be ``None`` when there is none).
+    signals : ScenarioSignals
+        ``scenario`` sampled at the controller period.
+    substeps : int
+
+    Returns
+    -------
+    host_sim.plant_fast.Sensor
+    """
+    delay = signals.delay_periods * substeps
+    q = plant.vehicle
+    if q.model == "ideal":
+        return Sensor(delay_steps=delay, hold_steps=substeps)
+    h = signals.dt / substeps
+    hold = substeps if q.measurement_rate == 0 else max(1, round(1.0 / (q.measurement_rate * h)))
+    delay += round(q.delay / h)
+    samples = (signals.n * substeps) // hold + 1
+    noise = sensor_noise(scenario, samples, q.noise) if q.noise > 0 else None
+    return Sensor(delay_steps=delay, hold_steps=hold, noise=noise)
+
+
+def initial_state(signals: ScenarioSignals, plant: FastPlant | None = None, sensor: Sensor | None = None) -> SimState:
+    """At rest at hover, the sensor's delay line full of that rest state.
+
+    Parameters
+    ----------
+    signals : ScenarioSignals
+    plant : host_sim.plant_fast.FastPlant, optional
+        Gives the vehicle's hover thrust (default: the ideal vehicle, no state).
+    sensor : host_sim.plant_fast.Sensor, optional
+        Gives the delay line's length (default: ``signals.delay_periods``).
+
+    Returns
+    -------
+    SimState
+    """
+    count = signals.delay_periods if sensor is None else sensor.line_cap
+    vehicle = np.zeros(VEHICLE_STATE_SIZE)
+    if plant is not None and plant.vehicle.model != "ideal":
+        vehicle[4] = plant.hover_thrust
+    return SimState(k=0, plant=np.zeros(STATE_SIZE), delay_line=np.zeros((count, STATE_SIZE)), vehicle=vehicle)
 
 
 class _PyRunner:
@@ -205,10 +268,10 @@ def _controller_call(controller: Any, python_loop: bool) -> _CtrlCall:
     return _CtrlCall(module, module.ffi.addressof(module.lib, "pg_py_ctrl"), module.ffi.new_handle(runner), runner)
 
 
-def _periods(controller: Any, scenario: Scenario, dt: float | None, substeps: int | None,
+def _periods(controller: Any, plant: FastPlant, scenario: Scenario, dt: float | None, substeps: int | None,
              initial: SimState | None, stop: int | None,
-             signals: ScenarioSignals | None) -> tuple[float, ScenarioSignals, int, SimState, int]:
-    """Check the arguments of :func:`simulate`; ``(dt, signals, substeps, start, stop period)``."""
+             signals: ScenarioSignals | None) -> tuple[float, ScenarioSignals, int, Sensor, SimState, int]:
+    """Check the arguments of :func:`simulate`; ``(dt, signals, substeps, sensor, start, stop period)``."""
     dt = float(controller.dt if dt is None else dt)
     if abs(dt - controller.dt) > 1e-12 * dt:
         raise SimulationError(
@@ -222,11 +285,15 @@ def _periods(controller: Any, scenario: Scenario, dt: float | None, substeps: in
     nsub = default_substeps(dt) if substeps is None else int(substeps)
     if nsub < 1:
         raise SimulationError(f"substeps: must be >= 1, got {substeps!r}")
-    start = initial_state(signals) if initial is None else initial
+    sensor = sensor_for(plant, scenario, signals, nsub)
+    start = initial_state(signals, plant, sensor) if initial is None else initial
     k1 = signals.n if stop is None else min(int(stop), signals.n)
     if not 0 <= start.k <= k1:
         raise SimulationError(f"cannot run periods {start.k}..{k1} of {signals.n}")
-    return dt, signals, nsub, start, k1
+    if len(start.delay_line) > sensor.line_cap:
+        raise SimulationError(f"initial delay line holds {len(start.delay_line)} states, this run's sensor "
+                              f"{sensor.line_cap}; continue a run with the plant and scenario it started with")
+    return dt, signals, nsub, sensor, start, k1
 
 
 def simulate(
@@ -276,27 +343,26 @@ def simulate(
         Mismatched ``dt``, bad ``substeps`` or periods, or a plant state that
         stops being finite.
     """
-    dt, signals, nsub, start, k1 = _periods(controller, scenario, dt, substeps, initial, stop, signals)
-    k0, n, delay = start.k, k1 - start.k, signals.delay_periods
+    dt, signals, nsub, sensor, start, k1 = _periods(controller, plant, scenario, dt, substeps, initial, stop, signals)
+    k0, n = start.k, k1 - start.k
     call = _controller_call(controller, python_loop)
     ffi, lib = call.module.ffi, call.module.lib
-    s = np.array(start.plant, dtype=np.float64)
-    line = np.array(start.delay_line, dtype=np.float64).reshape(delay, STATE_SIZE)
-    line_c = np.ascontiguousarray(line).ravel() if line.size else np.zeros(1)
+    state = LoopState(call.module, sensor, start.plant, start.vehicle, start.held, start.delay_line, k0 * nsub)
     r = np.ascontiguousarray(signals.reference[k0:k1])
     fe = np.ascontiguousarray(signals.f_env[k0:k1])
     noise = np.ascontiguousarray(signals.noise[k0:k1])
     xs, es, us = np.empty((n, STATE_SIZE)), np.empty((n, 3)), np.empty((n, 3))
+    vs = np.empty((n, VEHICLE_STATE_SIZE))
     st = np.zeros(n, dtype=np.intc)
-    status = ffi.new("int *")
     buf = ffi.from_buffer
+    io = ffi.new("pg_io_t *")
+    io.r, io.f_env, io.noise = buf("double[]", r), buf("double[]", fe), buf("double[]", noise)
+    io.sensor_noise = state.sensor_noise
+    io.xs, io.es, io.us, io.vs = buf("double[]", xs), buf("double[]", es), buf("double[]", us), buf("double[]", vs)
+    io.st = buf("int[]", st)
+    status = ffi.new("int *")
     t0 = _time.perf_counter()
-    done = lib.pg_run(
-        plant.struct(call.module), call.fn, call.ctx, buf("double[]", s), buf("double[]", line_c),
-        delay, n, nsub, dt, buf("double[]", r), buf("double[]", fe),
-        buf("double[]", noise), buf("double[]", xs), buf("double[]", es), buf("double[]", us),
-        buf("int[]", st), status,
-    )
+    done = lib.pg_run(plant.struct(call.module), call.fn, call.ctx, state.sim, io, n, nsub, dt, status)
     seconds = _time.perf_counter() - t0
     if call.runner is not None and call.runner.error is not None:
         raise call.runner.error
@@ -305,10 +371,10 @@ def simulate(
         raise SimulationError(f"closed loop stopped at t = {(k0 + done) * dt:.6g} s: {what}")
     namer = getattr(controller, "status_name", None)
     names = {int(c): namer(c) if namer is not None else ("OK" if c == 0 else str(c)) for c in np.unique(st).tolist()}
-    final = SimState(k=k1, plant=s.copy(), delay_line=line_c[: line.size].reshape(delay, STATE_SIZE).copy())
+    final = SimState(k=k1, plant=state.plant(), delay_line=state.line(), vehicle=state.vehicle(), held=state.held())
     return SimResult(
-        scenario=scenario, controller=controller.kind, plant=plant.kind, dt=dt, substeps=nsub,
+        scenario=scenario, controller=controller.kind, plant=plant.label, dt=dt, substeps=nsub,
         time=signals.time[k0:k1].copy(), reference=r, state=xs, force=us,
         e=es.astype(controller.input_dtype), f_env=fe, final=final,
-        status=st.astype(np.int32), status_names=names, seconds=seconds,
+        status=st.astype(np.int32), status_names=names, seconds=seconds, vehicle_state=vs,
     )

@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from host_sim.plant_fast import FastPlant, load_plant_module
-from host_sim.scenarios import ScenarioSignals
-from host_sim.simulate import STATE_SIZE, SimulationError, default_substeps
+from host_sim.plant_fast import FastPlant, LoopState, load_plant_module
+from host_sim.scenarios import Scenario, ScenarioSignals
+from host_sim.simulate import SimulationError, default_substeps, initial_state, sensor_for
 from host_sim.fil.protocol import ForceFrame, setpoint_frame
 
 __all__ = ["LinkFault", "HostLoop", "LoopRecord"]
@@ -78,10 +78,14 @@ class HostLoop:
         Row -> ``"corrupt"`` or ``"drop"`` for that row's setpoint (not row 0).
     substeps : int, optional
         RK4 steps per period (default :func:`host_sim.simulate.default_substeps`).
+    scenario : Scenario, optional
+        The scenario ``signals`` were sampled from; its seed draws a quadrotor
+        sensor's noise (needed only then).
     """
 
     def __init__(self, plant: FastPlant, signals: ScenarioSignals, steps: int,
-                 faults: dict[int, LinkFault] | None = None, substeps: int | None = None) -> None:
+                 faults: dict[int, LinkFault] | None = None, substeps: int | None = None,
+                 scenario: Scenario | None = None) -> None:
         if not 1 <= steps <= signals.n:
             raise SimulationError(f"steps must be 1..{signals.n} for this scenario, got {steps}")
         self.signals = signals
@@ -92,9 +96,12 @@ class HostLoop:
         self.module = load_plant_module()
         self._plant = plant.struct(self.module)
         self.nsub = default_substeps(signals.dt) if substeps is None else int(substeps)
-        self.s = np.zeros(STATE_SIZE)
-        # the C loop's delay line of true states (pg_measure), oldest first
-        self.delay_line = np.zeros(max(signals.delay_periods, 1) * STATE_SIZE)
+        # the C loop's own state and sensor, stepped here one frame at a time
+        if scenario is None and plant.vehicle.model != "ideal" and plant.vehicle.noise > 0:
+            raise SimulationError("a noisy vehicle sensor needs the scenario (its seed draws the noise)")
+        sensor = sensor_for(plant, scenario, signals, self.nsub)
+        start = initial_state(signals, plant, sensor)
+        self._loop = LoopState(self.module, sensor, start.plant, start.vehicle, start.held, start.delay_line, 0)
         self.row = 0
         self.meas = self._measure()
         self.force = None
@@ -107,21 +114,23 @@ class HostLoop:
         self.done = False
 
     # -- plant -----------------------------------------------------------------------
+    @property
+    def s(self) -> np.ndarray:
+        """The plant state now (10, a copy)."""
+        return self._loop.plant()
+
     def _measure(self) -> np.ndarray:
-        """The measured velocity of this row: the C loop's ``pg_measure`` plus the row's noise."""
-        buf = self.module.ffi.from_buffer
-        y = np.empty(STATE_SIZE)
-        self.module.lib.pg_measure(buf("double[]", self.s), buf("double[]", self.delay_line),
-                                   self.signals.delay_periods, buf("double[]", y))
-        return y[5:8] + self.signals.noise[self.row]
+        """The measured velocity of this row: the C loop's sensor (``pg_sample``) plus the row's noise."""
+        self.module.lib.pg_sample(self._loop.sim, self._loop.sensor_noise)
+        return self._loop.held()[5:8] + self.signals.noise[self.row]
 
     def _advance(self) -> None:
-        """The C loop's ``pg_advance``: the held force over one period, then the next measurement."""
+        """The C loop's ``pg_period``: the held force over one period, then the next measurement."""
         buf = self.module.ffi.from_buffer
         f = np.ascontiguousarray(self.force, dtype=np.float64)
         fe = np.ascontiguousarray(self.signals.f_env[self.row])
-        code = self.module.lib.pg_advance(self._plant, buf("double[]", self.s), buf("double[]", f),
-                                          buf("double[]", fe), self.signals.dt / self.nsub, self.nsub)
+        code = self.module.lib.pg_period(self._plant, self._loop.sim, buf("double[]", f), buf("double[]", fe),
+                                         self._loop.sensor_noise, self.signals.dt, self.nsub)
         if code != 0:
             raise SimulationError(f"plant state is no longer finite at row {self.row}")
         self.row += 1

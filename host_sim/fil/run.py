@@ -146,9 +146,10 @@ def run_fil(target: str, code: Any, design: Any, workdir: Path, *, transport: st
     workdir = Path(workdir)
     name = code.manifest["name"]
     dt = float(code.manifest["dt"])
-    signals = scenario_signals(get_scenario(scenario), dt)
+    flown = get_scenario(scenario)
+    signals = scenario_signals(flown, dt)
     steps = signals.n if steps is None else int(steps)
-    loop = HostLoop(nonlinear_plant(design.config.plant), signals, steps, faults)
+    loop = HostLoop(nonlinear_plant(design.config.plant), signals, steps, faults, scenario=flown)
     controller_dir = write_controller(code, workdir / "controller")
     image = build_fil_image(target, controller_dir, name, dt, workdir / target / transport, transport, slow)
     run = _run_emulator(target, image, loop, workdir / target / transport / "run", pll_locks)

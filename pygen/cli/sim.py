@@ -22,7 +22,7 @@ from host_sim.scenarios import SCENARIOS, get_scenario
 from host_sim.simulate import CController, DoubleController, simulate
 from pygen.codegen.realise import REALISATIONS
 from pygen.codegen.render import generate, spec_from_design
-from pygen.core.config import ARITHMETICS, config_from_dict, config_to_dict, load_config
+from pygen.core.config import ARITHMETICS, VEHICLE_MODELS, config_from_dict, config_to_dict, load_config
 from pygen.core.errors import ConfigError, shown
 from pygen.core.output_dir import PNG_SOFTWARE, prepare_output_png, write_output_png
 from pygen.design.pipeline import run_design
@@ -39,6 +39,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", default="paper", help=f"{', '.join(SCENARIOS)} (default: paper)")
     p.add_argument("--controller", default="c", help="c (generated C, host build) or float64 (default: c)")
     p.add_argument("--plant", default="nonlinear", help="nonlinear or linear (default: nonlinear)")
+    p.add_argument("--vehicle", default=None,
+                   help="ideal (the force acts at once) or quadrotor (attitude loop, motor lag, sensor delay, "
+                        "noise and rate from the config's [vehicle]); default: the config's vehicle.model (ideal)")
     p.add_argument("--dt", metavar="SECONDS", default=None, help="controller period; overrides the config")
     p.add_argument("--realisation", default="modal", help=f"C realisation: {', '.join(REALISATIONS)} (default: modal)")
     p.add_argument("--arithmetic", default="float32",
@@ -72,6 +75,7 @@ def run(args: argparse.Namespace) -> int:
     scenario = get_scenario(args.scenario)
     kind = _choice("--controller", args.controller, _CONTROLLERS)
     plant_kind = _choice("--plant", args.plant, PLANT_KINDS)
+    vehicle_model = None if args.vehicle is None else _choice("--vehicle", args.vehicle, VEHICLE_MODELS)
     realisation = _choice("--realisation", args.realisation, REALISATIONS)
     arithmetic = _choice("--arithmetic", args.arithmetic, ARITHMETICS)
     if arithmetic == "q31" and realisation != "modal":
@@ -87,8 +91,10 @@ def run(args: argparse.Namespace) -> int:
         raw["discretisation"]["dt"] = _number("--dt", args.dt, float)
         cfg = config_from_dict(raw)
     design = run_design(cfg)
+    vehicle = cfg.vehicle if vehicle_model is None else dataclasses.replace(cfg.vehicle, model=vehicle_model)
     plant = (
-        nonlinear_plant(cfg.plant) if plant_kind == "nonlinear" else linear_plant(design.plant, cfg.plant)
+        nonlinear_plant(cfg.plant, vehicle) if plant_kind == "nonlinear"
+        else linear_plant(design.plant, cfg.plant, vehicle)
     )
     code = generate(dataclasses.replace(spec_from_design(design, name=cfg.target.name, realisation=realisation),
                                         arithmetic=arithmetic))
