@@ -109,22 +109,25 @@ def test_state_feedback_clamps_to_the_force_limits():
 
 
 def _python_loop(sf, scenario, nsub=10):
-    """The sampled loop written out with pygen.core.model and a plain RK4."""
+    """The sampled loop written out with pygen.core.model and a plain RK4; the scenario's
+    measurement delay applies to the whole measured state."""
     sig = scenario_signals(scenario, sf.dt)
     s = np.zeros(10)
+    history = [np.zeros(10)] * sig.delay_periods
     h = sf.dt / nsub
     xs, us = [], []
     for k in range(sig.n):
-        e = sig.reference[k] - (s[5:8] + sig.noise[k])
-        u, _ = sf.step(e, s[[3, 4, 8, 9]])
+        history.append(s.copy())
+        measured = history.pop(0)
+        e = sig.reference[k] - (measured[5:8] + sig.noise[k])
+        u, _ = sf.step(e, measured[[3, 4, 8, 9]])
         xs.append(s.copy())
         us.append(u.copy())
-        fe = sig.f_env[k]
         for _ in range(nsub):
-            k1 = state_derivative(s, u, PARAMS, fe)
-            k2 = state_derivative(s + 0.5 * h * k1, u, PARAMS, fe)
-            k3 = state_derivative(s + 0.5 * h * k2, u, PARAMS, fe)
-            k4 = state_derivative(s + h * k3, u, PARAMS, fe)
+            k1 = state_derivative(s, u, PARAMS, sig.f_env[k])
+            k2 = state_derivative(s + 0.5 * h * k1, u, PARAMS, sig.f_env[k])
+            k3 = state_derivative(s + 0.5 * h * k2, u, PARAMS, sig.f_env[k])
+            k4 = state_derivative(s + h * k3, u, PARAMS, sig.f_env[k])
             s = s + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     return np.array(xs), np.array(us)
 
@@ -148,29 +151,6 @@ def test_linear_plant_run_has_the_tuned_rise_time():
     assert np.max(np.abs(res.reference[-1] - res.velocity[-1])) < 1e-6
 
 
-def _python_loop_delayed(sf, scenario, nsub=10):
-    """:func:`_python_loop` with the scenario's measurement delay on the whole measured state."""
-    sig = scenario_signals(scenario, sf.dt)
-    s = np.zeros(10)
-    history = [np.zeros(10)] * sig.delay_periods
-    h = sf.dt / nsub
-    xs, us = [], []
-    for k in range(sig.n):
-        history.append(s.copy())
-        measured = history.pop(0)
-        e = sig.reference[k] - (measured[5:8] + sig.noise[k])
-        u, _ = sf.step(e, measured[[3, 4, 8, 9]])
-        xs.append(s.copy())
-        us.append(u.copy())
-        for _ in range(nsub):
-            k1 = state_derivative(s, u, PARAMS, sig.f_env[k])
-            k2 = state_derivative(s + 0.5 * h * k1, u, PARAMS, sig.f_env[k])
-            k3 = state_derivative(s + 0.5 * h * k2, u, PARAMS, sig.f_env[k])
-            k4 = state_derivative(s + h * k3, u, PARAMS, sig.f_env[k])
-            s = s + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return np.array(xs), np.array(us)
-
-
 def test_state_feedback_runs_in_the_c_loop_like_its_python_twin_with_a_delay():
     """The LQR law in C (pg_sf_ctrl) and called back into Python give the same bits; the
     pendulum states are as delayed as the velocity."""
@@ -183,7 +163,7 @@ def test_state_feedback_runs_in_the_c_loop_like_its_python_twin_with_a_delay():
         a, b = np.asarray(getattr(in_c, field)), np.asarray(getattr(via_python, field))
         assert np.array_equal(a.view(np.uint8), b.view(np.uint8)), field
     assert in_c.controller == "lqr" and in_c.status.max() == 1 and in_c.status_names == {0: "OK", 1: "SATURATED"}
-    xs, us = _python_loop_delayed(sf, scen)
+    xs, us = _python_loop(sf, scen)
     np.testing.assert_allclose(in_c.state, xs, rtol=0, atol=1e-9)
     np.testing.assert_allclose(in_c.force, us, rtol=0, atol=1e-7)
     undelayed = simulate(sf, nonlinear_plant(PARAMS), dataclasses.replace(scen, delay_periods=0))
