@@ -1,4 +1,4 @@
-"""C twin of :func:`pygen.core.model.state_derivative`, fixed-step RK4 and the closed loop.
+"""C twin of :func:`pygen.core.model.state_derivative`, fixed-step RK4, the vehicle and the closed loop.
 
 The simulator spends almost all of its time in the plant: a 60 s run at 1 ms
 with RK4 is 240,000 derivative evaluations, far too many for numpy with a 5x5
@@ -9,11 +9,14 @@ the C sources in ``host_sim/plant/``:
                   in closed form, or a linear model ``ds = A s + B (F - trim + f_e)``
                   (10 states); ``pg_rk4``, ``nsub`` classical RK4 sub-steps with force
                   and f_e held.
-``pg_loop.c``     ``pg_run``, the sampled loop: measure the state (delay), form
-                  ``e = r - (v_meas + noise)``, call the controller, hold its force over
-                  the period while integrating (``pg_measure`` and ``pg_advance`` are its
-                  two halves, for loops driven from outside such as the FIL host); and
-                  ``pg_sf_ctrl``, full-state feedback (the LQR baseline).
+``pg_vehicle.c``  the quadrotor between the force command and the airframe: thrust and
+                  attitude set-point, attitude loop, motor lag (``pg_vehicle_rk4``
+                  integrates it with the plant).
+``pg_loop.c``     ``pg_run``, the sampled loop: the sensor (``pg_sample``: delay, hold,
+                  noise), ``e = r - (v_meas + noise)``, the controller, its force held
+                  over the period while integrating (``pg_period``; the FIL host steps
+                  the same two functions frame by frame); and ``pg_sf_ctrl``,
+                  full-state feedback (the LQR baseline).
 ``pg_adapter.c``  ``pg_f32_ctrl``, compiled per controller against the generated header:
                   rounds e to float32 and calls ``NAME_step`` through a correctly typed
                   function pointer.
@@ -324,6 +327,11 @@ class Sensor:
     delay_steps: int
     hold_steps: int
     noise: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.hold_steps < 1 or self.delay_steps < 0:
+            raise BuildError(f"sensor: hold_steps >= 1 and delay_steps >= 0 needed, got {self.hold_steps}, "
+                             f"{self.delay_steps}")
 
     @property
     def line_cap(self) -> int:

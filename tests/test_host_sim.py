@@ -451,7 +451,7 @@ def _force_frame(tick, in_seq, force):
 
 
 def test_fil_host_loop_measures_and_integrates_like_the_c_loop():
-    """The FIL host (pg_measure + pg_advance driven frame by frame) and pg_run see the same
+    """The FIL host (pg_sample + pg_period driven frame by frame) and pg_run see the same
     plant, delay line and noise: a float32 twin flown through both gives the same bits."""
     dt = 0.01
     code = _design(dt)[1]
