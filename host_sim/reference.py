@@ -64,8 +64,16 @@ def _reject(ref, fault_after: int, u_safe: np.ndarray) -> tuple[np.ndarray, int]
     return ref.u_last.copy(), STATUS["INVALID_INPUT"]
 
 
+class _Steps:
+    """``step(e)``: the force of ``step_status(e)`` (both references)."""
+
+    def step(self, e) -> np.ndarray:
+        """:meth:`step_status` without the status."""
+        return self.step_status(e)[0]
+
+
 @dataclass
-class Float32Reference:
+class Float32Reference(_Steps):
     """Stateful float32 twin of ``NAME_step`` / ``NAME_set_output``."""
 
     realisation: Realisation
@@ -186,10 +194,6 @@ class Float32Reference:
             in_bound = not np.any((xn.view(np.uint32) & 0x7FFFFFFF) > self._x_bits)
             return _end_step(self, u, xn, in_bound, saturated)
 
-    def step(self, e) -> np.ndarray:
-        """:meth:`step_status` without the status."""
-        return self.step_status(e)[0]
-
     def set_output(self, u0, e0) -> int:
         """``NAME_set_output``: clamp the target, set the state, refuse one beyond the bound."""
         u0 = np.asarray(u0, dtype=np.float32)
@@ -216,7 +220,7 @@ class Float32Reference:
 
 
 @dataclass
-class Float64Controller:
+class Float64Controller(_Steps):
     """The discrete design in float64: ``x+ = A x + B e``, ``u = C x + D e + trim``.
 
     With ``safety`` (and the realisation's coordinate map ``T``) it applies the
@@ -278,10 +282,6 @@ class Float64Controller:
         self.u_last = u.copy()
         in_bound = s is None or bool(np.all(np.abs(self._Ti @ xn) <= s.x_bound))
         return _end_step(self, u, xn, in_bound, saturated)
-
-    def step(self, e) -> np.ndarray:
-        """:meth:`step_status` without the status."""
-        return self.step_status(e)[0]
 
     def set_output(self, u0, e0) -> int:
         """Set the state so that the output for input ``e0`` is ``u0`` (clamped to the limits).
