@@ -40,6 +40,7 @@ __all__ = [
     "get_scenario",
     "scaled",
     "scenario_signals",
+    "sensor_noise",
 ]
 
 AXES = ("x", "y", "z")
@@ -114,6 +115,7 @@ class ScenarioSignals:
 
     @property
     def n(self) -> int:
+        """Number of controller periods."""
         return len(self.time)
 
 
@@ -138,7 +140,22 @@ SCENARIOS: dict[str, Scenario] = {
 
 
 def get_scenario(name: str) -> Scenario:
-    """The built-in scenario ``name``; :class:`ScenarioError` when unknown."""
+    """The built-in scenario ``name``.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`SCENARIOS`.
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ScenarioError
+        ``name`` is not a built-in scenario.
+    """
     try:
         return SCENARIOS[name]
     except KeyError:
@@ -146,7 +163,19 @@ def get_scenario(name: str) -> Scenario:
 
 
 def scaled(scenario: Scenario, factor: float, name: str | None = None) -> Scenario:
-    """A copy with every pulse amplitude multiplied by ``factor`` (small-signal runs)."""
+    """A copy with every pulse amplitude multiplied by ``factor`` (small-signal runs).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    factor : float
+    name : str, optional
+        The copy's name (default ``"<name>x<factor>"``).
+
+    Returns
+    -------
+    Scenario
+    """
     pulses = tuple(dataclasses.replace(p, amplitude=p.amplitude * factor) for p in scenario.pulses)
     return dataclasses.replace(scenario, pulses=pulses, name=name or f"{scenario.name}x{factor:g}")
 
@@ -179,6 +208,21 @@ def scenario_signals(scenario: Scenario, dt: float) -> ScenarioSignals:
     The random streams (wind, noise) come from ``numpy.random.SeedSequence(seed)``
     spawned into independent children, so the same seed and ``dt`` always give the
     same arrays and different seeds different ones.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    dt : float
+        Controller period [s].
+
+    Returns
+    -------
+    ScenarioSignals
+
+    Raises
+    ------
+    ScenarioError
+        A non-positive ``dt``, a duration shorter than ``dt`` or a value out of range.
     """
     _validate(scenario, dt)
     n = int(math.floor(scenario.duration / dt + 1e-9))
@@ -207,3 +251,26 @@ def scenario_signals(scenario: Scenario, dt: float) -> ScenarioSignals:
         dt=float(dt), time=time, reference=ref, f_env=f_env, noise=noise,
         delay_periods=int(scenario.delay_periods),
     )
+
+
+def sensor_noise(scenario: Scenario, samples: int, sigma: float) -> np.ndarray:
+    """White noise of a vehicle's velocity sensor: ``(samples, 3)``, standard deviation ``sigma`` [m/s].
+
+    Drawn from a third child of ``numpy.random.SeedSequence(scenario.seed)`` (the
+    wind and the scenario's own noise are the first two, unchanged), so it is
+    reproducible, independent of them, and sample ``j`` is the same however long
+    the run.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    samples : int
+        Number of sensor samples.
+    sigma : float
+
+    Returns
+    -------
+    numpy.ndarray
+    """
+    child = np.random.SeedSequence(scenario.seed).spawn(3)[2]
+    return sigma * np.random.default_rng(child).standard_normal((int(samples), 3))

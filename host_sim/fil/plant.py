@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from host_sim.plant_fast import FastPlant, load_plant_module
-from host_sim.scenarios import ScenarioSignals
-from host_sim.simulate import SimulationError, default_substeps
+from host_sim.plant_fast import FastPlant, LoopState, load_plant_module
+from host_sim.scenarios import Scenario, ScenarioSignals
+from host_sim.simulate import SimulationError, default_substeps, initial_state, sensor_for
 from host_sim.fil.protocol import ForceFrame, setpoint_frame
 
 __all__ = ["LinkFault", "HostLoop", "LoopRecord"]
@@ -78,10 +78,14 @@ class HostLoop:
         Row -> ``"corrupt"`` or ``"drop"`` for that row's setpoint (not row 0).
     substeps : int, optional
         RK4 steps per period (default :func:`host_sim.simulate.default_substeps`).
+    scenario : Scenario, optional
+        The scenario ``signals`` were sampled from; its seed draws a quadrotor
+        sensor's noise (needed only then).
     """
 
     def __init__(self, plant: FastPlant, signals: ScenarioSignals, steps: int,
-                 faults: dict[int, LinkFault] | None = None, substeps: int | None = None) -> None:
+                 faults: dict[int, LinkFault] | None = None, substeps: int | None = None,
+                 scenario: Scenario | None = None) -> None:
         if not 1 <= steps <= signals.n:
             raise SimulationError(f"steps must be 1..{signals.n} for this scenario, got {steps}")
         self.signals = signals
@@ -92,8 +96,12 @@ class HostLoop:
         self.module = load_plant_module()
         self._plant = plant.struct(self.module)
         self.nsub = default_substeps(signals.dt) if substeps is None else int(substeps)
-        self.s = np.zeros(10)
-        self.vbuf = np.zeros((signals.delay_periods, 3))
+        # the C loop's own state and sensor, stepped here one frame at a time
+        if scenario is None and plant.vehicle.model != "ideal" and plant.vehicle.noise > 0:
+            raise SimulationError("a noisy vehicle sensor needs the scenario (its seed draws the noise)")
+        sensor = sensor_for(plant, scenario, signals, self.nsub)
+        start = initial_state(signals, plant, sensor)
+        self._loop = LoopState(self.module, sensor, start.plant, start.vehicle, start.held, start.delay_line, 0)
         self.row = 0
         self.meas = self._measure()
         self.force = None
@@ -106,22 +114,24 @@ class HostLoop:
         self.done = False
 
     # -- plant -----------------------------------------------------------------------
+    @property
+    def s(self) -> np.ndarray:
+        """The plant state now (10, a copy)."""
+        return self._loop.plant()
+
     def _measure(self) -> np.ndarray:
-        v = self.s[5:8].copy()
-        if len(self.vbuf):
-            meas = self.vbuf[0].copy()
-            self.vbuf = np.vstack([self.vbuf[1:], v])
-        else:
-            meas = v
-        return meas + self.signals.noise[self.row]
+        """The measured velocity of this row: the C loop's sensor (``pg_sample``) plus the row's noise."""
+        self.module.lib.pg_sample(self._loop.sim, self._loop.sensor_noise)
+        return self._loop.held()[5:8] + self.signals.noise[self.row]
 
     def _advance(self) -> None:
-        ffi = self.module.ffi
+        """The C loop's ``pg_period``: the held force over one period, then the next measurement."""
+        buf = self.module.ffi.from_buffer
         f = np.ascontiguousarray(self.force, dtype=np.float64)
         fe = np.ascontiguousarray(self.signals.f_env[self.row])
-        self.module.lib.pg_rk4(self._plant, ffi.from_buffer("double[]", self.s), ffi.from_buffer("double[]", f),
-                               ffi.from_buffer("double[]", fe), self.signals.dt / self.nsub, self.nsub)
-        if not np.all(np.isfinite(self.s)):
+        code = self.module.lib.pg_period(self._plant, self._loop.sim, buf("double[]", f), buf("double[]", fe),
+                                         self._loop.sensor_noise, self.signals.dt, self.nsub)
+        if code != 0:
             raise SimulationError(f"plant state is no longer finite at row {self.row}")
         self.row += 1
         if self.row < self.signals.n:
@@ -145,6 +155,7 @@ class HostLoop:
         return frame
 
     def first_setpoint(self, clock_fault: int) -> bytes | None:
+        """The setpoint frame of row 0 (after the boot frame reported ``clock_fault``)."""
         self.clock_fault = clock_fault
         return self._setpoint()
 
@@ -169,6 +180,13 @@ class HostLoop:
         return self._setpoint()
 
     def record(self, host_bad_frames: int = 0) -> LoopRecord:
+        """The run so far, one row per force frame; ``host_bad_frames`` as the runner counted them.
+
+        Raises
+        ------
+        SimulationError
+            No force frame came, or one names a setpoint the host never sent.
+        """
         fr = self.frames
         if not fr:
             raise SimulationError("the firmware sent no force frame")

@@ -55,6 +55,7 @@ class FilResult:
     record: LoopRecord = field(repr=False, compare=False)
 
     def summary(self) -> dict[str, Any]:
+        """The figures as plain JSON-able data (what ``pygen fil`` prints)."""
         return {
             "target": self.target, "transport": self.transport, "emulator": self.emulator,
             "steps": self.steps, "differing_force_bits": self.differing_force_bits,
@@ -145,9 +146,10 @@ def run_fil(target: str, code: Any, design: Any, workdir: Path, *, transport: st
     workdir = Path(workdir)
     name = code.manifest.name
     dt = float(code.manifest.dt)
-    signals = scenario_signals(get_scenario(scenario), dt)
+    flown = get_scenario(scenario)
+    signals = scenario_signals(flown, dt)
     steps = signals.n if steps is None else int(steps)
-    loop = HostLoop(nonlinear_plant(design.config.plant), signals, steps, faults)
+    loop = HostLoop(nonlinear_plant(design.config.plant), signals, steps, faults, scenario=flown)
     controller_dir = write_controller(code, workdir / "controller")
     image = build_fil_image(target, controller_dir, name, dt, workdir / target / transport, transport, slow)
     run = _run_emulator(target, image, loop, workdir / target / transport / "run", pll_locks)
