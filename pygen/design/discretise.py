@@ -14,7 +14,7 @@ from pygen.design.reduction import loop_poles
 from pygen.core.ss import from_control, to_control
 from pygen.core.ss import SS, ss_freqresp
 
-__all__ = ["DiscreteController", "discretise", "crossover_frequency", "discrete_loop_poles"]
+__all__ = ["DiscreteController", "discretise", "sample_controller", "crossover_frequency", "discrete_loop_poles"]
 
 # A sample rate below this many times the loop crossover (a common rule for
 # digital control is 20-30x) is a warning; the
@@ -69,6 +69,19 @@ def _unstable_message(plant: LinearPlant, K: SS, dt: float, worst: float, wc: fl
             f"against the Nyquist frequency {math.pi / dt:.4g} rad/s: check the weights")
 
 
+def sample_controller(K: SS, spec: DiscretisationSpec) -> SS:
+    """``K`` sampled at ``spec.dt`` with ``spec.method`` (and ``spec.prewarp`` for tustin).
+
+    The sampling step of :func:`discretise` without its loop checks, for
+    analyses that sample a controller whose loop is marginal by construction
+    (the report's zero-thrust model).
+    """
+    kwargs = {}
+    if spec.method == "tustin" and spec.prewarp:
+        kwargs["prewarp_frequency"] = spec.prewarp
+    return from_control(ct.sample_system(to_control(K), spec.dt, method=spec.method, **kwargs))
+
+
 def discretise(K: SS, plant: LinearPlant, spec: DiscretisationSpec) -> DiscreteController:
     """Sample ``K`` at ``spec.dt`` and check the rate against the loop and the poles."""
     warnings: list[str] = []
@@ -87,10 +100,7 @@ def discretise(K: SS, plant: LinearPlant, spec: DiscretisationSpec) -> DiscreteC
             f"fastest controller pole {fastest:.4g} rad/s is {fastest / nyquist:.3g}x above "
             f"the Nyquist frequency {nyquist:.4g} rad/s; it will be warped by {spec.method}"
         )
-    kwargs = {}
-    if spec.method == "tustin" and spec.prewarp:
-        kwargs["prewarp_frequency"] = spec.prewarp
-    Kd = from_control(ct.sample_system(to_control(K), dt, method=spec.method, **kwargs))
+    Kd = sample_controller(K, spec)
     poles = discrete_loop_poles(plant, Kd, dt)
     worst = float(np.max(np.abs(poles)))
     if worst >= 1.0:

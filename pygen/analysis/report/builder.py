@@ -1,0 +1,116 @@
+"""Assemble the report: run each section's data function, write its prose, draw its figures.
+
+:func:`build_report` is the one entry point: it keeps the document's order
+(sections 1-6, each heading before its table and figures), logs each section
+as it starts, and gathers the sections' data into the JSON-able ``data``.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Callable
+
+from pygen.analysis.report import data as section_data
+from pygen.analysis.report import figures, prose
+from pygen.analysis.report.differences import differences_data
+from pygen.analysis.report.document import Doc, Report
+from pygen.analysis.report.figures import Figure
+from pygen.analysis.report.paper import PAPER
+from pygen.analysis.report.prose_differences import differences_prose
+from pygen.analysis.report.study import design_table, make_study, time_domain_runs
+from pygen.core.config import DesignConfig
+
+__all__ = ["build_report"]
+
+_TIME_FIGURES = (("linear", "fig6_7_linear.png", "Figs. 6-7"), ("nonlinear", "fig8_9_nonlinear.png", "Figs. 8-9"))
+
+
+def build_report(
+    cfg: DesignConfig,
+    out: Path,
+    mc: int = 200,
+    seed: int = 0,
+    jobs: int = 2,
+    log: Callable[[str], None] | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> Report:
+    """Run every analysis, draw the figures into ``out`` and return the document and its data.
+
+    Parameters
+    ----------
+    cfg : DesignConfig
+        The main design (its weight preset is listed first; the other presets
+        and the other synthesis formulation are derived from it).
+    out : Path
+        Existing directory for the figures.
+    mc, seed, jobs : int
+        Monte Carlo samples per controller, their seed, worker processes.
+    log, progress : callable, optional
+        ``log(section)`` and ``progress(done, total)`` for the Monte Carlo.
+
+    Returns
+    -------
+    Report
+        The document, its numbers (``data``) and the figure files, in order.
+    """
+    start = time.perf_counter()
+    log = log or (lambda s: None)
+    out = Path(out)
+    doc, drawn = Doc(), []
+
+    def show(fig: Figure) -> None:
+        drawn.append(fig[0])
+        doc.img(*fig)
+
+    log("designs")
+    study = make_study(cfg)
+    data = {"designs": design_table(study)}
+    prose.intro_prose(doc, study)
+
+    log("frequency domain")
+    prose.frequency_heading(doc)
+    freq = section_data.frequency_data(study)
+    data["frequency"] = freq.data
+    prose.frequency_prose(doc, study, freq)
+    for fig in figures.frequency_figures(freq, out):
+        show(fig)
+
+    log("time domain")
+    runs = time_domain_runs(study)
+    prose.time_domain_prose(doc, study)
+    for plant, fname, figs in _TIME_FIGURES:
+        show(figures.time_figure(study, runs, plant, fname,
+                                 f"{figs} analogue: velocities and load angles, {plant} plant, C controller", out))
+    data["paper_vs_pygen"] = section_data.comparison_data(study, runs)
+    data["paper_quoted"] = PAPER
+    prose.comparison_prose(doc, study, runs, data["paper_vs_pygen"])
+
+    log("differences")
+    data["differences"] = differences_data(study, runs)
+    differences_prose(doc, study, runs, data["differences"], freq.data)
+
+    log("LQR baseline")
+    lqr = section_data.lqr_data(study, runs)
+    data["lqr"] = lqr.data
+    prose.lqr_prose(doc, study, lqr)
+    show(figures.lqr_figure(study, lqr, out))
+
+    log(f"Monte Carlo, {mc} samples x 2 controllers, {jobs} job(s)")
+    robust = section_data.monte_carlo_data(study, mc, seed, jobs, progress)
+    data["monte_carlo"] = robust.data
+    data["monte_carlo_seconds"] = next(iter(robust.results.values())).seconds
+    data["monte_carlo_nominal_final_error"] = robust.nominal_final_error
+    prose.monte_carlo_prose(doc, study, robust, mc, seed)
+    show(figures.monte_carlo_figure(study, robust, mc, out))
+
+    log("disturbance rejection")
+    dist = section_data.disturbance_data(study)
+    data["disturbance"] = dist.rows
+    prose.disturbance_prose(doc, dist)
+    show(figures.disturbance_figure(dist, out))
+
+    elapsed = time.perf_counter() - start
+    doc.p(f"Analyses, simulations and figures took {elapsed:.1f} s (Monte Carlo with {jobs} worker process(es)).")
+    data["seconds"] = elapsed
+    data["figures"] = list(drawn)
+    return Report(doc=doc, data=data, figures=list(drawn), seconds=elapsed)
