@@ -3,7 +3,7 @@
 Run as ``python benchmarks/bench_realisations.py [pygen bench options]`` (prints;
 not a test), e.g. ``--dt 0.01 --qemu 24``. Every ratio is against the
 dense/loops realisation measured in the same run on the same recorded inputs;
-see :mod:`pygen.cli.bench` for what each column means.
+see :mod:`pygen.analysis.bench` for what each column means.
 """
 from __future__ import annotations
 

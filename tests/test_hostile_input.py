@@ -249,7 +249,7 @@ FLAG_CASES = [
     (["sim", "--dt", "nan"], "--dt: must be a positive number"),
     (["sim", "--dt", "1e-300"], "discretisation.dt: 1e-300 s is below 1e-06 s"),
     (["sim", "--seed", "1e5"], "--seed: expected a whole number"),
-    (["sim", "--seed", str(2**200)], "--seed: must be in [0, 2**128)"),
+    (["sim", "--seed", str(2**200)], "--seed: must be in [0, 2**128 - 1]"),
     (["bench", "--dt", "0"], "--dt: must be a positive number"),
     (["bench", "--qemu", "-5"], "--qemu: expected a number of steps in [0, 60000]"),
     (["bench", "--qemu", "x"], "argument --qemu: invalid int value"),

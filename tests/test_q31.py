@@ -28,7 +28,7 @@ from host_sim.cffi_build import build_host_module
 from host_sim.pil import PilRunner, build_image, compile_controller, first_difference, paper_inputs
 from host_sim.reference_q31 import STATUS, Q31OverflowError, Q31Reference, f32_from_q, q_from_f32
 from pygen.codegen.render import generate, spec_from_design
-from pygen.cli.bench import closed_loop_accuracy, dc_gain_error_q31, measure_code, measure_q31
+from pygen.analysis.bench import closed_loop_accuracy, dc_gain_error_q31, measure_code, measure_q31
 from pygen.core.config import config_from_dict
 from pygen.design.pipeline import run_design
 from pygen.core.errors import BuildError, ConfigError

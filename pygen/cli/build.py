@@ -17,6 +17,7 @@ import sys
 import time
 from pathlib import Path
 
+from pygen.cli.arguments import add_config, add_out, choice
 from pygen.codegen.realise import REALISATIONS
 from pygen.codegen.render import HOST_CFLAGS, STYLES, generate, spec_from_design, spec_from_json
 from pygen.codegen.render_q31 import Q31_TARGETS
@@ -33,14 +34,12 @@ _MCUS = tuple(t for t in MCU_TARGETS if t != "host")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--config", metavar="FILE", help="design TOML file (default: the paper's design)")
+    """The flags of ``pygen build``."""
+    add_config(p)
     p.add_argument("--controller", metavar="FILE.json", help="emit this discrete controller instead of designing one")
     p.add_argument("--name", default=None, help="C name prefix (default: target.name of the config, 'hinf')")
     p.add_argument("--target", default="all", help=f"one of {', '.join(MCU_TARGETS)}, all (default: all)")
-    p.add_argument("--out", default="build", metavar="DIR", help="output directory (default: build)")
-    p.add_argument("--force", action="store_true",
-                   help="write into an existing directory that is not a pygen output directory, or over "
-                        "files edited since pygen wrote them (other files are always kept)")
+    add_out(p, "build")
     p.add_argument("--realisation", default="modal", help=f"one of {', '.join(REALISATIONS)} (default: modal)")
     p.add_argument("--style", default="straight", help=f"one of {', '.join(STYLES)} (default: straight)")
     p.add_argument("--arithmetic", default=None,
@@ -54,8 +53,7 @@ def _targets(arg: str, arithmetic: str = "float32") -> list[str]:
     allowed = Q31_TARGETS if arithmetic == "q31" else MCU_TARGETS
     if arg == "all":
         return list(allowed)
-    if arg not in MCU_TARGETS:
-        raise BuildError(f"unknown target {arg!r}; choose one of {', '.join(MCU_TARGETS)}, all")
+    choice(arg, MCU_TARGETS, "target", also=("all",), error=BuildError)
     if arg not in allowed:
         raise BuildError(f"q31 arithmetic is built for the FPU-less targets {', '.join(Q31_TARGETS)}; "
                          f"{arg} has an FPU: use --arithmetic float32")
@@ -63,10 +61,7 @@ def _targets(arg: str, arithmetic: str = "float32") -> list[str]:
 
 
 def _arithmetic(arg: str | None, default: str) -> str:
-    value = default if arg is None else arg
-    if value not in ARITHMETICS:
-        raise BuildError(f"unknown arithmetic {shown(value)}; choose one of {', '.join(ARITHMETICS)}")
-    return value
+    return choice(default if arg is None else arg, ARITHMETICS, "arithmetic", error=BuildError)
 
 
 def _host_compile(directory: Path, name: str) -> dict:
@@ -105,10 +100,8 @@ def build(args: argparse.Namespace) -> dict:
     if getattr(args, "arithmetic", None) is not None:
         _arithmetic(args.arithmetic, "float32")  # an unknown value is refused before any work
     targets = _targets(args.target)
-    if args.realisation not in REALISATIONS:
-        raise BuildError(f"unknown realisation {args.realisation!r}; choose one of {', '.join(REALISATIONS)}")
-    if args.style not in STYLES:
-        raise BuildError(f"unknown code style {args.style!r}; choose one of {', '.join(STYLES)}")
+    choice(args.realisation, REALISATIONS, "realisation", error=BuildError)
+    choice(args.style, STYLES, "code style", error=BuildError)
     if args.config is not None and args.controller is not None:
         raise BuildError("--config and --controller exclude each other: --controller emits the given "
                          "controller as it is, --config designs a new one; give one of them")
@@ -160,6 +153,7 @@ def build(args: argparse.Namespace) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Build, then print what was written and each target's sizes (warnings last, on stderr)."""
     start = time.perf_counter()
     manifest = build(args)
     elapsed = time.perf_counter() - start

@@ -5,6 +5,7 @@ import argparse
 import json
 import sys
 
+from pygen.cli.arguments import add_config, add_json
 from pygen.core.config import load_config
 from pygen.design.pipeline import design_to_json, format_summary, run_design
 
@@ -12,11 +13,13 @@ __all__ = ["add_arguments", "run"]
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--config", metavar="FILE", help="design TOML file (default: the paper's design)")
-    p.add_argument("--json", action="store_true", help="print one JSON object instead of the summary")
+    """The flags of ``pygen design``."""
+    add_config(p)
+    add_json(p, "the summary")
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run the design and print its summary (or one JSON object)."""
     design = run_design(load_config(args.config))
     if args.json:
         json.dump(design_to_json(design), sys.stdout, indent=1)

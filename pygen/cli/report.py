@@ -16,8 +16,8 @@ from pathlib import Path
 from typing import TextIO
 
 from pygen.analysis.report import FIGURES, build_report, write_report
+from pygen.cli.arguments import add_config, add_out, seed, whole
 from pygen.core.config import load_config
-from pygen.core.errors import ConfigError, shown
 from pygen.core.output_dir import prepare_output_dir, write_output_dir
 
 __all__ = ["add_arguments", "run", "ProgressBar", "DEFAULT_MC"]
@@ -26,34 +26,19 @@ DEFAULT_MC = 200
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    # Values are checked in run() so bad input is one line and exit 2.
-    p.add_argument("--config", metavar="FILE", help="design TOML file (default: the paper's design)")
-    p.add_argument("--out", default="report", metavar="DIR", help="output directory (default: report)")
-    p.add_argument("--force", action="store_true",
-                   help="write into an existing directory that is not a pygen output directory, or over "
-                        "files edited since pygen wrote them (other files are always kept)")
+    """The flags of ``pygen report`` (values are checked in :func:`run`, so bad input is one line and exit 2)."""
+    add_config(p)
+    add_out(p, "report")
     p.add_argument("--mc", default=str(DEFAULT_MC), metavar="N",
                    help=f"Monte Carlo samples per controller (default: {DEFAULT_MC})")
     p.add_argument("--seed", default="0", metavar="S", help="Monte Carlo seed (default: 0)")
     p.add_argument("--jobs", default="2", metavar="J", help="Monte Carlo worker processes (default: 2)")
 
 
-# Upper bounds: a Monte Carlo of a million samples per controller takes days, more worker
-# processes than this only thrash, and numpy seeds are at most 2**128 - 1.
+# Upper bounds: a Monte Carlo of a million samples per controller takes days, and more worker
+# processes than this only thrash.
 _MAX_MC = 1_000_000
 _MAX_JOBS = 256
-_MAX_SEED = 2**128 - 1
-
-
-def _whole(flag: str, text: str, minimum: int, maximum: int) -> int:
-    try:
-        value = int(text)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{flag}: expected a whole number, got {shown(text)}") from None
-    if not minimum <= value <= maximum:
-        top = f"2**{maximum.bit_length()} - 1" if maximum > 10**9 else str(maximum)
-        raise ConfigError(f"{flag}: must be in [{minimum}, {top}], got {shown(value)}")
-    return value
 
 
 class ProgressBar:
@@ -64,6 +49,7 @@ class ProgressBar:
         self._last = -1
 
     def __call__(self, done: int, total: int) -> None:
+        """Redraw for ``done`` of ``total`` (only when the bar moved, and at the ends)."""
         filled = int(self.width * done / total) if total else self.width
         if filled == self._last and done not in (0, total):
             return
@@ -77,11 +63,11 @@ class ProgressBar:
 
 
 def run(args: argparse.Namespace) -> int:
-
+    """Check the arguments and the output directory, build and write the report, list the files."""
     start = time.perf_counter()
-    mc = _whole("--mc", args.mc, 1, _MAX_MC)
-    seed = _whole("--seed", args.seed, 0, _MAX_SEED)
-    jobs = _whole("--jobs", args.jobs, 1, _MAX_JOBS)
+    mc = whole("--mc", args.mc, 1, _MAX_MC)
+    mc_seed = seed("--seed", args.seed)
+    jobs = whole("--jobs", args.jobs, 1, _MAX_JOBS)
     target = prepare_output_dir(args.out, "report", force=args.force)  # now, not after minutes of work
     cfg = load_config(args.config)
     out = Path(args.out)
@@ -91,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"pygen report: {section} ({time.perf_counter() - start:.1f} s)", file=sys.stderr, flush=True)
 
     def fill(tmp: Path) -> None:
-        report = build_report(cfg, tmp, mc=mc, seed=seed, jobs=jobs, log=log, progress=ProgressBar("monte carlo"))
+        report = build_report(cfg, tmp, mc=mc, seed=mc_seed, jobs=jobs, log=log, progress=ProgressBar("monte carlo"))
         written.extend(report.figures)
         written.extend(write_report(report, tmp))
 

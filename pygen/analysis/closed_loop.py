@@ -1,0 +1,132 @@
+"""One closed-loop flight of a design's generated C, with its float64 twin, and its plot.
+
+:func:`simulate_design` is ``pygen sim``'s work: design, emit and host-build
+the C, fly a scenario on the linear or nonlinear plant and measure it
+(:func:`host_sim.metrics.compute_metrics`), with the float64 design flown on
+the same inputs for the C-vs-float64 deviation. :func:`plot_result` draws the
+traces as the paper's Figs. 6-9 do.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from host_sim.metrics import Metrics, compute_metrics, deviation
+from host_sim.plant_fast import linear_plant, nonlinear_plant
+from host_sim.scenarios import Scenario
+from host_sim.simulate import CController, DoubleController, simulate
+from pygen.codegen.render import generate, spec_from_design
+from pygen.core.config import DesignConfig, config_from_dict, config_to_dict
+from pygen.core.output_dir import PNG_SOFTWARE, write_output_png
+from pygen.design.pipeline import run_design
+
+__all__ = ["CONTROLLERS", "SimRun", "with_dt", "simulate_design", "plot_result"]
+
+#: What ``pygen sim --controller`` flies: the generated C (host build) or the float64 design.
+CONTROLLERS = ("c", "float64")
+
+
+@dataclass(frozen=True)
+class SimRun:
+    """One flight: the flown run, the float64 run on the same scenario, the metrics
+    (with the C-vs-float64 deviation when the C flew) and the design's gamma."""
+
+    result: Any  # host_sim.simulate.SimResult
+    reference: Any  # host_sim.simulate.SimResult of the float64 design
+    metrics: Metrics
+    gamma: float
+
+
+def with_dt(cfg: DesignConfig, dt: float) -> DesignConfig:
+    """``cfg`` with ``discretisation.dt`` replaced (and the whole config validated again)."""
+    raw = config_to_dict(cfg)
+    raw["discretisation"]["dt"] = dt
+    return config_from_dict(raw)
+
+
+def simulate_design(cfg: DesignConfig, scenario: Scenario, controller: str = "c", plant_kind: str = "nonlinear",
+                    realisation: str = "modal", arithmetic: str = "float32") -> SimRun:
+    """Design ``cfg``, emit its C and fly ``scenario`` in closed loop.
+
+    Parameters
+    ----------
+    cfg : DesignConfig
+        The design.
+    scenario : Scenario
+        What to fly (:mod:`host_sim.scenarios`).
+    controller : {"c", "float64"}
+        Fly the generated C (host build) or the float64 design only.
+    plant_kind : {"nonlinear", "linear"}
+        The simulated plant.
+    realisation, arithmetic : str
+        The C realisation and step arithmetic (``float32`` or ``q31``).
+
+    Returns
+    -------
+    SimRun
+        The flown run, the float64 run and the metrics.
+    """
+    design = run_design(cfg)
+    plant = nonlinear_plant(cfg.plant) if plant_kind == "nonlinear" else linear_plant(design.plant, cfg.plant)
+    code = generate(dataclasses.replace(spec_from_design(design, name=cfg.target.name, realisation=realisation),
+                                        arithmetic=arithmetic))
+    reference = simulate(DoubleController.from_code(code), plant, scenario)
+    result, dev = reference, None
+    if controller == "c":
+        result = simulate(CController.from_code(code), plant, scenario)
+        dev = deviation(result, reference)
+    return SimRun(result=result, reference=reference, metrics=compute_metrics(result, cfg.plant, dev),
+                  gamma=float(design.synthesis.gamma))
+
+
+def plot_result(result: Any, path: str | Path, reference: Any = None) -> None:
+    """Velocity (with references) and load-angle traces, as in the paper's Figs. 6-9.
+
+    The PNG is written beside ``path`` and renamed into place, stamped as pygen's
+    (:func:`pygen.core.output_dir.prepare_output_png` replaces only such files).
+
+    Parameters
+    ----------
+    result : SimResult
+        The run to draw.
+    path : str or Path
+        The ``.png`` file.
+    reference : SimResult, optional
+        A float64 run whose load angles are drawn dotted beside the result's.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_v, ax_a) = plt.subplots(2, 1, figsize=(10, 7), sharex=True, constrained_layout=True)
+    colors = ("tab:blue", "tab:orange", "tab:green")
+    for i, axis in enumerate("xyz"):
+        ax_v.plot(result.time, result.velocity[:, i], color=colors[i], label=f"$V_{axis}$")
+        ax_v.plot(result.time, result.reference[:, i], color=colors[i], ls="--", lw=1,
+                  label=f"$V_{{{axis}r}}$")
+    ax_v.set_ylabel("velocity [m/s] (NED)")
+    ax_v.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9)
+    ax_v.grid(True, alpha=0.3)
+    ang = result.angles_deg
+    for j, label in enumerate((r"$\phi_L$", r"$\theta_L$")):
+        ax_a.plot(result.time, ang[:, j], color=colors[j], label=label)
+    if reference is not None:
+        ref_ang = reference.angles_deg
+        ax_a.plot(result.time, ref_ang[:, 0], color="k", ls=":", lw=1, label=r"$\phi_L$ float64")
+        ax_a.plot(result.time, ref_ang[:, 1], color="grey", ls=":", lw=1, label=r"$\theta_L$ float64")
+    ax_a.set_ylabel("load angle [deg]")
+    ax_a.set_xlabel("time [s]")
+    ax_a.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9)
+    ax_a.grid(True, alpha=0.3)
+    fig.suptitle(
+        f"scenario '{result.scenario.name}': {result.plant} plant, {result.controller} controller, "
+        f"dt {result.dt:g} s"
+    )
+    try:
+        write_output_png(Path(path), lambda tmp: fig.savefig(tmp, dpi=110, format="png",
+                                                            metadata={"Software": PNG_SOFTWARE}))
+    finally:
+        plt.close(fig)
