@@ -26,6 +26,8 @@ __all__ = ["AntiWindupRun", "saturation_run", "main"]
 
 @dataclass(frozen=True)
 class AntiWindupRun:
+    """One flight of the ``saturation`` scenario and what its force limit did."""
+
     formulation: str
     anti_windup: str
     overshoot: float  # m/s above the 12 m/s reference
@@ -35,6 +37,23 @@ class AntiWindupRun:
 
 
 def saturation_run(formulation: str, anti_windup: str, dt: float = 0.01) -> AntiWindupRun:
+    """Design with ``formulation`` and ``anti_windup``, fly the ``saturation`` scenario.
+
+    Parameters
+    ----------
+    formulation : str
+        ``synthesis.formulation`` (``paper`` or ``disturbance``).
+    anti_windup : str
+        ``limits.anti_windup`` (``conditional`` or ``none``).
+    dt : float
+        Controller period [s].
+
+    Returns
+    -------
+    AntiWindupRun
+        Overshoot and settling of the vx pulse, the longest saturated stretch
+        and the final error (generated C, nonlinear plant).
+    """
     cfg = config_from_dict({
         "synthesis": {"formulation": formulation},
         "limits": {"anti_windup": anti_windup},
@@ -51,6 +70,7 @@ def saturation_run(formulation: str, anti_windup: str, dt: float = 0.01) -> Anti
 
 
 def main() -> None:
+    """Print the table for both formulations, anti-windup on and off."""
     print("saturation scenario: 12 m/s vx pulse 5-35 s against an 8 N head wind; nonlinear plant, C controller")
     print(f"{'formulation':<12} {'anti-windup':<12} {'overshoot [m/s]':>15} {'settling 2% [s]':>15} "
           f"{'longest sat [s]':>15} {'final |e| [m/s]':>15}")

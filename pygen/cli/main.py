@@ -53,6 +53,11 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run ``pygen`` with ``argv`` (default: ``sys.argv[1:]``); returns the exit code.
+
+    0 on success, 1 when a check found a difference (``pygen fil``), 2 for
+    bad input (one line on stderr), 128 + the signal's number when interrupted.
+    """
     with interrupts.handled():
         return _main(argv)
 

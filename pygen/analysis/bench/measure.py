@@ -39,6 +39,15 @@ MAX_QEMU_STEPS = 60_000
 DEFAULT_DTS = (0.01, 0.001)
 
 
+def _emulate(target: str, work: Path, name: str, e: np.ndarray) -> tuple[Path, Any, PilRunner, Any]:
+    """Compile the controller in ``work`` for ``target`` as the firmware does, link its PIL
+    image and run it over ``e`` with the instruction counter: (object, image, runner, times)."""
+    obj = compile_controller(target, work, name, work / target / "obj" / "controller")
+    image = build_image(target, obj, work, name, work / target / "pil")
+    runner = PilRunner(image, timing=True)
+    return obj, image, runner, runner.run_timed(e)
+
+
 def measure_code(code: Any, e: np.ndarray, targets, work: Path) -> dict[str, Any]:
     """Emulate ``code`` on ``targets`` over inputs ``e``: one row of the table (no ratios).
 
@@ -75,10 +84,7 @@ def measure_code(code: Any, e: np.ndarray, targets, work: Path) -> dict[str, Any
         "targets": {},
     }
     for target in targets:
-        obj = compile_controller(target, work, name, work / target / "obj" / "controller")
-        image = build_image(target, obj, work, name, work / target / "pil")
-        runner = PilRunner(image, timing=True)
-        times = runner.run_timed(e)
+        _obj, image, runner, times = _emulate(target, work, name, e)
         diff = first_difference(e, times.outputs, u_host, (target, "host C"))
         if diff or not np.array_equal(times.status, st_host):
             raise BenchError(f"{target} {row['realisation']}/{row['style']}: emulated step differs from the host C: "
@@ -100,8 +106,7 @@ def qemu_cross_check(code: Any, e: np.ndarray, targets, work: Path) -> dict[str,
     write_sources(code, work)
     out = {}
     for target in targets:
-        obj = compile_controller(target, work, name, work / target / "obj" / "controller")
-        times = PilRunner(build_image(target, obj, work, name, work / target / "pil"), timing=True).run_timed(e)
+        obj, _image, _runner, times = _emulate(target, work, name, e)
         q = qemu_instruction_counts(target, obj, work, name, e, work / target / "qemu")
         out[target] = {
             "steps": int(len(e)),

@@ -7,8 +7,9 @@ as it starts, and gathers the sections' data into the JSON-able ``data``.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 from pygen.analysis.report import data as section_data
 from pygen.analysis.report import figures, prose
@@ -17,7 +18,7 @@ from pygen.analysis.report.document import Doc, Report
 from pygen.analysis.report.figures import Figure
 from pygen.analysis.report.paper import PAPER
 from pygen.analysis.report.prose_differences import differences_prose
-from pygen.analysis.report.study import design_table, make_study, time_domain_runs
+from pygen.analysis.report.study import Runs, Study, design_table, make_study, time_domain_runs
 from pygen.core.config import DesignConfig
 
 __all__ = ["build_report"]
@@ -55,32 +56,51 @@ def build_report(
     """
     start = time.perf_counter()
     log = log or (lambda s: None)
-    out = Path(out)
-    doc, drawn = Doc(), []
-
-    def show(fig: Figure) -> None:
-        drawn.append(fig[0])
-        doc.img(*fig)
-
+    page = _Page(out=Path(out))
     log("designs")
     study = make_study(cfg)
-    data = {"designs": design_table(study)}
-    prose.intro_prose(doc, study)
+    page.data["designs"] = design_table(study)
+    prose.intro_prose(page.doc, study)
+    runs = _paper_sections(page, study, log)
+    _baseline_sections(page, study, runs, log, mc, seed, jobs, progress)
+    elapsed = time.perf_counter() - start
+    page.doc.p(f"Analyses, simulations and figures took {elapsed:.1f} s (Monte Carlo with {jobs} worker process(es)).")
+    page.data["seconds"] = elapsed
+    page.data["figures"] = list(page.drawn)
+    return Report(doc=page.doc, data=page.data, figures=list(page.drawn), seconds=elapsed)
 
+
+@dataclass
+class _Page:
+    """The document being written, its data and the figures drawn so far (in order)."""
+
+    out: Path
+    doc: Doc = field(default_factory=Doc)
+    data: dict[str, Any] = field(default_factory=dict)
+    drawn: list[str] = field(default_factory=list)
+
+    def show(self, fig: Figure) -> None:
+        self.drawn.append(fig[0])
+        self.doc.img(*fig)
+
+
+def _paper_sections(page: _Page, study: Study, log: Callable[[str], None]) -> Runs:
+    """Sections 1-3: frequency domain, time domain, paper vs pygen and why they differ."""
+    doc, data, out = page.doc, page.data, page.out
     log("frequency domain")
     prose.frequency_heading(doc)
     freq = section_data.frequency_data(study)
     data["frequency"] = freq.data
     prose.frequency_prose(doc, study, freq)
     for fig in figures.frequency_figures(freq, out):
-        show(fig)
+        page.show(fig)
 
     log("time domain")
     runs = time_domain_runs(study)
     prose.time_domain_prose(doc, study)
     for plant, fname, figs in _TIME_FIGURES:
-        show(figures.time_figure(study, runs, plant, fname,
-                                 f"{figs} analogue: velocities and load angles, {plant} plant, C controller", out))
+        page.show(figures.time_figure(study, runs, plant, fname,
+                                      f"{figs} analogue: velocities and load angles, {plant} plant, C controller", out))
     data["paper_vs_pygen"] = section_data.comparison_data(study, runs)
     data["paper_quoted"] = PAPER
     prose.comparison_prose(doc, study, runs, data["paper_vs_pygen"])
@@ -88,12 +108,18 @@ def build_report(
     log("differences")
     data["differences"] = differences_data(study, runs)
     differences_prose(doc, study, runs, data["differences"], freq.data)
+    return runs
 
+
+def _baseline_sections(page: _Page, study: Study, runs: Runs, log: Callable[[str], None], mc: int, seed: int,
+                       jobs: int, progress: Callable[[int, int], None] | None) -> None:
+    """Sections 4-6: LQR baseline, Monte Carlo robustness, disturbance rejection."""
+    doc, data, out = page.doc, page.data, page.out
     log("LQR baseline")
     lqr = section_data.lqr_data(study, runs)
     data["lqr"] = lqr.data
     prose.lqr_prose(doc, study, lqr)
-    show(figures.lqr_figure(study, lqr, out))
+    page.show(figures.lqr_figure(study, lqr, out))
 
     log(f"Monte Carlo, {mc} samples x 2 controllers, {jobs} job(s)")
     robust = section_data.monte_carlo_data(study, mc, seed, jobs, progress)
@@ -101,16 +127,10 @@ def build_report(
     data["monte_carlo_seconds"] = next(iter(robust.results.values())).seconds
     data["monte_carlo_nominal_final_error"] = robust.nominal_final_error
     prose.monte_carlo_prose(doc, study, robust, mc, seed)
-    show(figures.monte_carlo_figure(study, robust, mc, out))
+    page.show(figures.monte_carlo_figure(study, robust, mc, out))
 
     log("disturbance rejection")
     dist = section_data.disturbance_data(study)
     data["disturbance"] = dist.rows
     prose.disturbance_prose(doc, dist)
-    show(figures.disturbance_figure(dist, out))
-
-    elapsed = time.perf_counter() - start
-    doc.p(f"Analyses, simulations and figures took {elapsed:.1f} s (Monte Carlo with {jobs} worker process(es)).")
-    data["seconds"] = elapsed
-    data["figures"] = list(drawn)
-    return Report(doc=doc, data=data, figures=list(drawn), seconds=elapsed)
+    page.show(figures.disturbance_figure(dist, out))
