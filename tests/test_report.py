@@ -23,10 +23,12 @@ import scipy.linalg as sla
 from host_sim.metrics import compute_metrics
 from host_sim.plant_fast import linear_plant, nonlinear_plant
 from host_sim.scenarios import get_scenario
-from host_sim.simulate import CController, simulate
+from host_sim.reference import Float64Controller
+from host_sim.simulate import CController, DoubleController, simulate
 from pygen.cli.main import main
 from pygen.codegen.render import generate, spec_from_design
 from pygen.core.config import DesignConfig, config_from_dict
+from pygen.design.discretise import sample_controller
 from pygen.design.pipeline import run_design
 from pygen.core.errors import DesignError
 from pygen.analysis.frequency import (
@@ -182,6 +184,36 @@ def test_differences_section_numbers(report):
                                                                     * d.config.plant.g / (d.config.plant.m_c * d.config.plant.L))
     assert abs(facts["zero_thrust"]["stiffness_zero"]) < 1e-6
     assert f"{d.norm_uncapped:.3f}" in report["md"]
+
+
+def test_sample_controller_is_the_pipelines_sampling():
+    # the report samples its full-order controllers with the step discretise() itself uses
+    d = _design()
+    again = sample_controller(d.reduction.controller, d.config.discretisation)
+    for m in "ABCD":
+        assert np.array_equal(getattr(again, m), getattr(d.discrete.sys, m))
+    # ... prewarp included (ct.sample_system as the independent reference)
+    spec = dataclasses.replace(d.config.discretisation, method="tustin", prewarp=10.0)
+    K = d.reduction.controller
+    warped = sample_controller(K, spec)
+    ref = ct.sample_system(ct.ss(K.A, K.B, K.C, K.D), spec.dt, method="tustin", prewarp_frequency=10.0)
+    plain = ct.sample_system(ct.ss(K.A, K.B, K.C, K.D), spec.dt, method="tustin")
+    assert np.allclose(warped.A, ref.A, rtol=0, atol=1e-12) and np.allclose(warped.B, ref.B, rtol=0, atol=1e-12)
+    assert not np.allclose(warped.B, plain.B, rtol=0, atol=1e-12)
+
+
+def test_reduction_reason_matches_a_fresh_full_order_run(report):
+    # the full-order controller sampled by python-control directly, flown in float64 without limits
+    d = _design()
+    red = report["data"]["differences"]["reduction"]
+    K = d.synthesis.controller
+    Kd = ct.sample_system(ct.ss(K.A, K.B, K.C, K.D), d.discrete.dt, method=d.discrete.method)
+    ctrl = DoubleController(inner=Float64Controller(Kd.A, Kd.B, Kd.C, Kd.D, np.asarray(d.plant.trim_force)),
+                            dt=d.discrete.dt)
+    m = compute_metrics(simulate(ctrl, nonlinear_plant(d.config.plant), get_scenario("paper")), d.config.plant)
+    swing = max(abs(a.peak_deg) for a in m.angles)
+    assert red["swing_full"] == pytest.approx(swing, rel=1e-9)
+    assert f"swings the load {swing:.2f} deg on the nonlinear plant" in report["md"]
 
 
 # ----------------------------------------------------------------------------- frequency domain
