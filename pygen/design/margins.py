@@ -1,0 +1,336 @@
+"""Stability margins of the sampled loop, per axis, with an exact measurement delay.
+
+The loop is the one that flies: the discrete controller ``Kd`` at ``dt`` and the
+continuous plant (optionally through the inner loop of
+``pygen.design.inner_loop``) sampled with a zero-order hold, the measurement
+delay taken exactly. A delay ``d = m dt + r`` (``0 <= r < dt``) in front of a
+zero-order hold gives
+
+    x[k+1] = Phi x[k] + G0 u[k-m] + G1 u[k-m-1],
+    G0 = int_0^{dt-r} e^{As} ds B,   G1 = e^{A(dt-r)} int_0^r e^{As} ds B,
+
+so a fractional delay needs no Pade approximation here. A delay on the
+measurement and one on the input are the same loop (``e^{-sd} I`` commutes with
+the plant), so both are modelled on the input.
+
+Per axis ``i`` the loop is broken at plant input ``i`` with the other loops
+closed (``l_i = t_i / (1 - t_i)``, ``t_i`` the i-th diagonal entry of the input
+complementary sensitivity); for the decoupled plant at hover that is the SISO
+loop ``K_ii G_ii``. Reported per axis:
+
+- the symmetric (balanced, skew 0) disk margin ``alpha = 1 / max |S_i - 1/2|``
+  and its gain and phase margins ``(2 + alpha) / (2 - alpha)`` and
+  ``2 atan(alpha / 2)`` (``control.disk_margins`` with ``skew = 0``);
+- every gain crossover of ``l_i(e^{j w dt})`` below Nyquist with its phase
+  margin, and the delay margin ``min PM_k / w_k``: exact for whole samples,
+  where a delay is ``z^-m``;
+- the critical extra delay: the smallest added input delay (whole or
+  fractional samples) for which the exact sampled loop has a pole on or outside
+  the unit circle, by scan and bisection of its eigenvalues.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+from scipy.optimize import brentq
+
+from pygen.core.linearise import LinearPlant
+from pygen.core.ss import SS
+from pygen.design.structure import Block, plant_blocks, sub_plant
+
+__all__ = [
+    "AxisMargins",
+    "LoopMargins",
+    "sampled_plant",
+    "sampled_loop",
+    "loop_margins",
+    "critical_delay",
+    "delay_response",
+    "decays",
+    "disk_margin_from_alpha",
+]
+
+_N_GRID = 3000
+_W_MIN = 1e-3  # rad/s; the loops' integrators make |l| huge below this
+_SCAN_STEPS_PER_SAMPLE = 8
+_MAX_EXTRA_DELAY = 2.0  # s: a loop that takes more than this is not limited by delay
+
+
+@dataclass(frozen=True)
+class AxisMargins:
+    """Margins of one axis of the sampled loop (loop broken at that plant input)."""
+
+    axis: str
+    stable: bool  # the loop of this axis's block is stable; if not, every margin is zero
+    disk_alpha: float
+    disk_gain_margin: float  # factor: the loop tolerates gains in [1/g, g]
+    disk_phase_margin_deg: float
+    disk_freq: float  # rad/s where the disk margin is set
+    crossovers: tuple[float, ...]  # rad/s, gain crossovers below Nyquist
+    phase_margins_deg: tuple[float, ...]  # at each crossover, in [0, 360)
+    delay_margin: float  # s, min over crossovers of PM / w (inf: no crossover)
+    critical_delay: float  # s, exact: smallest extra input delay that destabilises the sampled loop
+
+
+@dataclass(frozen=True)
+class LoopMargins:
+    """Margins of every axis of one sampled loop, and what the loop contains."""
+
+    label: str  # e.g. "ideal plant" or "vehicle (inner loop, 20 ms delay)"
+    inner_loop: bool
+    delay: float  # s, measurement delay inside the loop
+    stable: bool  # every axis's loop is stable
+    spectral_radius: float  # largest |z| of the sampled loops
+    axes: tuple[AxisMargins, ...]
+
+    @property
+    def worst_delay_margin(self) -> float:
+        return min(a.delay_margin for a in self.axes)
+
+    @property
+    def worst_disk_phase_margin_deg(self) -> float:
+        return min(a.disk_phase_margin_deg for a in self.axes)
+
+
+def disk_margin_from_alpha(alpha: float) -> tuple[float, float]:
+    """(gain margin factor, phase margin deg) of the symmetric disk of size ``alpha``."""
+    if alpha >= 2.0:
+        return math.inf, 90.0
+    return (2.0 + alpha) / (2.0 - alpha), math.degrees(2.0 * math.atan(alpha / 2.0))
+
+
+def _hold_integrals(A: np.ndarray, B: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(e^{At}, int_0^t e^{As} ds B)`` from one matrix exponential."""
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n], M[:n, n:] = A * t, B * t
+    E = sla.expm(M)
+    return E[:n, :n], E[:n, n:]
+
+
+def sampled_plant(plant: LinearPlant, dt: float, delays) -> SS:
+    """Exact zero-order-hold sampling of ``plant`` with input ``j`` delayed by ``delays[j]`` s.
+
+    States: the plant's, then per input the held values it still needs
+    (``u_j[k-1] ... u_j[k-L_j]``). ``D`` is zero (the plant is strictly proper).
+    """
+    A, B, C = plant.A, plant.B, plant.C
+    n, nu = B.shape
+    Phi, _ = _hold_integrals(A, B, dt)
+    lags, columns = [], []
+    for j in range(nu):
+        m = int(math.floor(delays[j] / dt + 1e-9))
+        r = max(0.0, delays[j] - m * dt)
+        if r < 1e-12 * dt:
+            r = 0.0
+        Er, Gr = _hold_integrals(A, B[:, [j]], dt - r)
+        G1 = Er @ _hold_integrals(A, B[:, [j]], r)[1] if r else np.zeros((n, 1))
+        columns.append([(m, Gr), (m + 1, G1)] if r else [(m, Gr)])
+        lags.append(m + (1 if r else 0))
+    n_hist = sum(lags)
+    N = n + n_hist
+    Ad = np.zeros((N, N))
+    Bd = np.zeros((N, nu))
+    Ad[:n, :n] = Phi
+    offset = n
+    for j in range(nu):
+        L = lags[j]
+        for lag, G in columns[j]:
+            if lag == 0:
+                Bd[:n, [j]] += G
+            else:
+                Ad[:n, [offset + lag - 1]] += G
+        if L:
+            Bd[offset, j] = 1.0  # history slot 0 holds u_j[k-1]
+            for s in range(1, L):
+                Ad[offset + s, offset + s - 1] = 1.0
+        offset += L
+    Cd = np.hstack([C, np.zeros((C.shape[0], n_hist))])
+    return SS(Ad, Bd, Cd, np.zeros((C.shape[0], nu)))
+
+
+def sampled_loop(Gd: SS, Kd: SS) -> np.ndarray:
+    """State matrix of the sampled loop ``u = Kd (r - y)``, ``y = Gd u`` (D of Gd zero)."""
+    A, B, C = Gd.A, Gd.B, Gd.C
+    return np.block([[A - B @ Kd.D @ C, B @ Kd.C], [-Kd.B @ C, Kd.A]])
+
+
+def _spectral_radius(Gd: SS, Kd: SS) -> float:
+    return float(np.abs(np.linalg.eigvals(sampled_loop(Gd, Kd))).max())
+
+
+def _zresp(sys: SS, w: np.ndarray, dt: float) -> np.ndarray:
+    """Discrete frequency response at ``z = e^{j w dt}``, shape (len(w), ny, nu)."""
+    z = np.exp(1j * np.asarray(w, dtype=float) * dt)
+    if sys.nstates == 0:
+        return np.broadcast_to(sys.D.astype(complex), (len(z),) + sys.D.shape).copy()
+    M = z[:, None, None] * np.eye(sys.nstates) - sys.A
+    return sys.C @ np.linalg.solve(M, np.broadcast_to(sys.B, (len(z),) + sys.B.shape)) + sys.D
+
+
+def _axis_loop(Gd: SS, Kd: SS, dt: float, axis: int):
+    """``w -> l_axis(e^{j w dt})``, the loop broken at plant input ``axis``, others closed."""
+
+    def loop(w) -> np.ndarray:
+        w = np.atleast_1d(np.asarray(w, dtype=float))
+        L = _zresp(Kd, w, dt) @ _zresp(Gd, w, dt)  # input loop K G
+        T = L @ np.linalg.inv(np.eye(L.shape[1]) + L)
+        t = T[:, axis, axis]
+        return t / (1.0 - t)
+
+    return loop
+
+
+def _disk(loop, w: np.ndarray) -> tuple[float, float]:
+    """(alpha, frequency) of the symmetric disk margin: 1 / max |1/(1+l) - 1/2|, refined locally."""
+    peak = np.abs(1.0 / (1.0 + loop(w)) - 0.5)
+    k = int(np.argmax(peak))
+    lo, hi = w[max(k - 1, 0)], w[min(k + 1, len(w) - 1)]
+    fine = np.linspace(lo, hi, 201)
+    fpeak = np.abs(1.0 / (1.0 + loop(fine)) - 0.5)
+    j = int(np.argmax(fpeak))
+    if fpeak[j] > peak[k]:
+        return 1.0 / float(fpeak[j]), float(fine[j])
+    return 1.0 / float(peak[k]), float(w[k])
+
+
+def _crossovers(loop, w: np.ndarray) -> list[float]:
+    mag = np.abs(loop(w)) - 1.0
+    out = []
+    for k in np.nonzero(np.sign(mag[:-1]) != np.sign(mag[1:]))[0]:
+        out.append(float(brentq(lambda x: float(np.abs(loop(x))[0]) - 1.0, w[k], w[k + 1], xtol=1e-12)))
+    return out
+
+
+def _delay_shift(plant: LinearPlant, dt: float, delay: float, axis: int, extra: float) -> SS:
+    delays = np.full(plant.B.shape[1], delay)
+    delays[axis] += extra
+    return sampled_plant(plant, dt, delays)
+
+
+def critical_delay(plant: LinearPlant, Kd: SS, dt: float, delay: float, axis: int,
+                   limit: float = _MAX_EXTRA_DELAY) -> float:
+    """Smallest extra delay on input ``axis`` that makes the exact sampled loop unstable
+    (spectral radius >= 1), to 1e-6 s; ``inf`` if none up to ``limit`` s, 0 if already unstable."""
+    radius = lambda extra: _spectral_radius(_delay_shift(plant, dt, delay, axis, extra), Kd)  # noqa: E731
+    if radius(0.0) >= 1.0:
+        return 0.0
+    step = dt / _SCAN_STEPS_PER_SAMPLE
+    lo = 0.0
+    while lo < limit:
+        hi = lo + step
+        if radius(hi) >= 1.0:
+            while hi - lo > 1e-6:
+                mid = 0.5 * (lo + hi)
+                lo, hi = (mid, hi) if radius(mid) < 1.0 else (lo, mid)
+            return 0.5 * (lo + hi)
+        lo = hi
+    return math.inf
+
+
+def delay_response(plant: LinearPlant, Kd: SS, dt: float, delay: float, axis: int,
+                   extra: float, steps: int) -> np.ndarray:
+    """Velocity of ``axis`` of the exact sampled loop (zero reference) from a unit initial
+    velocity on that axis, with ``extra`` s of delay added on that axis's input."""
+    Gd = _delay_shift(plant, dt, delay, axis, extra)
+    Acl = sampled_loop(Gd, Kd)
+    x = np.zeros(Acl.shape[0])
+    x[: plant.A.shape[0]] = np.linalg.pinv(plant.C)[:, axis]
+    c = np.concatenate([Gd.C[axis], np.zeros(Kd.nstates)])
+    y = np.empty(steps)
+    for k in range(steps):
+        y[k] = c @ x
+        x = Acl @ x
+    return y
+
+
+def decays(y: np.ndarray) -> bool:
+    """True when the response's envelope shrinks: the peak of the last fifth is below the
+    peak of the second fifth (the first fifth holds the initial transient)."""
+    n = len(y) // 5
+    return float(np.abs(y[-n:]).max()) < float(np.abs(y[n : 2 * n]).max())
+
+
+def _connected_states(K: SS, axes: tuple[int, ...]) -> list[int]:
+    """Controller states that the inputs or outputs of ``axes`` reach through ``K.A``'s sparsity."""
+    touch = (np.abs(K.B[:, list(axes)]).sum(axis=1) + np.abs(K.C[list(axes), :]).sum(axis=0)) > 0
+    keep = set(np.nonzero(touch)[0].tolist())
+    while keep:
+        k = sorted(keep)
+        linked = np.abs(K.A[:, k]).sum(axis=1) + np.abs(K.A[k, :]).sum(axis=0)
+        grown = keep | set(np.nonzero(linked)[0].tolist())
+        if grown == keep:
+            break
+        keep = grown
+    return sorted(keep)
+
+
+def _sub_loop(plant: LinearPlant, Kd: SS, block: Block) -> tuple[LinearPlant, SS]:
+    """The plant and controller of one decoupled block (its axes, and the states they reach)."""
+    a = list(block.axes)
+    k = _connected_states(Kd, block.axes)
+    Ks = SS(Kd.A[np.ix_(k, k)], Kd.B[np.ix_(k, a)], Kd.C[np.ix_(a, k)], Kd.D[np.ix_(a, a)])
+    return sub_plant(plant, block), Ks
+
+
+def _axis_margins(plant: LinearPlant, Kd: SS, dt: float, delay: float, axis: int, w: np.ndarray,
+                  exact: bool, name: str) -> AxisMargins:
+    Gd = sampled_plant(plant, dt, np.full(plant.B.shape[1], delay))
+    loop = _axis_loop(Gd, Kd, dt, axis)
+    alpha, w_disk = _disk(loop, w)
+    gm, pm = disk_margin_from_alpha(alpha)
+    wc = _crossovers(loop, w)
+    pms = [math.degrees(float(np.angle(loop(x))[0]) + math.pi) % 360.0 for x in wc]
+    dms = [math.radians(p) / x for p, x in zip(pms, wc)]
+    return AxisMargins(
+        axis=name,
+        stable=True,
+        disk_alpha=alpha,
+        disk_gain_margin=gm,
+        disk_phase_margin_deg=pm,
+        disk_freq=w_disk,
+        crossovers=tuple(wc),
+        phase_margins_deg=tuple(pms),
+        delay_margin=min(dms) if dms else math.inf,
+        critical_delay=critical_delay(plant, Kd, dt, delay, axis) if exact else math.nan,
+    )
+
+
+def _unstable_axis(name: str) -> AxisMargins:
+    return AxisMargins(name, False, 0.0, 1.0, 0.0, 0.0, (), (), 0.0, 0.0)
+
+
+def loop_margins(plant: LinearPlant, Kd: SS, dt: float, delay: float = 0.0, label: str = "",
+                 inner_loop: bool = False, exact: bool = True,
+                 axes: tuple[int, ...] | None = None) -> LoopMargins:
+    """Margins of every axis (or of ``axes``) of the sampled loop of ``plant`` (continuous; any
+    inner loop already in series) and ``Kd`` at ``dt`` with ``delay`` s of measurement delay.
+
+    The loop is split into the blocks the plant leaves decoupled
+    (:func:`pygen.design.structure.plant_blocks`, with the controller states each
+    block's axes reach); an axis whose block loop is unstable has no margins (every
+    figure zero, ``stable`` false), the others are measured as usual. ``exact = False``
+    skips the eigenvalue search for the critical delay (``nan``), for the bandwidth
+    search that needs only the disk margins.
+    """
+    nu = plant.B.shape[1]
+    wanted = tuple(range(nu)) if axes is None else axes
+    names = "xyz" if nu == 3 else [str(a) for a in range(nu)]
+    w = np.logspace(math.log10(_W_MIN), math.log10(math.pi / dt * (1 - 1e-6)), _N_GRID)
+    found: dict[int, AxisMargins] = {}
+    radius = 0.0
+    for block in plant_blocks(plant):
+        if not set(block.axes) & set(wanted):
+            continue
+        sub, Ks = _sub_loop(plant, Kd, block)
+        r = _spectral_radius(sampled_plant(sub, dt, np.full(len(block.axes), delay)), Ks)
+        radius = max(radius, r)
+        for i, a in enumerate(block.axes):
+            if a in wanted:
+                found[a] = (_axis_margins(sub, Ks, dt, delay, i, w, exact, names[a]) if r < 1.0
+                            else _unstable_axis(names[a]))
+    stable = all(m.stable for m in found.values())
+    return LoopMargins(label, inner_loop, delay, stable, radius, tuple(found[a] for a in wanted))
