@@ -132,6 +132,14 @@ class SynthesisSpec:
     floating point it keeps the structural zeros exactly zero (the coupled
     synthesis leaves ~1e-5 spurious cross-coupling terms), which the generated
     code then skips. ``"coupled"`` synthesises the 3x3 problem in one piece.
+
+    ``inner_loop = true`` solves the problem for the plant driven through the
+    ``[vehicle]`` attitude loop and motor lag (``pygen.design.inner_loop``), with
+    the measurement delay as a Pade approximation of ``delay_pade_order``
+    (0: left out of the continuous problem; every sampled-loop figure takes it
+    exactly); the reduction is then checked against that loop. ``false`` is the
+    paper's point-mass plant. ``margin_phase_deg`` is the disk phase margin the
+    design summary's attitude-bandwidth search asks for.
     """
 
     formulation: str = "disturbance"
@@ -142,6 +150,9 @@ class SynthesisSpec:
     max_weight_pole: float = 1e4
     gamma_rtol: float = 1e-4
     gamma_max: float = 1e6
+    inner_loop: bool = False
+    delay_pade_order: int = 2
+    margin_phase_deg: float = 30.0
 
 
 @dataclass(frozen=True)
@@ -322,6 +333,11 @@ def _validate(cfg: DesignConfig) -> None:
     if not 0 < s.gamma_rtol <= 1e-3:
         raise ConfigError(f"synthesis.gamma_rtol: must be in (0, 1e-3], got {shown(s.gamma_rtol)}")
     _positive("synthesis.gamma_max", s.gamma_max)
+    if not 0 <= s.delay_pade_order <= 3:
+        raise ConfigError(f"synthesis.delay_pade_order: must be 0, 1, 2 or 3, got {shown(s.delay_pade_order)}")
+    if not 0 < s.margin_phase_deg < 90:
+        raise ConfigError(f"synthesis.margin_phase_deg: must be in (0, 90) deg (a symmetric disk margin's "
+                          f"phase is below 90), got {shown(s.margin_phase_deg)}")
     r = cfg.reduction
     _choice("reduction.method", r.method, REDUCTION_METHODS)
     if r.order < 1:

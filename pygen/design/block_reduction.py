@@ -46,7 +46,7 @@ from pygen.core.ss import SS
 
 __all__ = ["BlockReduction", "reduce_blocks_symmetric", "tie_groups", "TIE_RTOL"]
 
-TIE_RTOL = 1e-6  # Hankel values this close (relative) count as one tied group
+TIE_RTOL = 1e-4  # Hankel values this close (relative) count as one tied group
 _SLOW_POLE_FACTOR = 2.0
 
 

@@ -30,7 +30,7 @@ from pygen.core.config import VehicleSpec
 from pygen.core.linearise import LinearPlant
 from pygen.core.ss import SS, ss_blockdiag, ss_series
 
-__all__ = ["axis_inner_loop", "inner_loop", "pade_delay", "with_inner_loop", "with_bandwidth"]
+__all__ = ["axis_inner_loop", "inner_loop", "pade_delay", "with_inner_loop", "point_mass_input", "with_bandwidth"]
 
 _IDENTITY = SS(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.ones((1, 1)))
 
@@ -109,6 +109,13 @@ def with_inner_loop(plant: LinearPlant, vehicle: VehicleSpec, delay_pade_order: 
     B = np.vstack([plant.B @ inner.D, inner.B])
     C = np.hstack([plant.C, plant.D @ inner.C])
     return LinearPlant(A=A, B=B, C=C, D=plant.D @ inner.D, trim_force=plant.trim_force)
+
+
+def point_mass_input(plant: LinearPlant, augmented: LinearPlant) -> np.ndarray:
+    """Input matrix, in the states of ``augmented`` (:func:`with_inner_loop` of ``plant``),
+    of a force that acts on the point mass itself, behind the inner loop."""
+    extra = augmented.A.shape[0] - plant.A.shape[0]
+    return np.vstack([plant.B, np.zeros((extra, plant.B.shape[1]))])
 
 
 def with_bandwidth(vehicle: VehicleSpec, bandwidth: float) -> VehicleSpec:

@@ -30,6 +30,7 @@ loop ``K_ii G_ii``. Reported per axis:
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -37,13 +38,17 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.optimize import brentq
 
+from pygen.core.config import VehicleSpec
 from pygen.core.linearise import LinearPlant
 from pygen.core.ss import SS
+from pygen.design.inner_loop import with_bandwidth, with_inner_loop
 from pygen.design.structure import Block, plant_blocks, sub_plant
 
 __all__ = [
     "AxisMargins",
     "LoopMargins",
+    "BandwidthSearch",
+    "smallest_bandwidth",
     "sampled_plant",
     "sampled_loop",
     "loop_margins",
@@ -54,6 +59,7 @@ __all__ = [
 ]
 
 _N_GRID = 3000
+_N_GRID_SEARCH = 800  # the bandwidth search needs only the disk margins' peak, refined locally
 _W_MIN = 1e-3  # rad/s; the loops' integrators make |l| huge below this
 _SCAN_STEPS_PER_SAMPLE = 8
 _MAX_EXTRA_DELAY = 2.0  # s: a loop that takes more than this is not limited by delay
@@ -102,13 +108,23 @@ def disk_margin_from_alpha(alpha: float) -> tuple[float, float]:
     return (2.0 + alpha) / (2.0 - alpha), math.degrees(2.0 * math.atan(alpha / 2.0))
 
 
-def _hold_integrals(A: np.ndarray, B: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
-    """``(e^{At}, int_0^t e^{As} ds B)`` from one matrix exponential."""
-    n, m = B.shape
+@functools.lru_cache(maxsize=512)
+def _hold_integrals_cached(a: bytes, b: bytes, n: int, m: int, t: float) -> tuple[np.ndarray, np.ndarray]:
+    A = np.frombuffer(a).reshape(n, n)
+    B = np.frombuffer(b).reshape(n, m)
     M = np.zeros((n + m, n + m))
     M[:n, :n], M[:n, n:] = A * t, B * t
     E = sla.expm(M)
+    E.setflags(write=False)  # shared by every caller of the cache
     return E[:n, :n], E[:n, n:]
+
+
+def _hold_integrals(A: np.ndarray, B: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(e^{At}, int_0^t e^{As} ds B)`` from one matrix exponential (cached: the delay
+    search asks for the same few fractions of a sample again and again)."""
+    A = np.ascontiguousarray(A, dtype=float)
+    B = np.ascontiguousarray(B, dtype=float)
+    return _hold_integrals_cached(A.tobytes(), B.tobytes(), A.shape[0], B.shape[1], float(t))
 
 
 def sampled_plant(plant: LinearPlant, dt: float, delays) -> SS:
@@ -124,11 +140,14 @@ def sampled_plant(plant: LinearPlant, dt: float, delays) -> SS:
     for j in range(nu):
         m = int(math.floor(delays[j] / dt + 1e-9))
         r = max(0.0, delays[j] - m * dt)
-        if r < 1e-12 * dt:
+        if r < 1e-9 * dt:
             r = 0.0
-        Er, Gr = _hold_integrals(A, B[:, [j]], dt - r)
-        G1 = Er @ _hold_integrals(A, B[:, [j]], r)[1] if r else np.zeros((n, 1))
-        columns.append([(m, Gr), (m + 1, G1)] if r else [(m, Gr)])
+        if r:
+            Er, G0 = _hold_integrals(A, B, dt - r)
+            G1 = Er @ _hold_integrals(A, B, r)[1]
+            columns.append([(m, G0[:, [j]]), (m + 1, G1[:, [j]])])
+        else:
+            columns.append([(m, _hold_integrals(A, B, dt)[1][:, [j]])])
         lags.append(m + (1 if r else 0))
     n_hist = sum(lags)
     N = n + n_hist
@@ -319,7 +338,8 @@ def loop_margins(plant: LinearPlant, Kd: SS, dt: float, delay: float = 0.0, labe
     nu = plant.B.shape[1]
     wanted = tuple(range(nu)) if axes is None else axes
     names = "xyz" if nu == 3 else [str(a) for a in range(nu)]
-    w = np.logspace(math.log10(_W_MIN), math.log10(math.pi / dt * (1 - 1e-6)), _N_GRID)
+    n_grid = _N_GRID if exact else _N_GRID_SEARCH
+    w = np.logspace(math.log10(_W_MIN), math.log10(math.pi / dt * (1 - 1e-6)), n_grid)
     found: dict[int, AxisMargins] = {}
     radius = 0.0
     for block in plant_blocks(plant):
@@ -334,3 +354,59 @@ def loop_margins(plant: LinearPlant, Kd: SS, dt: float, delay: float = 0.0, labe
                             else _unstable_axis(names[a]))
     stable = all(m.stable for m in found.values())
     return LoopMargins(label, inner_loop, delay, stable, radius, tuple(found[a] for a in wanted))
+
+
+@dataclass(frozen=True)
+class BandwidthSearch:
+    """Smallest attitude bandwidth at which every axis keeps a disk phase margin."""
+
+    required_phase_deg: float
+    bandwidth: float  # rad/s, smallest that keeps the margin; inf when none in the range does
+    bandwidth_max: float  # rad/s, top of the band of passing bandwidths that starts there
+    at_floor: bool  # the lowest bandwidth searched already keeps the margin
+    note: str  # why nothing was found, or ""
+
+
+_BW_RANGE = (0.5, 500.0)  # rad/s, the range config accepts for vehicle.attitude_bandwidth
+_BW_GRID = 41
+
+
+def smallest_bandwidth(plant: LinearPlant, vehicle: VehicleSpec, Kd: SS, dt: float,
+                       required_deg: float) -> BandwidthSearch:
+    """Lowest ``vehicle.attitude_bandwidth`` (all else as in ``vehicle``) for which the sampled
+    loop through the inner loop, with ``vehicle.delay``, keeps a symmetric disk phase margin of
+    ``required_deg`` on every axis.
+
+    A geometric grid over the config's range, then bisection (to 0.1 %) between the
+    lowest passing point and the failing one below it. The band need not reach the top:
+    a controller designed for a slow attitude loop can lose margin on a much faster one,
+    so the top of the passing band is reported too. The vertical axis does not see the
+    attitude loop: when it misses the margin no bandwidth helps.
+    """
+    z = loop_margins(with_inner_loop(plant, vehicle), Kd, dt, vehicle.delay, exact=False, axes=(2,)).axes[0]
+    if z.disk_phase_margin_deg < required_deg:
+        return BandwidthSearch(required_deg, math.inf, math.inf, False,
+                               f"z keeps only {z.disk_phase_margin_deg:.1f} deg (motor lag and delay), "
+                               "at any attitude bandwidth")
+
+    def passes(bw: float) -> bool:
+        m = loop_margins(with_inner_loop(plant, with_bandwidth(vehicle, bw)), Kd, dt, vehicle.delay,
+                         exact=False, axes=(0, 1))
+        return m.worst_disk_phase_margin_deg >= required_deg
+
+    grid = np.geomspace(*_BW_RANGE, _BW_GRID)
+    ok = [passes(bw) for bw in grid]
+    if not any(ok):
+        return BandwidthSearch(required_deg, math.inf, math.inf, False,
+                               f"x/y miss it at every bandwidth from {grid[0]:g} to {grid[-1]:g} rad/s")
+    k = ok.index(True)
+    top = k
+    while top + 1 < len(grid) and ok[top + 1]:
+        top += 1
+    if k == 0:
+        return BandwidthSearch(required_deg, float(grid[0]), float(grid[top]), True, "")
+    bad, good = float(grid[k - 1]), float(grid[k])
+    while good / bad > 1.001:
+        mid = math.sqrt(good * bad)
+        good, bad = (mid, bad) if passes(mid) else (good, mid)
+    return BandwidthSearch(required_deg, good, float(grid[top]), False, "")

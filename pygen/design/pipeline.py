@@ -18,6 +18,9 @@ from pygen.design.discretise import DiscreteController, discretise
 from pygen.core.linearise import LinearPlant, check_minimal, hover_linearisation, reduce_to_velocity_model
 from pygen.design.block_reduction import reduce_blocks_symmetric
 from pygen.core.config import SynthesisSpec
+from pygen.core.errors import DesignError
+from pygen.design.inner_loop import point_mass_input, with_inner_loop
+from pygen.design.margins import BandwidthSearch, LoopMargins, loop_margins, smallest_bandwidth
 from pygen.design.reduction import ReductionResult, hankel_singular_values, is_stable, loop_poles, reduce_controller
 from pygen.design.structure import Block, assemble_controller, plant_blocks, sub_plant
 from pygen.design.synthesis import (
@@ -65,6 +68,9 @@ class Design:
     discrete: DiscreteController
     loop: LoopMetrics
     seconds: float
+    synthesis_plant: LinearPlant  # the plant the problem was solved for (= plant unless synthesis.inner_loop)
+    margins: tuple[LoopMargins, ...]  # sampled loop: ideal plant, then through the [vehicle] inner loop
+    bandwidth: BandwidthSearch  # smallest attitude bandwidth keeping synthesis.margin_phase_deg
 
 
 def loop_metrics(plant: LinearPlant, K: SS, w: np.ndarray = _W_LOOP) -> LoopMetrics:
@@ -87,13 +93,15 @@ def loop_metrics(plant: LinearPlant, K: SS, w: np.ndarray = _W_LOOP) -> LoopMetr
     )
 
 
-def _synthesise_blocks(cfg: DesignConfig, plant: LinearPlant, blocks: tuple[Block, ...]) -> tuple[SynthesisResult, list[SS]]:
+def _synthesise_blocks(cfg: DesignConfig, plant: LinearPlant, blocks: tuple[Block, ...],
+                       disturbance_input: np.ndarray | None) -> tuple[SynthesisResult, list[SS]]:
     """Optimal gamma per block, then every block's central controller at the largest."""
     n_axes = plant.B.shape[1]
     problems = []
     for block in blocks:
         w = build_weights(cfg.weights, cfg.synthesis.max_weight_pole, axes=block.axes)
-        problems.append(generalised_plant(sub_plant(plant, block), w, cfg.synthesis))
+        bd = None if disturbance_input is None else disturbance_input[np.ix_(block.states, block.axes)]
+        problems.append(generalised_plant(sub_plant(plant, block), w, cfg.synthesis, bd))
     # gamma_max bounds the common gamma, the largest block's: check it once all blocks are known
     ceiling = max(cfg.synthesis.gamma_max, SynthesisSpec().gamma_max)
     per_block = dataclasses.replace(cfg.synthesis, gamma_max=ceiling)
@@ -157,6 +165,34 @@ def _reduce_blocks(cfg: DesignConfig, plant: LinearPlant, blocks: tuple[Block, .
     )
 
 
+def _design_plants(cfg: DesignConfig, plant: LinearPlant) -> tuple[LinearPlant, LinearPlant, np.ndarray | None]:
+    """(plant the problem is solved and the reduction checked for, plant the sampled loop is
+    checked with, where the disturbance enters): the point mass, or with ``synthesis.inner_loop``
+    the point mass through the [vehicle] inner loop (with the Pade delay for the continuous problem;
+    the sampled check takes the delay exactly, in the margins)."""
+    if not cfg.synthesis.inner_loop:
+        return plant, plant, None
+    synth = with_inner_loop(plant, cfg.vehicle, cfg.synthesis.delay_pade_order)
+    return synth, with_inner_loop(plant, cfg.vehicle), point_mass_input(plant, synth)
+
+
+def _margins(cfg: DesignConfig, plant: LinearPlant, disc: DiscreteController) -> tuple[tuple[LoopMargins, ...], BandwidthSearch]:
+    """Sampled-loop margins without and with the [vehicle] inner loop and delay, and the bandwidth search."""
+    v = cfg.vehicle
+    order = "first-order" if v.attitude_order == 1 else f"second-order zeta {v.attitude_damping:g}"
+    vehicle_label = (f"inner loop ({order}, {v.attitude_bandwidth:g} rad/s; motor {v.motor_tau * 1e3:g} ms), "
+                     f"delay {v.delay * 1e3:g} ms")
+    ideal = loop_margins(plant, disc.sys, disc.dt, 0.0, "ideal plant, no delay", False)
+    vehicle = loop_margins(with_inner_loop(plant, v), disc.sys, disc.dt, v.delay, vehicle_label, True)
+    search = smallest_bandwidth(plant, v, disc.sys, disc.dt, cfg.synthesis.margin_phase_deg)
+    if cfg.synthesis.inner_loop and not vehicle.stable:
+        bad = ", ".join(a.axis for a in vehicle.axes if not a.stable)
+        raise DesignError(f"synthesis.inner_loop: the sampled loop through the vehicle's inner loop with its "
+                          f"{v.delay:g} s delay is unstable on {bad} (|z| = {vehicle.spectral_radius:.6g}); "
+                          "try synthesis.delay_pade_order = 2 or a lower weights.w_bs")
+    return (ideal, vehicle), search
+
+
 def run_design(cfg: DesignConfig) -> Design:
     """Run every design stage for ``cfg``; raises DesignError on any failed check.
 
@@ -171,29 +207,32 @@ def run_design(cfg: DesignConfig) -> Design:
         A10, B10 = hover_linearisation(cfg.plant)
         plant = reduce_to_velocity_model(A10, B10, cfg.plant)
         check_minimal(plant)
-    with numerical_stage("H-infinity synthesis", design_in):
+    with numerical_stage("H-infinity synthesis", f"{design_in} {describe('vehicle', cfg.vehicle)}"):
+        synth_plant, sampled_check, dist_in = _design_plants(cfg, plant)
         weights = build_weights(cfg.weights, cfg.synthesis.max_weight_pole)
-        P = generalised_plant(plant, weights, cfg.synthesis)
+        P = generalised_plant(synth_plant, weights, cfg.synthesis, dist_in)
         if cfg.synthesis.structure == "decoupled":
-            blocks = plant_blocks(plant)
+            blocks = plant_blocks(synth_plant)
         else:
-            blocks = (Block(tuple(range(plant.A.shape[0])), tuple(range(plant.B.shape[1]))),)
+            blocks = (Block(tuple(range(synth_plant.A.shape[0])), tuple(range(synth_plant.B.shape[1]))),)
         if len(blocks) > 1:
-            syn, parts = _synthesise_blocks(cfg, plant, blocks)
+            syn, parts = _synthesise_blocks(cfg, synth_plant, blocks, dist_in)
         else:
             syn = synthesise(P, cfg.synthesis)
     with numerical_stage("controller reduction", describe("reduction", cfg.reduction)):
         if len(blocks) > 1:
-            red = _reduce_blocks(cfg, plant, blocks, parts)
+            red = _reduce_blocks(cfg, synth_plant, blocks, parts)
         else:
-            red = reduce_controller(syn.controller, plant, cfg.reduction)
+            red = reduce_controller(syn.controller, synth_plant, cfg.reduction)
     with numerical_stage("closed-loop analysis", design_in):
-        P_uncapped = generalised_plant(plant, build_weights(cfg.weights, None), cfg.synthesis)
+        P_uncapped = generalised_plant(synth_plant, build_weights(cfg.weights, None), cfg.synthesis, dist_in)
         norm_uncapped = closed_loop_hinf_norm(P_uncapped, syn.controller, _W_NORM)
-        full_poles = loop_poles(plant, syn.controller)
-        loop = loop_metrics(plant, red.controller)
+        full_poles = loop_poles(synth_plant, syn.controller)
+        loop = loop_metrics(synth_plant, red.controller)
     with numerical_stage("discretisation", describe("discretisation", cfg.discretisation)):
-        disc = discretise(red.controller, plant, cfg.discretisation)
+        disc = discretise(red.controller, sampled_check, cfg.discretisation)
+    with numerical_stage("margins", describe("vehicle", cfg.vehicle)):
+        margins, search = _margins(cfg, plant, disc)
     return Design(
         config=cfg,
         plant=plant,
@@ -207,6 +246,9 @@ def run_design(cfg: DesignConfig) -> Design:
         discrete=disc,
         loop=loop,
         seconds=time.perf_counter() - start,
+        synthesis_plant=synth_plant,
+        margins=margins,
+        bandwidth=search,
     )
 
 

@@ -53,11 +53,16 @@ class SynthesisResult:
     block_gammas: tuple[float, ...] = ()  # optimal gamma of each decoupled block (structure "decoupled")
 
 
-def generalised_plant(plant: LinearPlant, weights: WeightSet, spec: SynthesisSpec) -> GeneralisedPlant:
-    """Assemble P from the 7-state plant and the weights.
+def generalised_plant(plant: LinearPlant, weights: WeightSet, spec: SynthesisSpec,
+                      disturbance_input: np.ndarray | None = None) -> GeneralisedPlant:
+    """Assemble P from the plant and the weights.
 
     State order: plant, W_S, W_C, W_T. The plant's A is shifted by ``-shift I``
     when ``spec.regularisation == "shift"`` (the only place the shift enters).
+    ``disturbance_input`` is where the ``disturbance`` formulation's force
+    disturbance enters the plant's states (default: with the control, ``plant.B``);
+    for a plant with the inner loop in series it is the point mass's own force
+    input (``pygen.design.inner_loop.point_mass_input``), behind the attitude loop.
     """
     n_g = plant.A.shape[0]
     ny = plant.C.shape[0]
@@ -79,7 +84,7 @@ def generalised_plant(plant: LinearPlant, weights: WeightSet, spec: SynthesisSpe
     A[:n_g, :n_g] = Ag
     B2[:n_g] = Bg
     if n_d:
-        B1[:n_g, n_r:] = spec.disturbance_gain * Bg
+        B1[:n_g, n_r:] = spec.disturbance_gain * (Bg if disturbance_input is None else disturbance_input)
     # W_S driven by e = r - y
     A[i_s:i_c, i_s:i_c] = WS.A
     A[i_s:i_c, :n_g] = -WS.B @ Cg
