@@ -36,7 +36,8 @@ from pygen.core.stages import describe, numerical_stage
 from pygen.design.weights import WeightSet, build_weights
 from pygen.core.ss import SS, ss_freqresp
 
-__all__ = ["Design", "LoopMetrics", "run_design", "design_to_json", "format_summary", "loop_metrics"]
+__all__ = ["Design", "LoopMetrics", "run_design", "design_to_json", "margins_to_json", "format_summary",
+           "format_margins", "loop_metrics"]
 
 _W_NORM = np.logspace(-6, 8, 1200)
 _W_LOOP = np.logspace(-4, 4, 800)
@@ -265,6 +266,26 @@ def _poles(p: np.ndarray) -> list[list[float]]:
     return [[float(v.real), float(v.imag)] for v in p[order]]
 
 
+def _finite(v: Any) -> Any:
+    """JSON has no infinity or NaN: those become null (no crossover, not measured)."""
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, (list, tuple)):
+        return [_finite(x) for x in v]
+    return v
+
+
+def margins_to_json(d: Design) -> dict[str, Any]:
+    """The sampled-loop margins and the bandwidth search as plain data."""
+    loops = []
+    for m in d.margins:
+        axes = [{k: _finite(v) for k, v in dataclasses.asdict(a).items()} for a in m.axes]
+        loops.append({"label": m.label, "inner_loop": m.inner_loop, "delay": m.delay, "stable": m.stable,
+                      "spectral_radius": m.spectral_radius, "axes": axes})
+    search = {k: _finite(v) for k, v in dataclasses.asdict(d.bandwidth).items()}
+    return {"loops": loops, "attitude_bandwidth_search": search}
+
+
 def design_to_json(d: Design) -> dict[str, Any]:
     """Plain JSON-able data: the matrices other tools consume, plus the report."""
     disc = d.discrete
@@ -305,10 +326,41 @@ def design_to_json(d: Design) -> dict[str, Any]:
             "peak_T": d.loop.peak_T,
             "disk_gain_margin": d.loop.gain_margin,
             "disk_phase_margin_deg": d.loop.phase_margin_deg,
+            "inner_loop": d.config.synthesis.inner_loop,
+            "synthesis_plant_states": d.synthesis_plant.A.shape[0],
+            "sampled_margins": margins_to_json(d),
             "warnings": list(disc.warnings),
             "seconds": d.seconds,
         },
     }
+
+
+def _ms(seconds: float) -> str:
+    return "none" if not math.isfinite(seconds) else f"{seconds * 1e3:.1f} ms"
+
+
+def format_margins(d: Design) -> list[str]:
+    """Summary lines of the sampled-loop margins per axis and of the bandwidth search."""
+    lines = [f"  sampled-loop margins (dt {d.discrete.dt:g} s; loop broken at each plant input; "
+             "disk: symmetric; delay margin PM/crossover, exact: by eigenvalues)"]
+    for m in d.margins:
+        lines.append(f"    {m.label}: " + ("stable" if m.stable else "UNSTABLE") + f", max |z| {m.spectral_radius:.6f}")
+        for a in m.axes:
+            if not a.stable:
+                lines.append(f"      {a.axis}  unstable: no margins")
+                continue
+            cross = ", ".join(f"{w:.3g} rad/s PM {p:.1f} deg" for w, p in zip(a.crossovers, a.phase_margins_deg))
+            lines.append(f"      {a.axis}  disk alpha {a.disk_alpha:.3f}: gain x{a.disk_gain_margin:.3g}, "
+                         f"phase {a.disk_phase_margin_deg:.1f} deg | delay margin {_ms(a.delay_margin)} "
+                         f"(exact {_ms(a.critical_delay)}) | crossover {cross or 'none'}")
+    b = d.bandwidth
+    head = f"  attitude bandwidth for disk phase >= {b.required_phase_deg:g} deg on every axis:"
+    if not math.isfinite(b.bandwidth):
+        lines.append(f"{head} none ({b.note})")
+    else:
+        low = f"<= {b.bandwidth:.3g}" if b.at_floor else f"{b.bandwidth:.3g}"
+        lines.append(f"{head} {low} rad/s and up (to {b.bandwidth_max:.3g} rad/s)")
+    return lines
 
 
 def format_summary(d: Design) -> str:
@@ -318,7 +370,10 @@ def format_summary(d: Design) -> str:
     rc = syn.rcond
     lines = [
         f"pygen design: weights '{c.weights.preset}', formulation '{c.synthesis.formulation}'",
-        f"  plant              7 states, hover trim force {d.plant.trim_force[2]:.4g} N (z, NED)",
+        f"  plant              7 states, hover trim force {d.plant.trim_force[2]:.4g} N (z, NED)"
+        + (f"; synthesised with the inner loop: {d.synthesis_plant.A.shape[0]} states "
+           f"(Pade order {c.synthesis.delay_pade_order} for the {c.vehicle.delay:g} s delay)"
+           if c.synthesis.inner_loop else ""),
         f"  regularisation     {d.generalised.regularisation}",
         f"  structure          {c.synthesis.structure}: "
         + ", ".join("/".join("xyz"[a] for a in b.axes) for b in d.blocks)
@@ -350,7 +405,11 @@ def format_summary(d: Design) -> str:
         f"{loop.peak_T:.4g} at {loop.peak_T_freq:.3g} rad/s",
         f"  disk margins       gain x{loop.gain_margin:.3g}, phase {loop.phase_margin_deg:.1f} deg (from peak |S|)",
         f"  discrete loop      max |z| {np.abs(disc.closed_loop_poles).max():.8f}",
-        "  closed-loop poles (reduced controller, true plant):",
+    ]
+    lines += format_margins(d)
+    lines += [
+        "  closed-loop poles (reduced controller, "
+        + ("synthesis plant with the inner loop):" if c.synthesis.inner_loop else "true plant):"),
     ]
     poles = red.closed_loop_poles
     seen = set()
