@@ -6,6 +6,7 @@ import sys
 import control as ct
 import numpy as np
 import pytest
+import scipy.linalg as sla
 
 from pygen.core.config import VehicleSpec, config_from_dict
 from pygen.core.errors import ConfigError
@@ -19,6 +20,7 @@ from pygen.design.margins import (
     loop_margins,
     sampled_loop,
     sampled_plant,
+    small_expm,
 )
 from pygen.design.pipeline import design_to_json, format_summary, run_design
 
@@ -279,3 +281,12 @@ def test_bad_inner_loop_value_exits_2_with_one_line(tmp_path):
     assert r.returncode == 2
     assert r.stdout == ""
     assert r.stderr.strip().count("\n") == 0 and "synthesis.inner_loop" in r.stderr
+
+
+def test_small_expm_matches_scipy():
+    rng = np.random.default_rng(3)
+    for scale in (1e-3, 0.1, 1.0, 30.0):
+        M = scale * rng.normal(size=(6, 6))
+        want = sla.expm(M)
+        assert np.allclose(small_expm(M), want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+    assert np.array_equal(small_expm(np.zeros((3, 3))), np.eye(3))

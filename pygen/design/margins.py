@@ -35,7 +35,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
 from scipy.optimize import brentq
 
 from pygen.core.config import VehicleSpec
@@ -56,6 +55,7 @@ __all__ = [
     "delay_response",
     "decays",
     "disk_margin_from_alpha",
+    "small_expm",
 ]
 
 _N_GRID = 3000
@@ -108,13 +108,34 @@ def disk_margin_from_alpha(alpha: float) -> tuple[float, float]:
     return (2.0 + alpha) / (2.0 - alpha), math.degrees(2.0 * math.atan(alpha / 2.0))
 
 
+def small_expm(M: np.ndarray) -> np.ndarray:
+    """``e^M`` by scaling and squaring a degree-16 Taylor polynomial, in matrix products only.
+
+    For the small hold matrices here this is as accurate as ``scipy.linalg.expm``
+    (truncation below 1e-20 once ``||M / 2^s||_1 <= 1/4``); it exists because
+    scipy's goes through LAPACK, and threaded OpenBLAS takes 10-20 ms per call on a
+    5 x 5 matrix when the machine's cores are busy, which made the delay search slow.
+    """
+    norm = float(np.abs(M).sum(axis=0).max()) if M.size else 0.0
+    squarings = max(0, math.ceil(math.log2(norm / 0.25))) if norm > 0.25 else 0
+    X = M / 2.0**squarings
+    E = np.eye(M.shape[0])
+    term = np.eye(M.shape[0])
+    for k in range(1, 17):
+        term = term @ X / k
+        E = E + term
+    for _ in range(squarings):
+        E = E @ E
+    return E
+
+
 @functools.lru_cache(maxsize=512)
 def _hold_integrals_cached(a: bytes, b: bytes, n: int, m: int, t: float) -> tuple[np.ndarray, np.ndarray]:
     A = np.frombuffer(a).reshape(n, n)
     B = np.frombuffer(b).reshape(n, m)
     M = np.zeros((n + m, n + m))
     M[:n, :n], M[:n, n:] = A * t, B * t
-    E = sla.expm(M)
+    E = small_expm(M)
     E.setflags(write=False)  # shared by every caller of the cache
     return E[:n, :n], E[:n, n:]
 
@@ -301,7 +322,7 @@ def _axis_margins(plant: LinearPlant, Kd: SS, dt: float, delay: float, axis: int
     loop = _axis_loop(Gd, Kd, dt, axis)
     alpha, w_disk = _disk(loop, w)
     gm, pm = disk_margin_from_alpha(alpha)
-    wc = _crossovers(loop, w)
+    wc = _crossovers(loop, w) if exact else []
     pms = [math.degrees(float(np.angle(loop(x))[0]) + math.pi) % 360.0 for x in wc]
     dms = [math.radians(p) / x for p, x in zip(pms, wc)]
     return AxisMargins(
@@ -313,7 +334,7 @@ def _axis_margins(plant: LinearPlant, Kd: SS, dt: float, delay: float, axis: int
         disk_freq=w_disk,
         crossovers=tuple(wc),
         phase_margins_deg=tuple(pms),
-        delay_margin=min(dms) if dms else math.inf,
+        delay_margin=(min(dms) if dms else math.inf) if exact else math.nan,
         critical_delay=critical_delay(plant, Kd, dt, delay, axis) if exact else math.nan,
     )
 
@@ -332,8 +353,8 @@ def loop_margins(plant: LinearPlant, Kd: SS, dt: float, delay: float = 0.0, labe
     (:func:`pygen.design.structure.plant_blocks`, with the controller states each
     block's axes reach); an axis whose block loop is unstable has no margins (every
     figure zero, ``stable`` false), the others are measured as usual. ``exact = False``
-    skips the eigenvalue search for the critical delay (``nan``), for the bandwidth
-    search that needs only the disk margins.
+    gives the disk margins alone (no crossovers; delay margins ``nan``), for the
+    bandwidth search.
     """
     nu = plant.B.shape[1]
     wanted = tuple(range(nu)) if axes is None else axes
@@ -362,13 +383,13 @@ class BandwidthSearch:
 
     required_phase_deg: float
     bandwidth: float  # rad/s, smallest that keeps the margin; inf when none in the range does
-    bandwidth_max: float  # rad/s, top of the band of passing bandwidths that starts there
+    bandwidth_max: float  # rad/s, top of the band of passing bandwidths that starts there (500: the range's top)
     at_floor: bool  # the lowest bandwidth searched already keeps the margin
     note: str  # why nothing was found, or ""
 
 
 _BW_RANGE = (0.5, 500.0)  # rad/s, the range config accepts for vehicle.attitude_bandwidth
-_BW_GRID = 41
+_BW_GRID = 25  # a factor 1.33 between points, then bisection
 
 
 def smallest_bandwidth(plant: LinearPlant, vehicle: VehicleSpec, Kd: SS, dt: float,
@@ -377,8 +398,8 @@ def smallest_bandwidth(plant: LinearPlant, vehicle: VehicleSpec, Kd: SS, dt: flo
     loop through the inner loop, with ``vehicle.delay``, keeps a symmetric disk phase margin of
     ``required_deg`` on every axis.
 
-    A geometric grid over the config's range, then bisection (to 0.1 %) between the
-    lowest passing point and the failing one below it. The band need not reach the top:
+    A geometric grid over the config's range (plus the configured bandwidth), then
+    bisection (to 0.1 %) between the lowest passing point and the failing one below it. The band need not reach the top:
     a controller designed for a slow attitude loop can lose margin on a much faster one,
     so the top of the passing band is reported too. The vertical axis does not see the
     attitude loop: when it misses the margin no bandwidth helps.
@@ -394,19 +415,26 @@ def smallest_bandwidth(plant: LinearPlant, vehicle: VehicleSpec, Kd: SS, dt: flo
                          exact=False, axes=(0, 1))
         return m.worst_disk_phase_margin_deg >= required_deg
 
-    grid = np.geomspace(*_BW_RANGE, _BW_GRID)
+    # the configured bandwidth is always tried: a design for it may pass only near it
+    grid = np.unique(np.append(np.geomspace(*_BW_RANGE, _BW_GRID), vehicle.attitude_bandwidth))
     ok = [passes(bw) for bw in grid]
     if not any(ok):
         return BandwidthSearch(required_deg, math.inf, math.inf, False,
-                               f"x/y miss it at every bandwidth from {grid[0]:g} to {grid[-1]:g} rad/s")
+                               f"x/y miss it at {len(grid)} bandwidths from {grid[0]:g} to {grid[-1]:g} rad/s, "
+                               f"{vehicle.attitude_bandwidth:g} among them")
     k = ok.index(True)
     top = k
     while top + 1 < len(grid) and ok[top + 1]:
         top += 1
+    high = _edge(passes, float(grid[top]), float(grid[top + 1])) if top + 1 < len(grid) else float(grid[top])
     if k == 0:
-        return BandwidthSearch(required_deg, float(grid[0]), float(grid[top]), True, "")
-    bad, good = float(grid[k - 1]), float(grid[k])
-    while good / bad > 1.001:
+        return BandwidthSearch(required_deg, float(grid[0]), high, True, "")
+    return BandwidthSearch(required_deg, _edge(passes, float(grid[k]), float(grid[k - 1])), high, False, "")
+
+
+def _edge(passes, good: float, bad: float) -> float:
+    """Bisect (geometrically, to 0.1 %) between a passing and a failing bandwidth; the last passing one."""
+    while max(good, bad) / min(good, bad) > 1.001:
         mid = math.sqrt(good * bad)
         good, bad = (mid, bad) if passes(mid) else (good, mid)
-    return BandwidthSearch(required_deg, good, float(grid[top]), False, "")
+    return good

@@ -359,7 +359,7 @@ def format_margins(d: Design) -> list[str]:
         lines.append(f"{head} none ({b.note})")
     else:
         low = f"<= {b.bandwidth:.3g}" if b.at_floor else f"{b.bandwidth:.3g}"
-        lines.append(f"{head} {low} rad/s and up (to {b.bandwidth_max:.3g} rad/s)")
+        lines.append(f"{head} {low} rad/s (passing up to {b.bandwidth_max:.3g} rad/s)")
     return lines
 
 
