@@ -9,7 +9,7 @@ import pytest
 import scipy.linalg as sla
 
 from pygen.core.config import VehicleSpec, config_from_dict
-from pygen.core.errors import ConfigError
+from pygen.core.errors import ConfigError, DesignError
 from pygen.core.linearise import LinearPlant
 from pygen.core.ss import SS, ss_freqresp
 from pygen.design.inner_loop import inner_loop, pade_delay, with_inner_loop
@@ -290,3 +290,15 @@ def test_small_expm_matches_scipy():
         want = sla.expm(M)
         assert np.allclose(small_expm(M), want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
     assert np.array_equal(small_expm(np.zeros((3, 3))), np.eye(3))
+
+
+@pytest.mark.slow
+def test_inner_loop_design_refuses_a_loop_the_exact_delay_breaks():
+    """With the delay left out of the continuous problem (Pade order 0), a 300 ms delay (above z's
+    ~100 ms margin) leaves the sampled loop unstable: one line naming the option, not a design."""
+    cfg = config_from_dict({"synthesis": {"inner_loop": True, "delay_pade_order": 0}, "vehicle": {"delay": 0.3}})
+    with pytest.raises(DesignError) as exc:
+        run_design(cfg)
+    msg = str(exc.value)
+    assert msg.startswith("synthesis.inner_loop: the sampled loop through the vehicle's inner loop")
+    assert "unstable on" in msg and "\n" not in msg

@@ -46,7 +46,11 @@ from pygen.core.ss import SS
 
 __all__ = ["BlockReduction", "reduce_blocks_symmetric", "tie_groups", "TIE_RTOL"]
 
-TIE_RTOL = 1e-4  # Hankel values this close (relative) count as one tied group
+# Hankel values this close (relative) count as one tied group. The point-mass x and y blocks
+# agree to 1e-9; with the inner loop in the plant (synthesis.inner_loop) SB10's Riccati
+# solutions for the two identical blocks, realised in different state orders, agree only
+# to ~1e-5, and a 1e-6 tolerance split them (x 2 states, y 3).
+TIE_RTOL = 1e-4
 _SLOW_POLE_FACTOR = 2.0
 
 
