@@ -293,12 +293,17 @@ def test_small_expm_matches_scipy():
 
 
 @pytest.mark.slow
-def test_inner_loop_design_refuses_a_loop_the_exact_delay_breaks():
+@pytest.mark.parametrize("order, head", [
+    (7, "reduction.order: no split of 7 states"),  # every candidate fails the exact sampled check
+    (23, "synthesis.inner_loop: the sampled loop through the vehicle's inner loop"),  # kept whole
+])
+def test_inner_loop_design_refuses_a_loop_the_exact_delay_breaks(order, head):
     """With the delay left out of the continuous problem (Pade order 0), a 300 ms delay (above z's
-    ~100 ms margin) leaves the sampled loop unstable: one line naming the option, not a design."""
-    cfg = config_from_dict({"synthesis": {"inner_loop": True, "delay_pade_order": 0}, "vehicle": {"delay": 0.3}})
+    ~100 ms margin) breaks the sampled loop: one line, not a design."""
+    cfg = config_from_dict({"synthesis": {"inner_loop": True, "delay_pade_order": 0},
+                            "vehicle": {"delay": 0.3}, "reduction": {"order": order}})
     with pytest.raises(DesignError) as exc:
         run_design(cfg)
     msg = str(exc.value)
-    assert msg.startswith("synthesis.inner_loop: the sampled loop through the vehicle's inner loop")
-    assert "unstable on" in msg and "\n" not in msg
+    assert msg.startswith(head), msg
+    assert "unstable" in msg and "\n" not in msg

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import control as ct
@@ -108,7 +109,8 @@ def _check(Kr: SS, plant: LinearPlant, full_slowest: float, nyquist: float | Non
 
 
 def reduce_blocks_symmetric(
-    parts: list[SS], plants: list[LinearPlant], total: int, method: str, dt: float, labels: list[str]
+    parts: list[SS], plants: list[LinearPlant], total: int, method: str, dt: float, labels: list[str],
+    sampled_check: Callable[[int, SS], str | None] | None = None,
 ) -> BlockReduction:
     """Reduce the block controllers ``parts`` to ``total`` states overall (a block kept
     whole is taken as it is).
@@ -120,6 +122,9 @@ def reduce_blocks_symmetric(
     method : preferred balanced-reduction method (``matchdc`` or ``truncate``).
     dt : sample time the controller will run at (its Nyquist frequency bounds the poles).
     labels : block names for messages (``"x"``, ``"y"``, ...).
+    sampled_check : optional ``(block, reduced controller) -> None or the reason it fails``,
+        run after the checks above on a candidate that passed them (the inner-loop design
+        checks the sampled loop with the exact measurement delay here).
 
     Raises
     ------
@@ -149,7 +154,10 @@ def reduce_blocks_symmetric(
         Kr = reduced[key]
         if Kr is None:
             return None, "fewer states are minimal"
-        return Kr, _check(Kr, plants[b], full_slowest[b], nyquist)
+        why = _check(Kr, plants[b], full_slowest[b], nyquist)
+        if why is None and sampled_check is not None:
+            why = sampled_check(b, Kr)
+        return Kr, why
 
     ranges = [range(1, K.nstates + 1) for K in parts]
     splits = [o for o in itertools.product(*ranges) if sum(o) == total and _respects_ties(hsvs, o)]

@@ -50,6 +50,7 @@ __all__ = [
     "smallest_bandwidth",
     "sampled_plant",
     "sampled_loop",
+    "sampled_radius",
     "loop_margins",
     "critical_delay",
     "delay_response",
@@ -200,6 +201,11 @@ def sampled_loop(Gd: SS, Kd: SS) -> np.ndarray:
 
 def _spectral_radius(Gd: SS, Kd: SS) -> float:
     return float(np.abs(np.linalg.eigvals(sampled_loop(Gd, Kd))).max())
+
+
+def sampled_radius(plant: LinearPlant, Kd: SS, dt: float, delay: float) -> float:
+    """Largest |z| of the sampled loop of ``plant`` and ``Kd`` with ``delay`` s on every input."""
+    return _spectral_radius(sampled_plant(plant, dt, np.full(plant.B.shape[1], delay)), Kd)
 
 
 def _zresp(sys: SS, w: np.ndarray, dt: float) -> np.ndarray:

@@ -20,7 +20,7 @@ from pygen.design.block_reduction import reduce_blocks_symmetric
 from pygen.core.config import SynthesisSpec
 from pygen.core.errors import DesignError
 from pygen.design.inner_loop import point_mass_input, with_inner_loop
-from pygen.design.margins import BandwidthSearch, LoopMargins, loop_margins, smallest_bandwidth
+from pygen.design.margins import BandwidthSearch, LoopMargins, loop_margins, sampled_radius, smallest_bandwidth
 from pygen.design.reduction import ReductionResult, hankel_singular_values, is_stable, loop_poles, reduce_controller
 from pygen.design.structure import Block, assemble_controller, plant_blocks, sub_plant
 from pygen.design.synthesis import (
@@ -142,15 +142,37 @@ def _keep_blocks_whole(cfg: DesignConfig, plant: LinearPlant, blocks: tuple[Bloc
     )
 
 
-def _reduce_blocks(cfg: DesignConfig, plant: LinearPlant, blocks: tuple[Block, ...], parts: list[SS]) -> ReductionResult:
+def _exact_delay_check(cfg: DesignConfig, vehicle_plant: LinearPlant, blocks: tuple[Block, ...]):
+    """``(block, reduced controller) -> None or why not``: the candidate, discretised as the design
+    will be, keeps the sampled loop through the inner loop and the exact delay stable."""
+    by_axes = {b.axes: b for b in plant_blocks(vehicle_plant)}
+    delay = cfg.vehicle.delay
+
+    def check(b: int, Kr: SS) -> str | None:
+        sub = sub_plant(vehicle_plant, by_axes[blocks[b].axes])
+        try:
+            Kd = discretise(Kr, sub, cfg.discretisation).sys
+        except DesignError:
+            return "sampled loop unstable"
+        radius = sampled_radius(sub, Kd, cfg.discretisation.dt, delay)
+        return None if radius < 1.0 else f"sampled loop with the {delay:g} s delay unstable (|z| = {radius:.6g})"
+
+    return check
+
+
+def _reduce_blocks(cfg: DesignConfig, plant: LinearPlant, blocks: tuple[Block, ...], parts: list[SS],
+                   vehicle_plant: LinearPlant | None = None) -> ReductionResult:
     """Balanced reduction per block; the split keeps tied Hankel values together
-    (``pygen.design.block_reduction``), so identical axes get identical controllers."""
+    (``pygen.design.block_reduction``), so identical axes get identical controllers.
+    With ``vehicle_plant`` (synthesis.inner_loop) each candidate must also keep the sampled
+    loop through it, with the exact measurement delay, stable."""
     full = sum(K.nstates for K in parts)
     if cfg.reduction.order == full:
         return _keep_blocks_whole(cfg, plant, blocks, parts)
     labels = ["/".join("xyz"[a] for a in b.axes) for b in blocks]
+    check = None if vehicle_plant is None else _exact_delay_check(cfg, vehicle_plant, blocks)
     br = reduce_blocks_symmetric(parts, [sub_plant(plant, b) for b in blocks], cfg.reduction.order,
-                                 cfg.reduction.method, cfg.discretisation.dt, labels)
+                                 cfg.reduction.method, cfg.discretisation.dt, labels, check)
     Kr = assemble_controller(blocks, list(br.controllers), plant.B.shape[1])
     uniform = len(set(br.methods)) == 1
     return ReductionResult(
@@ -222,7 +244,8 @@ def run_design(cfg: DesignConfig) -> Design:
             syn = synthesise(P, cfg.synthesis)
     with numerical_stage("controller reduction", describe("reduction", cfg.reduction)):
         if len(blocks) > 1:
-            red = _reduce_blocks(cfg, synth_plant, blocks, parts)
+            red = _reduce_blocks(cfg, synth_plant, blocks, parts,
+                                 sampled_check if cfg.synthesis.inner_loop else None)
         else:
             red = reduce_controller(syn.controller, synth_plant, cfg.reduction)
     with numerical_stage("closed-loop analysis", design_in):
