@@ -261,7 +261,9 @@ def critical_delay(plant: LinearPlant, Kd: SS, dt: float, delay: float, axis: in
                    limit: float = _MAX_EXTRA_DELAY) -> float:
     """Smallest extra delay on input ``axis`` that makes the exact sampled loop unstable
     (spectral radius >= 1), to 1e-6 s; ``inf`` if none up to ``limit`` s, 0 if already unstable."""
-    radius = lambda extra: _spectral_radius(_delay_shift(plant, dt, delay, axis, extra), Kd)  # noqa: E731
+    def radius(extra: float) -> float:
+        return _spectral_radius(_delay_shift(plant, dt, delay, axis, extra), Kd)
+
     if radius(0.0) >= 1.0:
         return 0.0
     step = dt / _SCAN_STEPS_PER_SAMPLE
