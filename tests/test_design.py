@@ -206,3 +206,16 @@ def test_reduction_orders_follow_the_hankel_values(designs):
     H = ss_freqresp(d8.reduction.controller, np.logspace(-3, 2, 30))
     np.testing.assert_allclose(np.abs(H[:, 0, 0]), np.abs(H[:, 1, 1]), rtol=1e-6)
     assert np.abs(np.linalg.eigvals(d8.reduction.controller.A)).max() < 1e4
+
+
+def test_margin_option_changes_only_the_bandwidth_search(designs):
+    """synthesis.margin_phase_deg is a requirement the summary checks, not a design input: the
+    controller is bit-identical, and asking more margin needs at least as fast an attitude loop."""
+    base = designs["paper", "disturbance"]
+    d = run_design(config_from_dict({"synthesis": {"margin_phase_deg": 45.0}}))
+    for k in "ABCD":
+        assert np.array_equal(getattr(d.discrete.sys, k), getattr(base.discrete.sys, k))
+    assert d.synthesis_plant is d.plant and not d.config.synthesis.inner_loop
+    assert d.bandwidth.required_phase_deg == 45.0
+    assert d.bandwidth.bandwidth > base.bandwidth.bandwidth
+    assert [m.axes for m in d.margins] == [m.axes for m in base.margins]
