@@ -18,6 +18,9 @@ from pygen.design.discretise import DiscreteController, discretise
 from pygen.core.linearise import LinearPlant, check_minimal, hover_linearisation, reduce_to_velocity_model
 from pygen.design.block_reduction import reduce_blocks_symmetric
 from pygen.core.config import SynthesisSpec
+from pygen.core.errors import DesignError
+from pygen.design.inner_loop import point_mass_input, with_inner_loop
+from pygen.design.margins import BandwidthSearch, LoopMargins, loop_margins, sampled_radius, smallest_bandwidth
 from pygen.design.reduction import ReductionResult, hankel_singular_values, is_stable, loop_poles, reduce_controller
 from pygen.design.structure import Block, assemble_controller, plant_blocks, sub_plant
 from pygen.design.synthesis import (
@@ -33,7 +36,8 @@ from pygen.core.stages import describe, numerical_stage
 from pygen.design.weights import WeightSet, build_weights
 from pygen.core.ss import SS, ss_freqresp
 
-__all__ = ["Design", "LoopMetrics", "run_design", "design_to_json", "format_summary", "loop_metrics"]
+__all__ = ["Design", "LoopMetrics", "run_design", "design_to_json", "margins_to_json", "format_summary",
+           "format_margins", "loop_metrics"]
 
 _W_NORM = np.logspace(-6, 8, 1200)
 _W_LOOP = np.logspace(-4, 4, 800)
@@ -88,6 +92,9 @@ class Design:
     discrete: DiscreteController
     loop: LoopMetrics
     seconds: float
+    synthesis_plant: LinearPlant  # the plant the problem was solved for (= plant unless synthesis.inner_loop)
+    margins: tuple[LoopMargins, ...]  # sampled loop: ideal plant, then through the [vehicle] inner loop
+    bandwidth: BandwidthSearch  # smallest attitude bandwidth keeping synthesis.margin_phase_deg
 
 
 def loop_metrics(plant: LinearPlant, K: SS, w: np.ndarray = _W_LOOP) -> LoopMetrics:
@@ -125,13 +132,15 @@ def loop_metrics(plant: LinearPlant, K: SS, w: np.ndarray = _W_LOOP) -> LoopMetr
     )
 
 
-def _synthesise_blocks(cfg: DesignConfig, plant: LinearPlant, blocks: tuple[Block, ...]) -> tuple[SynthesisResult, list[SS]]:
+def _synthesise_blocks(cfg: DesignConfig, plant: LinearPlant, blocks: tuple[Block, ...],
+                       disturbance_input: np.ndarray | None) -> tuple[SynthesisResult, list[SS]]:
     """Optimal gamma per block, then every block's central controller at the largest."""
     n_axes = plant.B.shape[1]
     problems = []
     for block in blocks:
         w = build_weights(cfg.weights, cfg.synthesis.max_weight_pole, axes=block.axes)
-        problems.append(generalised_plant(sub_plant(plant, block), w, cfg.synthesis))
+        bd = None if disturbance_input is None else disturbance_input[np.ix_(block.states, block.axes)]
+        problems.append(generalised_plant(sub_plant(plant, block), w, cfg.synthesis, bd))
     # gamma_max bounds the common gamma, the largest block's: check it once all blocks are known
     ceiling = max(cfg.synthesis.gamma_max, SynthesisSpec().gamma_max)
     per_block = dataclasses.replace(cfg.synthesis, gamma_max=ceiling)
@@ -171,15 +180,37 @@ def _keep_blocks_whole(cfg: DesignConfig, plant: LinearPlant, blocks: tuple[Bloc
     )
 
 
-def _reduce_blocks(cfg: DesignConfig, plant: LinearPlant, blocks: tuple[Block, ...], parts: list[SS]) -> ReductionResult:
+def _exact_delay_check(cfg: DesignConfig, vehicle_plant: LinearPlant, blocks: tuple[Block, ...]):
+    """``(block, reduced controller) -> None or why not``: the candidate, discretised as the design
+    will be, keeps the sampled loop through the inner loop and the exact delay stable."""
+    by_axes = {b.axes: b for b in plant_blocks(vehicle_plant)}
+    delay = cfg.vehicle.delay
+
+    def check(b: int, Kr: SS) -> str | None:
+        sub = sub_plant(vehicle_plant, by_axes[blocks[b].axes])
+        try:
+            Kd = discretise(Kr, sub, cfg.discretisation).sys
+        except DesignError:
+            return "sampled loop unstable"
+        radius = sampled_radius(sub, Kd, cfg.discretisation.dt, delay)
+        return None if radius < 1.0 else f"sampled loop with the {delay:g} s delay unstable (|z| = {radius:.6g})"
+
+    return check
+
+
+def _reduce_blocks(cfg: DesignConfig, plant: LinearPlant, blocks: tuple[Block, ...], parts: list[SS],
+                   vehicle_plant: LinearPlant | None = None) -> ReductionResult:
     """Balanced reduction per block; the split keeps tied Hankel values together
-    (``pygen.design.block_reduction``), so identical axes get identical controllers."""
+    (``pygen.design.block_reduction``), so identical axes get identical controllers.
+    With ``vehicle_plant`` (synthesis.inner_loop) each candidate must also keep the sampled
+    loop through it, with the exact measurement delay, stable."""
     full = sum(K.nstates for K in parts)
     if cfg.reduction.order == full:
         return _keep_blocks_whole(cfg, plant, blocks, parts)
     labels = ["/".join("xyz"[a] for a in b.axes) for b in blocks]
+    check = None if vehicle_plant is None else _exact_delay_check(cfg, vehicle_plant, blocks)
     br = reduce_blocks_symmetric(parts, [sub_plant(plant, b) for b in blocks], cfg.reduction.order,
-                                 cfg.reduction.method, cfg.discretisation.dt, labels)
+                                 cfg.reduction.method, cfg.discretisation.dt, labels, check)
     Kr = assemble_controller(blocks, list(br.controllers), plant.B.shape[1])
     uniform = len(set(br.methods)) == 1
     return ReductionResult(
@@ -193,6 +224,34 @@ def _reduce_blocks(cfg: DesignConfig, plant: LinearPlant, blocks: tuple[Block, .
         block_methods=br.methods,
         rejected=br.tried,
     )
+
+
+def _design_plants(cfg: DesignConfig, plant: LinearPlant) -> tuple[LinearPlant, LinearPlant, np.ndarray | None]:
+    """(plant the problem is solved and the reduction checked for, plant the sampled loop is
+    checked with, where the disturbance enters): the point mass, or with ``synthesis.inner_loop``
+    the point mass through the [vehicle] inner loop (with the Pade delay for the continuous problem;
+    the sampled check takes the delay exactly, in the margins)."""
+    if not cfg.synthesis.inner_loop:
+        return plant, plant, None
+    synth = with_inner_loop(plant, cfg.vehicle, cfg.synthesis.delay_pade_order)
+    return synth, with_inner_loop(plant, cfg.vehicle), point_mass_input(plant, synth)
+
+
+def _margins(cfg: DesignConfig, plant: LinearPlant, disc: DiscreteController) -> tuple[tuple[LoopMargins, ...], BandwidthSearch]:
+    """Sampled-loop margins without and with the [vehicle] inner loop and delay, and the bandwidth search."""
+    v = cfg.vehicle
+    order = "first-order" if v.attitude_order == 1 else f"second-order zeta {v.attitude_damping:g}"
+    vehicle_label = (f"inner loop ({order}, {v.attitude_bandwidth:g} rad/s; motor {v.motor_tau * 1e3:g} ms), "
+                     f"delay {v.delay * 1e3:g} ms")
+    ideal = loop_margins(plant, disc.sys, disc.dt, 0.0, "ideal plant, no delay", False)
+    vehicle = loop_margins(with_inner_loop(plant, v), disc.sys, disc.dt, v.delay, vehicle_label, True)
+    search = smallest_bandwidth(plant, v, disc.sys, disc.dt, cfg.synthesis.margin_phase_deg)
+    if cfg.synthesis.inner_loop and not vehicle.stable:
+        bad = ", ".join(a.axis for a in vehicle.axes if not a.stable)
+        raise DesignError(f"synthesis.inner_loop: the sampled loop through the vehicle's inner loop with its "
+                          f"{v.delay:g} s delay is unstable on {bad} (|z| = {vehicle.spectral_radius:.6g}); "
+                          "try synthesis.delay_pade_order = 2 or a lower weights.w_bs")
+    return (ideal, vehicle), search
 
 
 def run_design(cfg: DesignConfig) -> Design:
@@ -222,29 +281,33 @@ def run_design(cfg: DesignConfig) -> Design:
         A10, B10 = hover_linearisation(cfg.plant)
         plant = reduce_to_velocity_model(A10, B10, cfg.plant)
         check_minimal(plant)
-    with numerical_stage("H-infinity synthesis", design_in):
+    with numerical_stage("H-infinity synthesis", f"{design_in} {describe('vehicle', cfg.vehicle)}"):
+        synth_plant, sampled_check, dist_in = _design_plants(cfg, plant)
         weights = build_weights(cfg.weights, cfg.synthesis.max_weight_pole)
-        P = generalised_plant(plant, weights, cfg.synthesis)
+        P = generalised_plant(synth_plant, weights, cfg.synthesis, dist_in)
         if cfg.synthesis.structure == "decoupled":
-            blocks = plant_blocks(plant)
+            blocks = plant_blocks(synth_plant)
         else:
-            blocks = (Block(tuple(range(plant.A.shape[0])), tuple(range(plant.B.shape[1]))),)
+            blocks = (Block(tuple(range(synth_plant.A.shape[0])), tuple(range(synth_plant.B.shape[1]))),)
         if len(blocks) > 1:
-            syn, parts = _synthesise_blocks(cfg, plant, blocks)
+            syn, parts = _synthesise_blocks(cfg, synth_plant, blocks, dist_in)
         else:
             syn = synthesise(P, cfg.synthesis)
     with numerical_stage("controller reduction", describe("reduction", cfg.reduction)):
         if len(blocks) > 1:
-            red = _reduce_blocks(cfg, plant, blocks, parts)
+            red = _reduce_blocks(cfg, synth_plant, blocks, parts,
+                                 sampled_check if cfg.synthesis.inner_loop else None)
         else:
-            red = reduce_controller(syn.controller, plant, cfg.reduction)
+            red = reduce_controller(syn.controller, synth_plant, cfg.reduction)
     with numerical_stage("closed-loop analysis", design_in):
-        P_uncapped = generalised_plant(plant, build_weights(cfg.weights, None), cfg.synthesis)
+        P_uncapped = generalised_plant(synth_plant, build_weights(cfg.weights, None), cfg.synthesis, dist_in)
         norm_uncapped = closed_loop_hinf_norm(P_uncapped, syn.controller, _W_NORM)
-        full_poles = loop_poles(plant, syn.controller)
-        loop = loop_metrics(plant, red.controller)
+        full_poles = loop_poles(synth_plant, syn.controller)
+        loop = loop_metrics(synth_plant, red.controller)
     with numerical_stage("discretisation", describe("discretisation", cfg.discretisation)):
-        disc = discretise(red.controller, plant, cfg.discretisation)
+        disc = discretise(red.controller, sampled_check, cfg.discretisation)
+    with numerical_stage("margins", describe("vehicle", cfg.vehicle)):
+        margins, search = _margins(cfg, plant, disc)
     return Design(
         config=cfg,
         plant=plant,
@@ -258,6 +321,9 @@ def run_design(cfg: DesignConfig) -> Design:
         discrete=disc,
         loop=loop,
         seconds=time.perf_counter() - start,
+        synthesis_plant=synth_plant,
+        margins=margins,
+        bandwidth=search,
     )
 
 
@@ -272,6 +338,26 @@ def _ss(sys: SS) -> dict[str, Any]:
 def _poles(p: np.ndarray) -> list[list[float]]:
     order = np.lexsort((p.imag, -p.real))
     return [[float(v.real), float(v.imag)] for v in p[order]]
+
+
+def _finite(v: Any) -> Any:
+    """JSON has no infinity or NaN: those become null (no crossover, not measured)."""
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, (list, tuple)):
+        return [_finite(x) for x in v]
+    return v
+
+
+def margins_to_json(d: Design) -> dict[str, Any]:
+    """The sampled-loop margins and the bandwidth search as plain data."""
+    loops = []
+    for m in d.margins:
+        axes = [{k: _finite(v) for k, v in dataclasses.asdict(a).items()} for a in m.axes]
+        loops.append({"label": m.label, "inner_loop": m.inner_loop, "delay": m.delay, "stable": m.stable,
+                      "spectral_radius": m.spectral_radius, "axes": axes})
+    search = {k: _finite(v) for k, v in dataclasses.asdict(d.bandwidth).items()}
+    return {"loops": loops, "attitude_bandwidth_search": search}
 
 
 def design_to_json(d: Design) -> dict[str, Any]:
@@ -324,10 +410,41 @@ def design_to_json(d: Design) -> dict[str, Any]:
             "peak_T": d.loop.peak_T,
             "disk_gain_margin": d.loop.gain_margin,
             "disk_phase_margin_deg": d.loop.phase_margin_deg,
+            "inner_loop": d.config.synthesis.inner_loop,
+            "synthesis_plant_states": d.synthesis_plant.A.shape[0],
+            "sampled_margins": margins_to_json(d),
             "warnings": list(disc.warnings),
             "seconds": d.seconds,
         },
     }
+
+
+def _ms(seconds: float) -> str:
+    return "none" if not math.isfinite(seconds) else f"{seconds * 1e3:.1f} ms"
+
+
+def format_margins(d: Design) -> list[str]:
+    """Summary lines of the sampled-loop margins per axis and of the bandwidth search."""
+    lines = [f"  sampled-loop margins (dt {d.discrete.dt:g} s; loop broken at each plant input; "
+             "disk: symmetric; delay margin PM/crossover, exact: by eigenvalues)"]
+    for m in d.margins:
+        lines.append(f"    {m.label}: " + ("stable" if m.stable else "UNSTABLE") + f", max |z| {m.spectral_radius:.6f}")
+        for a in m.axes:
+            if not a.stable:
+                lines.append(f"      {a.axis}  unstable: no margins")
+                continue
+            cross = ", ".join(f"{w:.3g} rad/s PM {p:.1f} deg" for w, p in zip(a.crossovers, a.phase_margins_deg))
+            lines.append(f"      {a.axis}  disk alpha {a.disk_alpha:.3f}: gain x{a.disk_gain_margin:.3g}, "
+                         f"phase {a.disk_phase_margin_deg:.1f} deg | delay margin {_ms(a.delay_margin)} "
+                         f"(exact {_ms(a.critical_delay)}) | crossover {cross or 'none'}")
+    b = d.bandwidth
+    head = f"  attitude bandwidth for disk phase >= {b.required_phase_deg:g} deg on every axis:"
+    if not math.isfinite(b.bandwidth):
+        lines.append(f"{head} none ({b.note})")
+    else:
+        low = f"<= {b.bandwidth:.3g}" if b.at_floor else f"{b.bandwidth:.3g}"
+        lines.append(f"{head} {low} rad/s (passing up to {b.bandwidth_max:.3g} rad/s)")
+    return lines
 
 
 def format_summary(d: Design) -> str:
@@ -346,7 +463,10 @@ def format_summary(d: Design) -> str:
     rc = syn.rcond
     lines = [
         f"pygen design: weights '{c.weights.preset}', formulation '{c.synthesis.formulation}'",
-        f"  plant              7 states, hover trim force {d.plant.trim_force[2]:.4g} N (z, NED)",
+        f"  plant              7 states, hover trim force {d.plant.trim_force[2]:.4g} N (z, NED)"
+        + (f"; synthesised with the inner loop: {d.synthesis_plant.A.shape[0]} states "
+           f"(Pade order {c.synthesis.delay_pade_order} for the {c.vehicle.delay:g} s delay)"
+           if c.synthesis.inner_loop else ""),
         f"  regularisation     {d.generalised.regularisation}",
         f"  structure          {c.synthesis.structure}: "
         + ", ".join("/".join("xyz"[a] for a in b.axes) for b in d.blocks)
@@ -378,7 +498,11 @@ def format_summary(d: Design) -> str:
         f"{loop.peak_T:.4g} at {loop.peak_T_freq:.3g} rad/s",
         f"  disk margins       gain x{loop.gain_margin:.3g}, phase {loop.phase_margin_deg:.1f} deg (from peak |S|)",
         f"  discrete loop      max |z| {np.abs(disc.closed_loop_poles).max():.8f}",
-        "  closed-loop poles (reduced controller, true plant):",
+    ]
+    lines += format_margins(d)
+    lines += [
+        "  closed-loop poles (reduced controller, "
+        + ("synthesis plant with the inner loop):" if c.synthesis.inner_loop else "true plant):"),
     ]
     poles = red.closed_loop_poles
     seen = set()
