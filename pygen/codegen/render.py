@@ -24,6 +24,7 @@ from pygen.codegen.q31 import Q31Program
 from pygen.codegen.realise import Realisation, REALISATIONS, StepProgram, realise, step_program
 from pygen.codegen.render_q31 import ARITHMETICS, q31_manifest, render_q31
 from pygen.codegen.safety import FLOAT32_MAX, FLOAT32_TINY, MARGINAL_TOLERANCE, Safety, safety_for, safety_program, spectral_radius
+from pygen.codegen.track import shaper_for_design, track_context
 from pygen.core.config import LimitsSpec, config_from_dict, config_hash, read_text_limited
 from pygen.core.errors import BuildError, ConfigError, shown
 from pygen.core.limits import force_limits
@@ -102,6 +103,7 @@ class ControllerSpec:
     arithmetic: str = "float32"  # or "q31": the fixed-point step of pygen.codegen.q31
     limits_source: str = "user"  # where u_min/u_max come from: "user" or "vehicle"
     allow_unstable: bool = False  # emit an unstable or marginal A (state bound and reset keep it finite)
+    shaper: Any = None  # a pygen.design.shaper.Shaper: also emit NAME_track (templates/track*.j2)
 
 
 @dataclass(frozen=True)
@@ -388,10 +390,11 @@ def spec_from_design(design: Any, name: str = "hinf", **kwargs: Any) -> Controll
         kwargs.setdefault("u_min", u_min)
         kwargs.setdefault("u_max", u_max)
         kwargs.setdefault("limits_source", "vehicle")
-    return spec_from_matrices(
+    spec = spec_from_matrices(
         name, K.A, K.B, K.C, K.D, design.discrete.dt, design.plant.trim_force,
         method=design.discrete.method, provenance=provenance, limits=cfg.limits, **kwargs,
     )
+    return dataclasses.replace(spec, shaper=shaper_for_design(design))  # None unless [reference] enabled
 
 
 def realisation_of(spec: ControllerSpec) -> Realisation:
@@ -568,6 +571,7 @@ def _context(spec: ControllerSpec, r: Realisation, prog: StepProgram) -> dict[st
         "statuses": [
             {"c_name": f"{NAME}_{suffix}", "value": value, "doc": doc} for suffix, value, doc in STATUSES
         ],
+        "track": track_context(spec.shaper),  # None: no NAME_track (pygen.codegen.track)
     }
 
 

@@ -28,6 +28,7 @@ __all__ = [
     "LimitsSpec",
     "TargetSpec",
     "VehicleSpec",
+    "ReferenceSpec",
     "DesignConfig",
     "WEIGHT_PRESETS",
     "FORMULATIONS",
@@ -212,6 +213,27 @@ class VehicleSpec:
 
 
 @dataclass(frozen=True)
+class ReferenceSpec:
+    """The reference shaper generated as ``NAME_track`` (``pygen.design.shaper``).
+
+    Designed for a velocity step of ``step`` m/s (also the envelope the
+    reference is clamped to) with at most ``max_swing_deg`` of payload swing on
+    the nominal plant and ``max_swing_off_nominal_deg`` over the ranges (``m_L``
+    and ``L`` absolute, ``d`` as factors on ``plant.d``; default: the Monte Carlo
+    ranges of ``pygen report``), from ``duration`` s of FIR taps.
+    """
+
+    enabled: bool = False
+    max_swing_deg: float = 15.0
+    max_swing_off_nominal_deg: float = 16.5
+    step: float = 5.0  # m/s
+    m_L_range: tuple[float, float] = (0.1, 0.4)
+    L_range: tuple[float, float] = (1.5, 2.5)
+    d_factor_range: tuple[float, float] = (0.5, 1.5)
+    duration: float = 3.5  # s
+
+
+@dataclass(frozen=True)
 class DesignConfig:
     plant: PlantParams = field(default_factory=PlantParams)
     weights: WeightSpec = field(default_factory=WeightSpec)
@@ -221,6 +243,7 @@ class DesignConfig:
     limits: LimitsSpec = field(default_factory=LimitsSpec)
     target: TargetSpec = field(default_factory=TargetSpec)
     vehicle: VehicleSpec = field(default_factory=VehicleSpec)
+    reference: ReferenceSpec = field(default_factory=ReferenceSpec)
 
 
 _SECTIONS = {
@@ -232,6 +255,7 @@ _SECTIONS = {
     "limits": LimitsSpec,
     "target": TargetSpec,
     "vehicle": VehicleSpec,
+    "reference": ReferenceSpec,
 }
 
 
@@ -393,6 +417,7 @@ def _validate(cfg: DesignConfig) -> None:
     _choice("target.mcu", t.mcu, MCU_TARGETS)
     _choice("target.arithmetic", t.arithmetic, ARITHMETICS)
     _validate_vehicle(cfg.vehicle)
+    _validate_reference(cfg.reference, cfg.discretisation.dt)
 
 
 def _validate_vehicle(v: VehicleSpec) -> None:
@@ -413,6 +438,25 @@ def _validate_vehicle(v: VehicleSpec) -> None:
         raise ConfigError(f"vehicle.noise: must be in [0, 10] m/s, got {shown(v.noise)}")
     if not 0.0 <= v.measurement_rate <= 1e5:
         raise ConfigError(f"vehicle.measurement_rate: must be in [0, 1e5] Hz, got {shown(v.measurement_rate)}")
+
+
+def _validate_reference(r: ReferenceSpec, dt: float) -> None:
+    # A budget below 1 deg or above 60 deg is no payload transfer; the LP grows with taps^2.
+    if not 1.0 <= r.max_swing_deg <= 60.0:
+        raise ConfigError(f"reference.max_swing_deg: must be in [1, 60] deg, got {shown(r.max_swing_deg)}")
+    if not r.max_swing_deg <= r.max_swing_off_nominal_deg <= 90.0:
+        raise ConfigError(f"reference.max_swing_off_nominal_deg: must be in [max_swing_deg, 90] deg, "
+                          f"got {shown(r.max_swing_off_nominal_deg)}")
+    if not 0.01 <= r.step <= 20.0:
+        raise ConfigError(f"reference.step: must be in [0.01, 20] m/s, got {shown(r.step)}")
+    for key in ("m_L_range", "L_range", "d_factor_range"):
+        lo, hi = getattr(r, key)
+        if not 0.0 < lo <= hi <= 1e3:
+            raise ConfigError(f"reference.{key}: expected 0 < low <= high <= 1000, got {shown([lo, hi])}")
+    taps = r.duration / dt if dt > 0 else math.inf
+    if not (r.duration > 0 and 2 <= taps <= 1000):
+        raise ConfigError(f"reference.duration: must span 2 to 1000 controller periods, got {shown(r.duration)} s "
+                          f"at dt {shown(dt)} s")
 
 
 def config_from_dict(raw: dict[str, Any]) -> DesignConfig:

@@ -1,28 +1,38 @@
-"""Reference shaper: a per-axis FIR prefilter designed by linear programming.
+"""Reference shaper: a per-axis two-degree-of-freedom FIR designed by linear programming.
 
 The 1-DOF loop accelerates at the force limit on a velocity step, so the
-payload swing is set by the limit, not by a choice. A prefilter ``r_f = h * r``
-(FIR, taps ``h``) in front of the loop makes the swing a design choice: every
-sampled closed-loop response to ``r`` is linear in ``h``, so bounds on the
-swing, the force and the velocity overshoot over several plants at once are
-linear constraints, and the tracking error of the nominal plant is a linear
-objective (:func:`design_shaper`, ``scipy.optimize.linprog``).
+payload swing is set by the limit, not by a choice. With the integral action
+of the default (disturbance) formulation a reference prefilter alone cannot
+meet the budgets: the loop's zero makes every shaped reference overshoot or
+leave swing behind. The shaper therefore drives the loop from two FIR filters
+of the raw reference ``r`` (clamped to +-``step``):
+
+- ``r_f = h_r * r``, the shaped velocity reference the feedback tracks, and
+- ``u_ff = h_f * r``, a feed-forward force added to the feedback's output,
+
+so ``u = K (r_f - v) + u_ff`` (:func:`design_shaper`). Every sampled
+closed-loop response to ``r`` is linear in the taps ``(h_r, h_f)``: bounds on
+the swing, the force and the velocity overshoot over several plants at once
+are linear constraints, and the tracking error of the nominal plant is a
+linear objective (``scipy.optimize.linprog``).
 
 The constraints, per unit step of the reference scaled to the design step
 ``spec.step`` (m/s):
 
 - the payload angle stays within ``max_swing_deg`` (nominal plant) and
-  ``max_swing_off_nominal_deg`` (the corners of the ``m_L`` x ``L`` ranges);
+  ``max_swing_off_nominal_deg`` (corners of the ``m_L`` x ``L`` x ``d`` ranges);
 - after the edge, the nominal angle is back within ``residual_deg[0]`` from
   ``residual_after[0]`` s and within ``residual_deg[1]`` from ``residual_after[1]`` s;
-- the velocity never exceeds the step by more than ``max_overshoot``;
-- the force stays inside the vehicle's lateral limit (with ``force_margin``),
-  so the nonlinear loop does not saturate and the linear design holds;
-- ``h >= 0`` (a monotone shaped reference) and ``sum h = 1`` (unit DC gain).
+- the nominal velocity never exceeds the step by more than ``max_overshoot``;
+- the total force stays inside the vehicle's lateral limit (with ``force_margin``)
+  on every plant, so the nonlinear loop does not saturate and the linear design holds;
+- ``0 <= r_f <= 1`` per unit step (the shaped reference stays inside the range
+  the raw one spans), ``sum h_r = 1`` and ``sum h_f = 0`` (no force is needed to
+  hold a constant velocity at hover).
 
 The linear model's swing differs from the nonlinear plant's by a few per cent
-at hover (``pygen report``), so the budgets are applied with ``swing_margin``.
-The vertical axis carries no payload swing at hover; its filter is the identity.
+at hover, so the budgets are applied with ``swing_margin``. The vertical axis
+carries no payload swing at hover; its filters are the identity and zero.
 """
 from __future__ import annotations
 
@@ -34,12 +44,14 @@ import control as ct
 import numpy as np
 from scipy.optimize import linprog
 
+from pygen.core.config import DesignConfig
 from pygen.core.errors import DesignError
 from pygen.core.linearise import hover_linearisation, reduce_to_velocity_model
 from pygen.core.model import PlantParams
 from pygen.core.ss import SS
 
-__all__ = ["ShaperSpec", "Shaper", "design_shaper", "loop_step_responses", "identity_shaper"]
+__all__ = ["ShaperSpec", "Shaper", "design_shaper", "loop_step_responses", "loop_responses",
+           "identity_shaper", "shaped_step", "shaper_for", "spec_from_config", "lateral_force_limit"]
 
 _SWING_STATE = {0: 1, 1: 0}  # x motion swings theta_L (state 1), y motion phi_L (state 0)
 
@@ -53,9 +65,13 @@ class ShaperSpec:
     step: float = 5.0  # m/s: the design step, and the velocity envelope of the reference
     m_L_range: tuple[float, float] = (0.1, 0.4)
     L_range: tuple[float, float] = (1.5, 2.5)
+    d_range: tuple[float, float] = (0.5, 1.5)  # factors on the nominal swing damping
     duration: float = 2.5  # s of FIR taps
+    knot: float = 0.05  # s between the LP's unknowns (linear in between)
+    row_stride: int = 2  # the off-nominal plants are bounded every row_stride samples
+    hold_off: float = 0.0  # s: the velocity stays below 10 % of the step this long (0: no such bound)
     max_overshoot: float = 0.01  # m/s
-    residual_deg: tuple[float, float] = (0.3, 0.02)
+    residual_deg: tuple[float, float] = (0.3, 0.03)
     residual_after: tuple[float, float] = (3.0, 5.0)  # s after the edge
     swing_margin: float = 0.97
     force_margin: float = 0.9
@@ -63,9 +79,14 @@ class ShaperSpec:
 
 @dataclass(frozen=True)
 class Shaper:
-    """Taps per axis (x, y, z), float64, each summing to 1; ``taps[a][0]`` multiplies the newest sample."""
+    """Taps per axis (x, y, z), float64; ``taps[a][0]`` multiplies the newest sample.
+
+    ``taps[a]`` (the reference filter) sums to 1, ``ff_taps[a]`` (the feed-forward
+    force per m/s of reference, N s/m) to 0. Both have the same length.
+    """
 
     taps: tuple[np.ndarray, np.ndarray, np.ndarray]
+    ff_taps: tuple[np.ndarray, np.ndarray, np.ndarray]
     dt: float
     spec: ShaperSpec
     predicted: dict  # linear-model figures of the nominal plant at the design step
@@ -76,38 +97,49 @@ class Shaper:
 
 
 def identity_shaper(dt: float, spec: ShaperSpec | None = None) -> Shaper:
-    """Unshaped reference (one tap of 1 per axis)."""
-    one = np.ones(1)
-    return Shaper(taps=(one, one.copy(), one.copy()), dt=dt, spec=spec or ShaperSpec(), predicted={})
+    """Unshaped reference (one tap of 1 per axis, no feed-forward)."""
+    one, zero = np.ones(1), np.zeros(1)
+    return Shaper(taps=(one, one.copy(), one.copy()), ff_taps=(zero, zero.copy(), zero.copy()),
+                  dt=dt, spec=spec or ShaperSpec(), predicted={})
 
 
-def loop_step_responses(params: PlantParams, Kd: SS, dt: float, axis: int, n: int) -> dict[str, np.ndarray]:
-    """Unit reference step on ``axis`` through the sampled loop (ZOH plant at hover, ``Kd``).
+def loop_responses(params: PlantParams, Kd: SS, dt: float, axis: int, n: int) -> dict[str, dict[str, np.ndarray]]:
+    """Unit steps on ``axis`` through the sampled loop (ZOH plant at hover, ``Kd``).
 
-    Returns the velocity on that axis, the swing angle it excites [rad] and the
-    force deviation on that axis [N], each ``n`` samples from the step (sample 0
-    is the period of the edge).
+    ``"r"``: a unit step of the reference; ``"f"``: a unit step of force added to
+    the controller's output. Each gives the velocity on that axis, the swing
+    angle it excites [rad], the total force on that axis [N] and the feedback
+    controller's part of it (``NAME_step`` clamps that part on its own), ``n``
+    samples from the step (sample 0 is the period of the edge).
     """
     plant = reduce_to_velocity_model(*hover_linearisation(params), params)
     Gd = ct.sample_system(ct.ss(plant.A, plant.B, plant.C, plant.D), dt, method="zoh")
     A, B, C = np.asarray(Gd.A), np.asarray(Gd.B), np.asarray(Gd.C)
-    nx, nk = A.shape[0], Kd.A.shape[0]
-    x = np.zeros(nx)
-    xk = np.zeros(nk)
-    r = np.zeros(Kd.B.shape[1])
-    r[axis] = 1.0
-    v = np.empty(n)
-    ang = np.empty(n)
-    f = np.empty(n)
+    KA, KB, KC, KD = (np.asarray(m, float) for m in (Kd.A, Kd.B, Kd.C, Kd.D))
+    x = np.zeros((A.shape[0], 2))
+    xk = np.zeros((KA.shape[0], 2))
+    r = np.zeros((KB.shape[1], 2))
+    r[axis, 0] = 1.0
+    f = np.zeros((B.shape[1], 2))
+    f[axis, 1] = 1.0
+    swing = _SWING_STATE.get(axis)
+    out = {key: np.empty((n, 2)) for key in ("v", "angle", "force", "feedback")}
     for k in range(n):
-        e = r - C @ x
-        u = Kd.C @ xk + Kd.D @ e
-        v[k] = (C @ x)[axis]
-        ang[k] = x[_SWING_STATE.get(axis, 0)] if axis in _SWING_STATE else 0.0
-        f[k] = u[axis]
+        y = C @ x
+        e = r - y
+        u = KC @ xk + KD @ e + f
+        out["v"][k] = y[axis]
+        out["angle"][k] = x[swing] if swing is not None else 0.0
+        out["force"][k] = u[axis]
+        out["feedback"][k] = u[axis] - f[axis]
         x = A @ x + B @ u
-        xk = Kd.A @ xk + Kd.B @ e
-    return {"v": v, "angle": ang, "force": f}
+        xk = KA @ xk + KB @ e
+    return {src: {key: val[:, j].copy() for key, val in out.items()} for j, src in enumerate("rf")}
+
+
+def loop_step_responses(params: PlantParams, Kd: SS, dt: float, axis: int, n: int) -> dict[str, np.ndarray]:
+    """The unit reference step of :func:`loop_responses` (the unshaped 1-DOF loop)."""
+    return loop_responses(params, Kd, dt, axis, n)["r"]
 
 
 def _toeplitz(s: np.ndarray, n_taps: int) -> np.ndarray:
@@ -119,11 +151,21 @@ def _toeplitz(s: np.ndarray, n_taps: int) -> np.ndarray:
     return T
 
 
+def shaped_step(resp: dict[str, dict[str, np.ndarray]], h_r: np.ndarray, h_f: np.ndarray) -> dict[str, np.ndarray]:
+    """The loop's response to a unit reference step through the shaper taps ``(h_r, h_f)``."""
+    n = len(resp["r"]["v"])
+    return {key: np.convolve(resp["r"][key], h_r)[:n] + np.convolve(resp["f"][key], h_f)[:n]
+            for key in ("v", "angle", "force", "feedback")}
+
+
 def _corner_plants(nominal: PlantParams, spec: ShaperSpec) -> list[PlantParams]:
+    """The corners of the m_L x L x d box and the middles of its edges through the nominal."""
     out = []
+    ds = [nominal.d * f for f in spec.d_range]
     for m in spec.m_L_range:
         for L in spec.L_range:
-            out.append(dataclasses.replace(nominal, m_L=m, L=L))
+            for d in ds:
+                out.append(dataclasses.replace(nominal, m_L=m, L=L, d=d))
     for m in spec.m_L_range:
         out.append(dataclasses.replace(nominal, m_L=m))
     for L in spec.L_range:
@@ -131,12 +173,28 @@ def _corner_plants(nominal: PlantParams, spec: ShaperSpec) -> list[PlantParams]:
     return out
 
 
+def _knots(n: int, spacing: float) -> np.ndarray:
+    """``P`` (n x m): linear interpolation of m knots ``spacing`` samples apart, the last at sample n - 1."""
+    m = max(2, int(math.ceil((n - 1) / max(spacing, 1.0))) + 1)
+    at = np.linspace(0.0, n - 1, m)
+    P = np.zeros((n, m))
+    for j in range(m):
+        unit = np.zeros(m)
+        unit[j] = 1.0
+        P[:, j] = np.interp(np.arange(n), at, unit)
+    return P
+
+
+def _rise(t: np.ndarray, v: np.ndarray) -> float:
+    return float(t[np.argmax(v >= 0.9)] - t[np.argmax(v >= 0.1)])
+
+
 def design_shaper(nominal: PlantParams, Kd: SS, dt: float, lateral_limit: float, spec: ShaperSpec) -> Shaper:
     """FIR taps for x and y from one linear program over the nominal and the corner plants.
 
-    The LP variables are the shaped unit-step reference ``g[k]`` over the FIR span
-    (``0 <= g <= 1``, ``g = 1`` from the last tap on); the taps are its differences,
-    so the shaped reference never leaves the range the raw reference spans.
+    The LP variables are the shaped unit-step reference ``g[k]`` and the
+    feed-forward force's unit-step response ``w[k]`` over the FIR span
+    (``g = 1`` and ``w = 0`` from the last tap on); the taps are their differences.
 
     Parameters
     ----------
@@ -151,10 +209,11 @@ def design_shaper(nominal: PlantParams, Kd: SS, dt: float, lateral_limit: float,
     DesignError
         when the budgets cannot be met with ``spec.duration`` s of taps.
     """
-    n_taps = max(1, int(round(spec.duration / dt)))
+    n_taps = max(2, int(round(spec.duration / dt)))
     horizon = n_taps + int(math.ceil((spec.residual_after[1] + 3.0) / dt))
     A = spec.step
-    diff = np.eye(n_taps) - np.eye(n_taps, k=-1)  # taps h = diff @ g
+    diff = (np.eye(n_taps) - np.eye(n_taps, k=-1)) @ _knots(n_taps, spec.knot / dt)  # taps h = diff @ P z
+    n_z = diff.shape[1]
     t = np.arange(horizon) * dt
     rows: list[np.ndarray] = []
     bounds: list[np.ndarray] = []
@@ -170,8 +229,9 @@ def design_shaper(nominal: PlantParams, Kd: SS, dt: float, lateral_limit: float,
 
     def responses(p: PlantParams) -> dict[str, np.ndarray]:
         # x and y are the same problem (the reduction keeps them identical): solve x
-        step = loop_step_responses(p, Kd, dt, 0, horizon)
-        return {k: _toeplitz(v, n_taps) @ diff for k, v in step.items()}
+        resp = loop_responses(p, Kd, dt, 0, horizon)
+        return {key: np.hstack([_toeplitz(resp[src][key], n_taps) @ diff for src in "rf"])
+                for key in ("v", "angle", "force", "feedback")}
 
     nom = responses(nominal)
     force = spec.force_margin * lateral_limit / A
@@ -179,33 +239,72 @@ def design_shaper(nominal: PlantParams, Kd: SS, dt: float, lateral_limit: float,
     for after, lim in zip(spec.residual_after, spec.residual_deg):
         bound(nom["angle"], math.radians(lim) / A, sel=t >= after)
     bound(nom["v"], 1.0 + spec.max_overshoot / A, both=False)
+    if spec.hold_off > 0:
+        bound(nom["v"], 0.1, sel=t < spec.hold_off, both=False)
     bound(nom["force"], force)
+    bound(nom["feedback"], force)
+    coarse = np.arange(horizon) % spec.row_stride == 0  # the corners' swing is slow: every few samples
     for p in _corner_plants(nominal, spec):
         other = responses(p)
-        bound(other["angle"], math.radians(spec.max_swing_off_nominal_deg) * spec.swing_margin / A)
-        bound(other["force"], force)
-    last = np.zeros((1, n_taps))
-    last[0, -1] = 1.0
-    res = linprog(-nom["v"].sum(axis=0), A_ub=np.vstack(rows), b_ub=np.concatenate(bounds),
-                  A_eq=last, b_eq=[1.0], bounds=[(0.0, 1.0)] * n_taps, method="highs")
+        bound(other["angle"], math.radians(spec.max_swing_off_nominal_deg) * spec.swing_margin / A, sel=coarse)
+        bound(other["force"], force, sel=coarse)
+        bound(other["feedback"], force, sel=coarse)
+    # objective: the time the nominal velocity spends below 90 % of the step, through slacks
+    # s >= 0.9 - v (s >= 0); unlike the integral error it leaves the last 10 % free, which is
+    # what the 10-90 % rise time measures
+    n_s = int(np.count_nonzero(t < spec.residual_after[1]))
+    rows_s = np.hstack([-nom["v"][:n_s], -np.eye(n_s)])
+    A_ub = np.vstack([np.hstack([np.vstack(rows), np.zeros((sum(len(b) for b in bounds), n_s))]), rows_s])
+    b_ub = np.concatenate(bounds + [np.full(n_s, -0.9)])
+    ends = np.zeros((2, 2 * n_z + n_s))
+    ends[0, n_z - 1] = ends[1, 2 * n_z - 1] = 1.0
+    big = 10.0 * lateral_limit / A
+    cost = np.concatenate([-1e-3 * nom["v"].sum(axis=0), np.ones(n_s)])
+    res = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=ends, b_eq=[1.0, 0.0],
+                  bounds=[(0.0, 1.0)] * n_z + [(-big, big)] * n_z + [(0.0, None)] * n_s, method="highs")
     if res.status != 0:
         raise DesignError(
-            f"reference.max_swing_deg: no {spec.duration:g} s prefilter meets the budgets on this loop "
+            f"reference.max_swing_deg: no {spec.duration:g} s shaper meets the budgets on this loop "
             f"({res.message.split('.')[0].strip()}); raise reference.max_swing_deg or reference.duration"
         )
-    h = np.diff(np.concatenate([[0.0], res.x]))
-    h[np.abs(h) < 1e-12] = 0.0
-    h /= h.sum()
-    n_used = int(np.nonzero(h)[0].max()) + 1  # drop trailing zero taps
-    h = h[:n_used]
-    step = loop_step_responses(nominal, Kd, dt, 0, horizon)
-    v = _toeplitz(step["v"], n_used) @ h
-    ang = np.degrees(_toeplitz(step["angle"], n_used) @ h) * A
+    h_r = diff @ res.x[:n_z]
+    h_f = diff @ res.x[n_z:2 * n_z]
+    h_r[np.abs(h_r) < 1e-12] = 0.0
+    h_f[np.abs(h_f) < 1e-12 * max(1.0, float(np.abs(h_f).max()))] = 0.0
+    h_r /= h_r.sum()
+    h_f -= h_f.sum() / len(h_f) * (h_f != 0) if np.count_nonzero(h_f) else 0.0
+    n_used = int(max(np.nonzero(h_r)[0].max(), np.nonzero(h_f)[0].max() if np.count_nonzero(h_f) else 0)) + 1
+    h_r, h_f = h_r[:n_used], h_f[:n_used]
+    step = shaped_step(loop_responses(nominal, Kd, dt, 0, horizon), h_r, h_f)
+    v = step["v"]
+    ang = np.degrees(step["angle"]) * A
     predicted = {
         "peak_swing_deg": float(np.abs(ang).max()),
-        "rise_s": float(t[np.argmax(v >= 0.9)] - t[np.argmax(v >= 0.1)]),
+        "rise_s": _rise(t, v),
         "overshoot": float((v.max() - 1.0) * A),
         "residual_deg": [float(np.abs(ang[t >= a]).max()) for a in spec.residual_after],
+        "peak_force": float(np.abs(step["force"]).max() * A),
         "taps": n_used,
     }
-    return Shaper(taps=(h, h.copy(), np.ones(1)), dt=dt, spec=spec, predicted=predicted)
+    zero = np.zeros(1)
+    return Shaper(taps=(h_r, h_r.copy(), np.ones(1)), ff_taps=(h_f, h_f.copy(), zero), dt=dt,
+                  spec=spec, predicted=predicted)
+
+
+def lateral_force_limit(p: PlantParams, max_tilt_deg: float) -> float:
+    """The horizontal force limit per axis [N] (deviation from trim), as ``pygen.core.limits``."""
+    return (p.m_c + p.m_L) * p.g * math.tan(math.radians(max_tilt_deg)) / math.sqrt(2.0)
+
+
+def spec_from_config(cfg: DesignConfig) -> ShaperSpec:
+    """The :class:`ShaperSpec` of a design's ``[reference]`` section."""
+    r = cfg.reference
+    return ShaperSpec(max_swing_deg=r.max_swing_deg, max_swing_off_nominal_deg=r.max_swing_off_nominal_deg,
+                      step=r.step, m_L_range=r.m_L_range, L_range=r.L_range, d_range=r.d_factor_range,
+                      duration=r.duration)
+
+
+def shaper_for(cfg: DesignConfig, Kd: SS, dt: float) -> Shaper:
+    """Design the shaper of ``cfg.reference`` for the discrete controller ``Kd``."""
+    return design_shaper(cfg.plant, Kd, dt, lateral_force_limit(cfg.plant, cfg.limits.max_tilt_deg),
+                         spec_from_config(cfg))

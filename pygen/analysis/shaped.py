@@ -1,0 +1,105 @@
+"""The shaped loop (``NAME_track``) on the paper's pulses: metrics, runs and Monte Carlo.
+
+:func:`shaped_metrics` measures what issue 12 asks of the shaper, per
+horizontal pulse of a run: the peak swing of the angle that axis excites
+(x: ``theta_L``, y: ``phi_L``), the 10-90 % rise time of the rising edge, the
+overshoot past either edge, and the residual swing from ``after`` s after
+each edge until the next edge of that axis (or the end of the run).
+:func:`run_shaped` flies the generated C (``NAME_track``, host build) on a
+plant; :func:`shaped_monte_carlo` on plants sampled like ``pygen report``'s
+Monte Carlo (``m_L``, ``L``, ``d`` uniform over the ranges) on the paper's
+pulses, without wind.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from host_sim.plant_fast import nonlinear_plant
+from host_sim.scenarios import get_scenario, scenario_signals
+from host_sim.simulate import SimResult, simulate
+from host_sim.track import CTrack, TrackAdapter
+from pygen.analysis.lqr import rise_time
+from pygen.analysis.robustness import RANGES
+from pygen.core.model import PlantParams
+
+__all__ = ["ShapedPulse", "shaped_metrics", "run_shaped", "shaped_monte_carlo", "format_shaped"]
+
+_SWING_COLUMN = {0: 1, 1: 0}  # x excites theta_L (angles[:, 1]), y phi_L (angles[:, 0])
+RESIDUAL_AFTER = (3.0, 5.0)
+
+
+@dataclass(frozen=True)
+class ShapedPulse:
+    axis: str
+    peak_swing_deg: float
+    rise_s: float
+    overshoot: float  # m/s past the reference after either edge
+    residual_deg: tuple[float, float]  # largest |swing| from RESIDUAL_AFTER s after each edge
+
+
+def shaped_metrics(result: SimResult) -> list[ShapedPulse]:
+    """One :class:`ShapedPulse` per x or y pulse of ``result.scenario``."""
+    t, v, ang = result.time, result.velocity, result.angles_deg
+    out = []
+    for p in result.scenario.pulses:
+        if p.axis not in _SWING_COLUMN:
+            continue
+        a = np.abs(ang[:, _SWING_COLUMN[p.axis]])
+        edges = (p.start, p.start + p.width)
+        residual = []
+        for after in RESIDUAL_AFTER:
+            worst = 0.0
+            for i, edge in enumerate(edges):
+                end = edges[i + 1] if i + 1 < len(edges) else t[-1] + result.dt
+                sel = (t >= edge + after) & (t < end)
+                worst = max(worst, float(a[sel].max()) if sel.any() else 0.0)
+            residual.append(worst)
+        vi = v[:, p.axis] * np.sign(p.amplitude)
+        during = (t >= edges[0]) & (t < edges[1])
+        overshoot = max(float((vi[during] - abs(p.amplitude)).max()), float((-vi[t >= edges[1]]).max()))
+        out.append(ShapedPulse(axis="xyz"[p.axis], peak_swing_deg=float(a.max()),
+                               rise_s=rise_time(t, v[:, p.axis], p.start, p.amplitude),
+                               overshoot=overshoot, residual_deg=(residual[0], residual[1])))
+    return out
+
+
+def run_shaped(code: Any, params: PlantParams, scenario: str = "paper", track: Any = None) -> SimResult:
+    """Fly ``NAME_track`` of ``code`` (or ``track``) on the nonlinear plant of ``params``."""
+    sc = get_scenario(scenario)
+    dt = float(code.manifest["dt"])
+    signals = scenario_signals(sc, dt)
+    adapter = TrackAdapter(track if track is not None else CTrack.from_code(code), signals.reference, dt)
+    adapter.reset()
+    return simulate(adapter, nonlinear_plant(params), sc, signals=signals)
+
+
+def shaped_monte_carlo(code: Any, nominal: PlantParams, n: int, seed: int = 0,
+                       budget_deg: float = 16.5) -> dict[str, Any]:
+    """``n`` plants sampled from the Monte Carlo ranges, each flown on the paper's pulses."""
+    rng = np.random.default_rng(seed)
+    track = CTrack.from_code(code)
+    swing, rise = [], []
+    for _ in range(n):
+        p = dataclasses.replace(nominal, m_L=float(rng.uniform(*RANGES["m_L"])), L=float(rng.uniform(*RANGES["L"])),
+                                d=float(nominal.d * rng.uniform(*RANGES["d_factor"])))
+        pulses = shaped_metrics(run_shaped(code, p, track=track))
+        swing.append(max(q.peak_swing_deg for q in pulses))
+        rise.append(max(q.rise_s for q in pulses))
+    swing_a, rise_a = np.array(swing), np.array(rise)
+    return {"runs": n, "seed": seed, "budget_deg": budget_deg,
+            "fraction_within_budget": float(np.mean(swing_a <= budget_deg)),
+            "swing_p95_deg": float(np.percentile(swing_a, 95)), "swing_max_deg": float(swing_a.max()),
+            "rise_max_s": float(rise_a.max()), "rise_median_s": float(np.median(rise_a))}
+
+
+def format_shaped(pulses: list[ShapedPulse]) -> str:
+    """A small table of :func:`shaped_metrics`."""
+    lines = ["  axis  peak swing  rise 10-90  overshoot  residual 3 s / 5 s"]
+    for q in pulses:
+        lines.append(f"  {q.axis:4}  {q.peak_swing_deg:7.2f} deg  {q.rise_s:7.3f} s  {q.overshoot:7.4f} m/s"
+                     f"  {q.residual_deg[0]:.3f} / {q.residual_deg[1]:.4f} deg")
+    return "\n".join(lines)
