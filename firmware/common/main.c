@@ -13,7 +13,10 @@
  * Timing model.  The target's timer interrupt calls pygen_on_tick() once
  * per controller period; it only counts.  The thread-mode loop below waits
  * for a new tick, then runs one controller tick: read the velocity and the
- * reference, form e = r - v, call NAME_step once, write the force.
+ * reference, form e = r - v, call NAME_step once, write the force.  When
+ * the controller was generated with its reference shaper (the header defines
+ * PYGEN_CONTROLLER_HAS_TRACK), the loop calls NAME_track(r, v) instead: the
+ * shaper filters the reference and adds its feed-forward force.
  *
  * Overruns.  A tick is an overrun when it arrives while the previous tick
  * has not been fully served: the step or a board hook is still running, or
@@ -81,7 +84,11 @@ volatile uint32_t pygen_clock_fault;
 volatile uint32_t pygen_served_tick;
 static volatile uint32_t pygen_busy;
 
+#ifdef PYGEN_CONTROLLER_HAS_TRACK
+static PYGEN_FN(_track_t) pygen_track_state;
+#else
 static pygen_ctrl_state_t pygen_ctrl_state;
+#endif
 
 int pygen_service_tick(void);
 
@@ -106,10 +113,12 @@ int pygen_service_tick(void)
 {
     float v[3];
     float r[3];
+#ifndef PYGEN_CONTROLLER_HAS_TRACK
     float e[PYGEN_NE];
+    unsigned i;
+#endif
     float u[PYGEN_NU];
     pygen_ctrl_status_t status;
-    unsigned i;
 
     /* Check and claim the pending tick with interrupts masked, so that an
      * interrupt between the two never sees a stale "idle". */
@@ -124,10 +133,14 @@ int pygen_service_tick(void)
 
     board_read_velocity(v);
     board_read_reference(r);
+#ifdef PYGEN_CONTROLLER_HAS_TRACK
+    status = PYGEN_FN(_track)(&pygen_track_state, r, v, u);
+#else
     for (i = 0u; i < 3u; ++i) {
         e[i] = r[i] - v[i];
     }
     status = PYGEN_FN(_step)(&pygen_ctrl_state, e, u);
+#endif
     pygen_step_count = pygen_step_count + 1u;
     pygen_last_status = (int32_t)status;
     if (status != PYGEN_OK) {
@@ -152,7 +165,11 @@ void pygen_fatal(int code)
 int main(void)
 {
     board_init();
+#ifdef PYGEN_CONTROLLER_HAS_TRACK
+    PYGEN_FN(_track_init)(&pygen_track_state);
+#else
     PYGEN_FN(_init)(&pygen_ctrl_state);
+#endif
     if (pygen_port_start_tick(PYGEN_TIMER_COUNTS) != 0) {
         pygen_fatal(PYGEN_FAULT_TICK_CONFIG);
     }

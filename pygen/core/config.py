@@ -221,6 +221,12 @@ class ReferenceSpec:
     the nominal plant and ``max_swing_off_nominal_deg`` over the ranges (``m_L``
     and ``L`` absolute, ``d`` as factors on ``plant.d``; default: the Monte Carlo
     ranges of ``pygen report``), from ``duration`` s of FIR taps.
+
+    With ``max_rise_s > 0`` the nominal vx 10-90 % rise is held to it and the
+    LP minimises the worst swing over the ranges (``max_swing_off_nominal_deg``
+    is then the figure that swing is compared with, not a bound); with 0 the
+    swing over the ranges is bounded by ``max_swing_off_nominal_deg`` and the
+    rise is what the LP minimises.
     """
 
     enabled: bool = False
@@ -230,7 +236,8 @@ class ReferenceSpec:
     m_L_range: tuple[float, float] = (0.1, 0.4)
     L_range: tuple[float, float] = (1.5, 2.5)
     d_factor_range: tuple[float, float] = (0.5, 1.5)
-    duration: float = 3.5  # s
+    duration: float = 2.5  # s
+    max_rise_s: float = 1.52  # s; 0: no rise bound (robust mode)
 
 
 @dataclass(frozen=True)
@@ -453,6 +460,8 @@ def _validate_reference(r: ReferenceSpec, dt: float) -> None:
         lo, hi = getattr(r, key)
         if not 0.0 < lo <= hi <= 1e3:
             raise ConfigError(f"reference.{key}: expected 0 < low <= high <= 1000, got {shown([lo, hi])}")
+    if not 0.0 <= r.max_rise_s <= 60.0:
+        raise ConfigError(f"reference.max_rise_s: must be in [0, 60] s (0: no bound), got {shown(r.max_rise_s)}")
     taps = r.duration / dt if dt > 0 else math.inf
     if not (r.duration > 0 and 2 <= taps <= 1000):
         raise ConfigError(f"reference.duration: must span 2 to 1000 controller periods, got {shown(r.duration)} s "

@@ -69,11 +69,13 @@ class ShaperSpec:
     duration: float = 2.5  # s of FIR taps
     knot: float = 0.05  # s between the LP's unknowns (linear in between)
     row_stride: int = 2  # the off-nominal plants are bounded every row_stride samples
+    max_rise: float = 1.52  # s; > 0: a hard nominal 10-90 % rise bound, and the LP minimises the off-nominal swing
+    rise_start: float = 0.11  # s: with max_rise, the nominal velocity stays below 10 % until then
     hold_off: float = 0.0  # s: the velocity stays below 10 % of the step this long (0: no such bound)
-    max_overshoot: float = 0.01  # m/s
-    residual_deg: tuple[float, float] = (0.3, 0.03)
+    max_overshoot: float = 0.012  # m/s
+    residual_deg: tuple[float, float] = (0.4, 0.04)
     residual_after: tuple[float, float] = (3.0, 5.0)  # s after the edge
-    swing_margin: float = 0.97
+    swing_margin: float = 0.995  # the nonlinear plant swings ~0.3 % less than the linear model here
     force_margin: float = 0.9
 
 
@@ -244,24 +246,37 @@ def design_shaper(nominal: PlantParams, Kd: SS, dt: float, lateral_limit: float,
     bound(nom["force"], force)
     bound(nom["feedback"], force)
     coarse = np.arange(horizon) % spec.row_stride == 0  # the corners' swing is slow: every few samples
+    off_rows: list[np.ndarray] = []
     for p in _corner_plants(nominal, spec):
         other = responses(p)
-        bound(other["angle"], math.radians(spec.max_swing_off_nominal_deg) * spec.swing_margin / A, sel=coarse)
+        off_rows += [other["angle"][coarse], -other["angle"][coarse]]
         bound(other["force"], force, sel=coarse)
         bound(other["feedback"], force, sel=coarse)
+    off = np.vstack(off_rows)
+    if spec.max_rise > 0:
+        bound(nom["v"], 0.1, sel=t < spec.rise_start, both=False)
+        bound(-nom["v"], -0.9, sel=t >= spec.rise_start + spec.max_rise, both=False)
     # objective: the time the nominal velocity spends below 90 % of the step, through slacks
     # s >= 0.9 - v (s >= 0); unlike the integral error it leaves the last 10 % free, which is
-    # what the 10-90 % rise time measures
+    # what the 10-90 % rise time measures. With max_rise, the worst off-nominal swing tau first.
     n_s = int(np.count_nonzero(t < spec.residual_after[1]))
-    rows_s = np.hstack([-nom["v"][:n_s], -np.eye(n_s)])
-    A_ub = np.vstack([np.hstack([np.vstack(rows), np.zeros((sum(len(b) for b in bounds), n_s))]), rows_s])
-    b_ub = np.concatenate(bounds + [np.full(n_s, -0.9)])
-    ends = np.zeros((2, 2 * n_z + n_s))
+    n_rows = sum(len(b) for b in bounds)
+    n_x = 2 * n_z + n_s + 1  # taps' knots, slacks, tau
+    A_ub = np.vstack([
+        np.hstack([np.vstack(rows), np.zeros((n_rows, n_s + 1))]),
+        np.hstack([-nom["v"][:n_s], -np.eye(n_s), np.zeros((n_s, 1))]),
+        np.hstack([off, np.zeros((off.shape[0], n_s)), -np.ones((off.shape[0], 1))]),
+    ])
+    b_ub = np.concatenate(bounds + [np.full(n_s, -0.9), np.zeros(off.shape[0])])
+    ends = np.zeros((2, n_x))
     ends[0, n_z - 1] = ends[1, 2 * n_z - 1] = 1.0
     big = 10.0 * lateral_limit / A
-    cost = np.concatenate([-1e-3 * nom["v"].sum(axis=0), np.ones(n_s)])
+    tau_max = math.radians(spec.max_swing_off_nominal_deg) * spec.swing_margin / A
+    cost = np.concatenate([-1e-3 * nom["v"].sum(axis=0), np.ones(n_s) * dt, [1e3 if spec.max_rise > 0 else 0.0]])
     res = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=ends, b_eq=[1.0, 0.0],
-                  bounds=[(0.0, 1.0)] * n_z + [(-big, big)] * n_z + [(0.0, None)] * n_s, method="highs")
+                  bounds=[(0.0, 1.0)] * n_z + [(-big, big)] * n_z + [(0.0, None)] * n_s
+                  + [(0.0, None if spec.max_rise > 0 else tau_max)],
+                  method="highs")
     if res.status != 0:
         raise DesignError(
             f"reference.max_swing_deg: no {spec.duration:g} s shaper meets the budgets on this loop "
@@ -285,6 +300,7 @@ def design_shaper(nominal: PlantParams, Kd: SS, dt: float, lateral_limit: float,
         "residual_deg": [float(np.abs(ang[t >= a]).max()) for a in spec.residual_after],
         "peak_force": float(np.abs(step["force"]).max() * A),
         "taps": n_used,
+        "off_nominal_swing_deg": float(np.degrees(res.x[-1]) * A),
     }
     zero = np.zeros(1)
     return Shaper(taps=(h_r, h_r.copy(), np.ones(1)), ff_taps=(h_f, h_f.copy(), zero), dt=dt,
@@ -301,7 +317,7 @@ def spec_from_config(cfg: DesignConfig) -> ShaperSpec:
     r = cfg.reference
     return ShaperSpec(max_swing_deg=r.max_swing_deg, max_swing_off_nominal_deg=r.max_swing_off_nominal_deg,
                       step=r.step, m_L_range=r.m_L_range, L_range=r.L_range, d_range=r.d_factor_range,
-                      duration=r.duration)
+                      duration=r.duration, max_rise=r.max_rise_s)
 
 
 def shaper_for(cfg: DesignConfig, Kd: SS, dt: float) -> Shaper:
