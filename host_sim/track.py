@@ -31,6 +31,8 @@ _FINITE_BITS = f32_bits(float(np.finfo(np.float32).max))
 class Float32Track:
     """Float32 twin of ``NAME_track_init`` / ``NAME_track``."""
 
+    kind = "float32+track"
+
     def __init__(self, code: Any, shaper: Any) -> None:
         self.ctl = Float32Reference(code.realisation, code.program)
         self.h_r, self.h_f, self.step_size = track_tables(shaper)
@@ -90,6 +92,8 @@ class Float32Track:
 class Float64Track:
     """The shaped loop in float64 on the design (no float32 rounding; a yardstick)."""
 
+    kind = "float64+track"
+
     def __init__(self, code: Any, shaper: Any) -> None:
         self.ctl = Float64Controller.from_generated(code)
         self.safety = code.safety
@@ -117,6 +121,7 @@ class CTrack:
     """``NAME_track`` of the generated C, built for the host with cffi."""
 
     host: HostController
+    kind: str = "c+track"
 
     @classmethod
     def from_code(cls, code: Any) -> "CTrack":

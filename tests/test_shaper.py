@@ -1,8 +1,9 @@
-"""Reference-shaper design (issue 12, part 3): the linear program and its loop model.
+"""Reference-shaper design (issue 12): the linear program and its loop model.
 
-The shaper is not generated into the C yet; these tests pin what the design stage does:
-its sampled-loop model, that an LP solution meets the constraints it was given, and that
-a budget the loop cannot meet is one clear error.
+These tests pin what the design stage does: its sampled-loop model, that an LP
+solution meets every constraint it was given (re-evaluated by convolution on each
+plant), and that a budget the loop cannot meet is one clear error. The generated
+NAME_track is tested in tests/test_track.py.
 """
 import math
 
@@ -13,7 +14,8 @@ from pygen.core.config import config_from_dict
 from pygen.design.pipeline import run_design
 from pygen.design.discretise import discrete_loop_poles
 from pygen.core.errors import DesignError
-from pygen.design.shaper import ShaperSpec, _toeplitz, design_shaper, loop_step_responses
+from pygen.design.shaper import (ShaperSpec, _corner_plants, _toeplitz, design_shaper, lateral_force_limit,
+                                 loop_responses, loop_step_responses, shaped_step, spec_from_config)
 
 
 def _lateral_limit(d):
@@ -45,35 +47,77 @@ def test_toeplitz_is_the_fir_response():
     np.testing.assert_allclose(_toeplitz(s, 2) @ h, np.convolve(s, h)[:4])
 
 
-@pytest.mark.slow
-def test_lp_solution_meets_its_constraints_on_the_paper_formulation(paper_form):
-    d = paper_form
-    spec = ShaperSpec(max_overshoot=0.02, max_swing_off_nominal_deg=30.0)
-    sh = design_shaper(d.config.plant, d.discrete.sys, d.discrete.dt, _lateral_limit(d), spec)
-    h = sh.taps[0]
-    assert h.sum() == pytest.approx(1.0, abs=1e-12)
+@pytest.fixture(scope="module")
+def default_design():
+    return run_design(config_from_dict({}))
+
+
+def _check_constraints(d, sh, spec, n=2000):
+    """Re-evaluate the shaped step by convolution over 20 s on every plant the LP saw."""
+    h_r, h_f = sh.taps[0], sh.ff_taps[0]
+    assert h_r.sum() == pytest.approx(1.0, abs=1e-12) and h_f.sum() == pytest.approx(0.0, abs=1e-9)
     np.testing.assert_array_equal(sh.taps[2], [1.0])
-    # re-evaluate the shaped step by convolution, over 20 s (the LP saw 10.5 s of it)
-    n = 2000
-    r = loop_step_responses(d.config.plant, d.discrete.sys, d.discrete.dt, 0, n)
+    np.testing.assert_array_equal(sh.ff_taps[2], [0.0])
     t = np.arange(n) * d.discrete.dt
-    v = np.convolve(r["v"], h)[:n]
-    ang = np.degrees(np.convolve(r["angle"], h)[:n]) * spec.step
-    assert np.abs(ang).max() <= spec.max_swing_deg * spec.swing_margin * (1 + 1e-6)
-    lp = t < 10.5
-    assert (v[lp].max() - 1) * spec.step <= spec.max_overshoot * (1 + 1e-6) + 1e-9
-    assert np.abs(ang[t >= 3.0]).max() <= spec.residual_deg[0] * (1 + 1e-6)
-    assert np.abs(ang[(t >= 5.0) & (t < 10.5)]).max() <= spec.residual_deg[1] * (1 + 1e-6)
-    # the unshaped step swings far more: the shaper is what holds the budget
-    assert np.degrees(np.abs(r["angle"]).max()) * spec.step > 25.0
-    assert sh.predicted["rise_s"] == pytest.approx(t[np.argmax(v >= 0.9)] - t[np.argmax(v >= 0.1)])
+    lp = t < spec.duration + spec.residual_after[1] + 3.0  # the LP's horizon
+    nominal = shaped_step(loop_responses(d.config.plant, d.discrete.sys, d.discrete.dt, 0, n), h_r, h_f)
+    ang = np.degrees(nominal["angle"]) * spec.step
+    tol = 1 + 1e-6
+    assert np.abs(ang).max() <= spec.max_swing_deg * spec.swing_margin * tol
+    assert (nominal["v"][lp].max() - 1) * spec.step <= spec.max_overshoot * tol + 1e-9
+    assert np.abs(ang[t >= 3.0]).max() <= spec.residual_deg[0] * tol
+    assert np.abs(ang[(t >= 5.0) & lp]).max() <= spec.residual_deg[1] * tol
+    limit = spec.force_margin * _lateral_limit(d) * tol
+    assert np.abs(nominal["force"][lp]).max() * spec.step <= limit
+    assert np.abs(nominal["feedback"][lp]).max() * spec.step <= limit
+    if spec.max_rise > 0:
+        v = nominal["v"]
+        assert t[np.argmax(v >= 0.9)] - t[np.argmax(v >= 0.1)] <= spec.max_rise + 1e-9
+    worst = 0.0
+    for p in _corner_plants(d.config.plant, spec):
+        other = shaped_step(loop_responses(p, d.discrete.sys, d.discrete.dt, 0, n), h_r, h_f)
+        worst = max(worst, float(np.degrees(np.abs(other["angle"][lp][::spec.row_stride]).max()) * spec.step))
+    return nominal, worst
 
 
 @pytest.mark.slow
-def test_budget_the_default_loop_cannot_meet_is_one_clear_error():
-    # measured: with the integral action of the default, no 2.5 s FIR keeps the velocity
-    # overshoot at 0.01 m/s and the 5 s residual swing at 0.02 deg together
-    d = run_design(config_from_dict({}))
-    with pytest.raises(DesignError, match=r"^reference\.max_swing_deg: no 2\.5 s prefilter") as exc:
-        design_shaper(d.config.plant, d.discrete.sys, d.discrete.dt, _lateral_limit(d), ShaperSpec())
+def test_default_lp_meets_its_constraints_and_holds_the_nominal_rise(default_design):
+    d = default_design
+    spec = ShaperSpec(duration=2.0)
+    sh = design_shaper(d.config.plant, d.discrete.sys, d.discrete.dt, _lateral_limit(d), spec)
+    _, worst = _check_constraints(d, sh, spec)
+    # the off-nominal swing is minimised, and the figure the shaper reports is the LP's
+    assert worst == pytest.approx(sh.predicted["off_nominal_swing_deg"], rel=1e-6)
+    r = loop_step_responses(d.config.plant, d.discrete.sys, d.discrete.dt, 0, 2000)
+    assert np.degrees(np.abs(r["angle"]).max()) * spec.step > 20.0  # unshaped: the shaper holds the budget
+
+
+@pytest.mark.slow
+def test_robust_mode_bounds_the_swing_over_the_ranges(default_design):
+    d = default_design
+    spec = ShaperSpec(max_rise=0.0, duration=3.5, max_swing_off_nominal_deg=17.0)
+    sh = design_shaper(d.config.plant, d.discrete.sys, d.discrete.dt, _lateral_limit(d), spec)
+    _, worst = _check_constraints(d, sh, spec)
+    assert worst <= spec.max_swing_off_nominal_deg * spec.swing_margin * (1 + 1e-6)
+
+
+def test_budget_the_loop_cannot_meet_is_one_clear_error(default_design):
+    # 3 deg in 1.52 s is beyond the physics (tan 3 deg g = 0.51 m/s^2 reaches 0.8 x 5 m/s in 7.8 s)
+    d = default_design
+    spec = ShaperSpec(max_swing_deg=3.0, duration=1.0, knot=0.1)
+    with pytest.raises(DesignError, match=r"^reference\.max_swing_deg: no 1 s shaper meets the budgets") as exc:
+        design_shaper(d.config.plant, d.discrete.sys, d.discrete.dt, _lateral_limit(d), spec)
     assert "\n" not in str(exc.value)
+
+
+def test_config_maps_onto_the_shaper_spec():
+    cfg = config_from_dict({"reference": {"max_swing_deg": 12.0, "m_L_range": [0.15, 0.3], "max_rise_s": 0.0}})
+    spec = spec_from_config(cfg)
+    assert spec.max_swing_deg == 12.0 and spec.m_L_range == (0.15, 0.3) and spec.max_rise == 0.0
+    assert spec.d_range == (0.5, 1.5) and spec.L_range == (1.5, 2.5)  # the Monte Carlo ranges
+    assert lateral_force_limit(cfg.plant, cfg.limits.max_tilt_deg) == pytest.approx(_lateral_limit_cfg(cfg))
+
+
+def _lateral_limit_cfg(cfg):
+    p = cfg.plant
+    return (p.m_c + p.m_L) * p.g * math.tan(math.radians(cfg.limits.max_tilt_deg)) / math.sqrt(2)

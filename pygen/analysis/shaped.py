@@ -18,15 +18,18 @@ from typing import Any
 
 import numpy as np
 
-from host_sim.plant_fast import nonlinear_plant
-from host_sim.scenarios import get_scenario, scenario_signals
+from host_sim.plant_fast import FastPlant, nonlinear_plant
+from host_sim.scenarios import Scenario, get_scenario, scenario_signals
 from host_sim.simulate import SimResult, simulate
-from host_sim.track import CTrack, TrackAdapter
+from host_sim.track import CTrack, Float64Track, TrackAdapter
 from pygen.analysis.lqr import rise_time
 from pygen.analysis.robustness import RANGES
+from pygen.codegen.track import shaper_for_design
+from pygen.core.config import DesignConfig
+from pygen.core.errors import ConfigError
 from pygen.core.model import PlantParams
 
-__all__ = ["ShapedPulse", "shaped_metrics", "run_shaped", "shaped_monte_carlo", "format_shaped"]
+__all__ = ["ShapedPulse", "shaped_metrics", "run_shaped", "shaped_runs", "with_shaper", "shaped_monte_carlo", "format_shaped"]
 
 _SWING_COLUMN = {0: 1, 1: 0}  # x excites theta_L (angles[:, 1]), y phi_L (angles[:, 0])
 RESIDUAL_AFTER = (3.0, 5.0)
@@ -67,14 +70,33 @@ def shaped_metrics(result: SimResult) -> list[ShapedPulse]:
     return out
 
 
-def run_shaped(code: Any, params: PlantParams, scenario: str = "paper", track: Any = None) -> SimResult:
-    """Fly ``NAME_track`` of ``code`` (or ``track``) on the nonlinear plant of ``params``."""
-    sc = get_scenario(scenario)
+def run_shaped(code: Any, params: PlantParams, scenario: str | Scenario = "paper", track: Any = None,
+               plant: FastPlant | None = None) -> SimResult:
+    """Fly ``NAME_track`` of ``code`` (or ``track``) on ``plant`` (default: the nonlinear plant of ``params``)."""
+    sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
     dt = float(code.manifest["dt"])
     signals = scenario_signals(sc, dt)
-    adapter = TrackAdapter(track if track is not None else CTrack.from_code(code), signals.reference, dt)
+    track = track if track is not None else CTrack.from_code(code)
+    adapter = TrackAdapter(track, signals.reference, dt, kind=getattr(track, "kind", "track"))
     adapter.reset()
-    return simulate(adapter, nonlinear_plant(params), sc, signals=signals)
+    return simulate(adapter, plant if plant is not None else nonlinear_plant(params), sc, signals=signals)
+
+
+def shaped_runs(code: Any, design: Any, plant: FastPlant, scenario: Scenario, kind: str) -> tuple[SimResult, SimResult]:
+    """``pygen sim --shaped``: the float64 shaped loop, and ``NAME_track`` of the C when ``kind == "c"``
+    (else the float64 run twice)."""
+    if code.manifest["arithmetic"] != "float32":
+        raise ConfigError("--shaped: NAME_track is generated for float32 arithmetic only")
+    shaper = shaper_for_design(design)
+    reference = run_shaped(code, design.config.plant, scenario, track=Float64Track(code, shaper), plant=plant)
+    if kind != "c":
+        return reference, reference
+    return reference, run_shaped(code, design.config.plant, scenario, plant=plant)
+
+
+def with_shaper(cfg: DesignConfig) -> DesignConfig:
+    """``cfg`` with ``[reference] enabled = true`` (what ``pygen sim --shaped`` flies)."""
+    return dataclasses.replace(cfg, reference=dataclasses.replace(cfg.reference, enabled=True))
 
 
 def shaped_monte_carlo(code: Any, nominal: PlantParams, n: int, seed: int = 0,

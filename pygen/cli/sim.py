@@ -20,6 +20,7 @@ from host_sim.metrics import compute_metrics, deviation, format_metrics, metrics
 from host_sim.plant_fast import PLANT_KINDS, linear_plant, nonlinear_plant
 from host_sim.scenarios import SCENARIOS, get_scenario
 from host_sim.simulate import CController, DoubleController, simulate
+from pygen.analysis.shaped import format_shaped, shaped_metrics, shaped_runs, with_shaper
 from pygen.codegen.realise import REALISATIONS
 from pygen.codegen.render import generate, spec_from_design
 from pygen.core.config import ARITHMETICS, config_from_dict, config_to_dict, load_config
@@ -47,6 +48,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     p.add_argument("--plot", metavar="FILE.png", default=None, help="draw velocity and load-angle traces")
     p.add_argument("--force", action="store_true", help="let --plot replace a file pygen did not draw")
+    p.add_argument("--shaped", action="store_true",
+                   help="fly NAME_track: the reference shaper of [reference] (designed even when not enabled)")
 
 
 def _choice(flag: str, value: str, choices: tuple[str, ...]) -> str:
@@ -86,17 +89,19 @@ def run(args: argparse.Namespace) -> int:
         raw = config_to_dict(cfg)
         raw["discretisation"]["dt"] = _number("--dt", args.dt, float)
         cfg = config_from_dict(raw)
+    cfg = with_shaper(cfg) if args.shaped else cfg
     design = run_design(cfg)
     plant = (
         nonlinear_plant(cfg.plant) if plant_kind == "nonlinear" else linear_plant(design.plant, cfg.plant)
     )
     code = generate(dataclasses.replace(spec_from_design(design, name=cfg.target.name, realisation=realisation),
                                         arithmetic=arithmetic))
-    reference = simulate(DoubleController.from_code(code), plant, scenario)
-    result, dev = reference, None
-    if kind == "c":
-        result = simulate(CController.from_code(code), plant, scenario)
-        dev = deviation(result, reference)
+    if args.shaped:  # NAME_track, against its float64 twin
+        reference, result = shaped_runs(code, design, plant, scenario, kind)
+    else:
+        reference = simulate(DoubleController.from_code(code), plant, scenario)
+        result = simulate(CController.from_code(code), plant, scenario) if kind == "c" else reference
+    dev = deviation(result, reference) if kind == "c" else None
     metrics = compute_metrics(result, cfg.plant, dev)
     if plot_path is not None:
         plot_result(result, plot_path, reference if kind == "c" else None)
@@ -109,6 +114,8 @@ def run(args: argparse.Namespace) -> int:
         sys.stdout.write("\n")
     else:
         print(format_metrics(metrics))
+        if args.shaped:
+            print(format_shaped(shaped_metrics(result)))
         if args.plot is not None:
             print(f"  plot         {args.plot}")
     return 0
