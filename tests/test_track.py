@@ -18,6 +18,7 @@ import pytest
 from host_sim.reference import STATUS
 from host_sim.track import CTrack, Float32Track, TrackAdapter
 from pygen.analysis.shaped import run_shaped, shaped_metrics
+from pygen.cli.main import main
 from pygen.codegen.render import STYLES, generate, spec_from_design
 from pygen.core.config import config_from_dict
 from pygen.core.errors import ConfigError
@@ -269,3 +270,21 @@ def test_libfuzzer_track_one_million_samples_no_sanitizer_report(tmp_path, desig
     assert "AddressSanitizer" not in log and "runtime error" not in log
     vectors = int(log.split("pygen-fuzz-track vectors ")[-1].split()[0])
     assert vectors >= 1_000_000, vectors
+
+
+@pytest.mark.slow
+def test_cli_sim_shaped_prints_the_shaped_figures(shaped, capsys):
+    rc = main(["sim", "--shaped"])
+    out = capsys.readouterr().out
+    assert rc == 0
+    assert "controller c+track" in out and "vs float64+track" in out
+    rows = {line.split()[0]: line.split() for line in out.splitlines() if line.strip().startswith(("x ", "y "))
+            and "deg" in line}
+    assert float(rows["x"][1]) <= 15.0 and float(rows["x"][3]) <= 1.55
+
+
+@pytest.mark.slow
+def test_cli_sim_shaped_q31_is_one_line(shaped, capsys):
+    rc = main(["sim", "--shaped", "--arithmetic", "q31"])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "--shaped: NAME_track is generated for float32" in err
