@@ -83,7 +83,7 @@ def _check_constraints(d, sh, spec, n=2000):
 @pytest.mark.slow
 def test_default_lp_meets_its_constraints_and_holds_the_nominal_rise(default_design):
     d = default_design
-    spec = ShaperSpec(duration=2.0)
+    spec = ShaperSpec()
     sh = design_shaper(d.config.plant, d.discrete.sys, d.discrete.dt, _lateral_limit(d), spec)
     _, worst = _check_constraints(d, sh, spec)
     # the off-nominal swing is minimised, and the figure the shaper reports is the LP's

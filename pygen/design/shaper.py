@@ -280,7 +280,7 @@ def design_shaper(nominal: PlantParams, Kd: SS, dt: float, lateral_limit: float,
     if res.status != 0:
         raise DesignError(
             f"reference.max_swing_deg: no {spec.duration:g} s shaper meets the budgets on this loop "
-            f"({res.message.split('.')[0].strip()}); raise reference.max_swing_deg or reference.duration"
+            f"({res.message.split('.')[0].strip()}); raise reference.max_swing_deg, reference.max_rise_s or reference.duration"
         )
     h_r = diff @ res.x[:n_z]
     h_f = diff @ res.x[n_z:2 * n_z]
