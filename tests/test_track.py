@@ -159,13 +159,15 @@ def test_generation_is_reproducible(design):
     ({"step": -1.0}, r"reference\.step"),
     ({"m_L_range": [0.4, 0.1]}, r"reference\.m_L_range"),
     ({"L_range": [0.0, 2.0]}, r"reference\.L_range"),
-    ({"duration": 0.005}, r"reference\.duration: must span 2 to 1000"),
-    ({"duration": 20.0}, r"reference\.duration"),
+    ({"duration": 0.005, "enabled": True}, r"reference\.duration: must span 2 to 1000"),
+    ({"duration": 20.0}, r"reference\.duration: must be in \(0, 10\]"),
+    ({"duration": 0.0}, r"reference\.duration"),
     ({"max_rise_s": -1.0}, r"reference\.max_rise_s"),
     ({"enabled": 1}, r"reference\.enabled: expected true or false"),
     ({"colour": 1}, r"reference\.colour: unknown key"),
 ])
 def test_bad_reference_section_is_one_line(raw, problem):
+    """Each bad [reference] value is one line naming the key (dt = 0.001 s: 2500 taps only when enabled)."""
     with pytest.raises(ConfigError, match=problem) as exc:
         config_from_dict({"reference": raw})
     assert "\n" not in str(exc.value)
@@ -288,3 +290,9 @@ def test_cli_sim_shaped_q31_is_one_line(shaped, capsys):
     rc = main(["sim", "--shaped", "--arithmetic", "q31"])
     err = capsys.readouterr().err
     assert rc == 2 and err.count("\n") == 1 and "--shaped: NAME_track is generated for float32" in err
+
+
+def test_reference_span_is_checked_against_dt_only_when_enabled():
+    assert config_from_dict({"discretisation": {"dt": 0.001}}).reference.duration == 2.5
+    with pytest.raises(ConfigError, match=r"2500|2\.5 s at dt 0\.001"):
+        config_from_dict({"discretisation": {"dt": 0.001}, "reference": {"enabled": True}})

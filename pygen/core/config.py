@@ -462,8 +462,10 @@ def _validate_reference(r: ReferenceSpec, dt: float) -> None:
             raise ConfigError(f"reference.{key}: expected 0 < low <= high <= 1000, got {shown([lo, hi])}")
     if not 0.0 <= r.max_rise_s <= 60.0:
         raise ConfigError(f"reference.max_rise_s: must be in [0, 60] s (0: no bound), got {shown(r.max_rise_s)}")
+    if not 0.0 < r.duration <= 10.0:
+        raise ConfigError(f"reference.duration: must be in (0, 10] s, got {shown(r.duration)}")
     taps = r.duration / dt if dt > 0 else math.inf
-    if not (r.duration > 0 and 2 <= taps <= 1000):
+    if r.enabled and not 2 <= taps <= 1000:  # the LP's size grows with the square of the taps
         raise ConfigError(f"reference.duration: must span 2 to 1000 controller periods, got {shown(r.duration)} s "
                           f"at dt {shown(dt)} s")
 
