@@ -33,6 +33,19 @@ The constraints, per unit step of the reference scaled to the design step
 The linear model's swing differs from the nonlinear plant's by a few per cent
 at hover, so the budgets are applied with ``swing_margin``. The vertical axis
 carries no payload swing at hover; its filters are the identity and zero.
+
+Two modes, because speed and robustness pull apart (the feedback measures
+velocity only, so a payload the feed-forward was not designed for swings freely):
+
+- ``max_rise > 0`` (default 1.52 s): the nominal 10-90 % rise is bounded and the
+  LP minimises the worst swing over the off-nominal plants. Measured on the
+  paper's pulses (nonlinear plant, limits on, generated C): nominal 14.70 deg,
+  rise 1.524 s, overshoot 0.014 m/s, residual 0.45 / 0.036 deg; over 100 plants
+  from the Monte Carlo ranges 58 % stay within 16.5 deg (worst 22.2 deg).
+- ``max_rise = 0``: the off-nominal swing is bounded by
+  ``max_swing_off_nominal_deg`` and the rise is minimised. With 17 deg and 3.5 s
+  of taps: nominal 14.70 deg, rise 1.779 s; 98 % of 100 plants within 16.5 deg
+  (worst 17.2 deg), rise at most 1.79 s.
 """
 from __future__ import annotations
 
@@ -191,12 +204,113 @@ def _rise(t: np.ndarray, v: np.ndarray) -> float:
     return float(t[np.argmax(v >= 0.9)] - t[np.argmax(v >= 0.1)])
 
 
+class _Rows:
+    """The LP's inequality rows ``T z <= upper`` (and ``-T z <= upper`` when two-sided)."""
+
+    def __init__(self) -> None:
+        self.rows: list[np.ndarray] = []
+        self.bounds: list[np.ndarray] = []
+
+    def bound(self, T: np.ndarray, upper: float, sel: np.ndarray | None = None, both: bool = True) -> None:
+        if sel is not None:
+            T = T[sel]
+        for sign in ((1.0, -1.0) if both else (1.0,)):
+            self.rows.append(sign * T)
+            self.bounds.append(np.full(T.shape[0], upper))
+
+
+def _constraints(nominal: PlantParams, Kd: SS, dt: float, lateral_limit: float, spec: ShaperSpec,
+                 diff: np.ndarray, horizon: int) -> tuple[dict[str, np.ndarray], _Rows, np.ndarray]:
+    """The nominal responses (per knot), the bounded rows, and the off-nominal swing rows (``<= tau``)."""
+    n_taps = diff.shape[0]
+    t = np.arange(horizon) * dt
+    A = spec.step
+
+    def responses(p: PlantParams) -> dict[str, np.ndarray]:
+        # x and y are the same problem (the reduction keeps them identical): solve x
+        resp = loop_responses(p, Kd, dt, 0, horizon)
+        return {key: np.hstack([_toeplitz(resp[src][key], n_taps) @ diff for src in "rf"])
+                for key in ("v", "angle", "force", "feedback")}
+
+    rows = _Rows()
+    nom = responses(nominal)
+    force = spec.force_margin * lateral_limit / A
+    rows.bound(nom["angle"], math.radians(spec.max_swing_deg) * spec.swing_margin / A)
+    for after, lim in zip(spec.residual_after, spec.residual_deg):
+        rows.bound(nom["angle"], math.radians(lim) / A, sel=t >= after)
+    rows.bound(nom["v"], 1.0 + spec.max_overshoot / A, both=False)
+    if spec.hold_off > 0:
+        rows.bound(nom["v"], 0.1, sel=t < spec.hold_off, both=False)
+    if spec.max_rise > 0:
+        rows.bound(nom["v"], 0.1, sel=t < spec.rise_start, both=False)
+        rows.bound(-nom["v"], -0.9, sel=t >= spec.rise_start + spec.max_rise, both=False)
+    rows.bound(nom["force"], force)
+    rows.bound(nom["feedback"], force)
+    coarse = np.arange(horizon) % spec.row_stride == 0  # the corners' swing is slow: every few samples
+    off_rows: list[np.ndarray] = []
+    for p in _corner_plants(nominal, spec):
+        other = responses(p)
+        off_rows += [other["angle"][coarse], -other["angle"][coarse]]
+        rows.bound(other["force"], force, sel=coarse)
+        rows.bound(other["feedback"], force, sel=coarse)
+    return nom, rows, np.vstack(off_rows)
+
+
+def _solve(nom: dict[str, np.ndarray], rows: _Rows, off: np.ndarray, n_z: int, dt: float,
+           lateral_limit: float, spec: ShaperSpec, t: np.ndarray) -> np.ndarray:
+    """``[knots of g, knots of w, slacks, tau]`` of the LP, or :class:`DesignError`.
+
+    Objective: the time the nominal velocity spends below 90 % of the step, through
+    slacks ``s >= 0.9 - v`` (``s >= 0``); unlike the integral error it leaves the last
+    10 % free, which is what the 10-90 % rise time measures. With ``max_rise`` the
+    worst off-nominal swing ``tau`` comes first; without, ``tau`` is bounded instead.
+    """
+    A = spec.step
+    n_s = int(np.count_nonzero(t < spec.residual_after[1]))
+    n_rows = sum(len(b) for b in rows.bounds)
+    A_ub = np.vstack([
+        np.hstack([np.vstack(rows.rows), np.zeros((n_rows, n_s + 1))]),
+        np.hstack([-nom["v"][:n_s], -np.eye(n_s), np.zeros((n_s, 1))]),
+        np.hstack([off, np.zeros((off.shape[0], n_s)), -np.ones((off.shape[0], 1))]),
+    ])
+    b_ub = np.concatenate(rows.bounds + [np.full(n_s, -0.9), np.zeros(off.shape[0])])
+    ends = np.zeros((2, 2 * n_z + n_s + 1))
+    ends[0, n_z - 1] = ends[1, 2 * n_z - 1] = 1.0  # g ends at 1, w at 0
+    big = 10.0 * lateral_limit / A
+    tau_max = math.radians(spec.max_swing_off_nominal_deg) * spec.swing_margin / A
+    cost = np.concatenate([-1e-3 * nom["v"].sum(axis=0), np.ones(n_s) * dt, [1e3 if spec.max_rise > 0 else 0.0]])
+    res = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=ends, b_eq=[1.0, 0.0],
+                  bounds=[(0.0, 1.0)] * n_z + [(-big, big)] * n_z + [(0.0, None)] * n_s
+                  + [(0.0, None if spec.max_rise > 0 else tau_max)],
+                  method="highs")
+    if res.status != 0:
+        raise DesignError(
+            f"reference.max_swing_deg: no {spec.duration:g} s shaper meets the budgets on this loop "
+            f"({res.message.split('.')[0].strip()}); raise reference.max_swing_deg, reference.max_rise_s "
+            "or reference.duration"
+        )
+    return res.x
+
+
+def _clean_taps(h_r: np.ndarray, h_f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Round-off zeros removed, sums made exactly 1 and 0, trailing zero taps dropped."""
+    h_r = np.where(np.abs(h_r) < 1e-12, 0.0, h_r)
+    h_f = np.where(np.abs(h_f) < 1e-12 * max(1.0, float(np.abs(h_f).max())), 0.0, h_f)
+    h_r = h_r / h_r.sum()
+    nonzero = h_f != 0
+    if nonzero.any():
+        h_f = h_f - nonzero * (h_f.sum() / np.count_nonzero(nonzero))
+    n_used = int(max(np.nonzero(h_r)[0].max(), np.nonzero(h_f)[0].max() if nonzero.any() else 0)) + 1
+    return h_r[:n_used], h_f[:n_used]
+
+
 def design_shaper(nominal: PlantParams, Kd: SS, dt: float, lateral_limit: float, spec: ShaperSpec) -> Shaper:
     """FIR taps for x and y from one linear program over the nominal and the corner plants.
 
     The LP variables are the shaped unit-step reference ``g[k]`` and the
-    feed-forward force's unit-step response ``w[k]`` over the FIR span
-    (``g = 1`` and ``w = 0`` from the last tap on); the taps are their differences.
+    feed-forward force's unit-step response ``w[k]``, at knots ``spec.knot`` s
+    apart over the FIR span and linear in between (``g = 1`` and ``w = 0`` from
+    the last tap on); the taps are their differences.
 
     Parameters
     ----------
@@ -213,97 +327,25 @@ def design_shaper(nominal: PlantParams, Kd: SS, dt: float, lateral_limit: float,
     """
     n_taps = max(2, int(round(spec.duration / dt)))
     horizon = n_taps + int(math.ceil((spec.residual_after[1] + 3.0) / dt))
-    A = spec.step
     diff = (np.eye(n_taps) - np.eye(n_taps, k=-1)) @ _knots(n_taps, spec.knot / dt)  # taps h = diff @ P z
     n_z = diff.shape[1]
     t = np.arange(horizon) * dt
-    rows: list[np.ndarray] = []
-    bounds: list[np.ndarray] = []
-
-    def bound(T: np.ndarray, upper: float, sel: np.ndarray | None = None, both: bool = True) -> None:
-        if sel is not None:
-            T = T[sel]
-        rows.append(T)
-        bounds.append(np.full(T.shape[0], upper))
-        if both:
-            rows.append(-T)
-            bounds.append(np.full(T.shape[0], upper))
-
-    def responses(p: PlantParams) -> dict[str, np.ndarray]:
-        # x and y are the same problem (the reduction keeps them identical): solve x
-        resp = loop_responses(p, Kd, dt, 0, horizon)
-        return {key: np.hstack([_toeplitz(resp[src][key], n_taps) @ diff for src in "rf"])
-                for key in ("v", "angle", "force", "feedback")}
-
-    nom = responses(nominal)
-    force = spec.force_margin * lateral_limit / A
-    bound(nom["angle"], math.radians(spec.max_swing_deg) * spec.swing_margin / A)
-    for after, lim in zip(spec.residual_after, spec.residual_deg):
-        bound(nom["angle"], math.radians(lim) / A, sel=t >= after)
-    bound(nom["v"], 1.0 + spec.max_overshoot / A, both=False)
-    if spec.hold_off > 0:
-        bound(nom["v"], 0.1, sel=t < spec.hold_off, both=False)
-    bound(nom["force"], force)
-    bound(nom["feedback"], force)
-    coarse = np.arange(horizon) % spec.row_stride == 0  # the corners' swing is slow: every few samples
-    off_rows: list[np.ndarray] = []
-    for p in _corner_plants(nominal, spec):
-        other = responses(p)
-        off_rows += [other["angle"][coarse], -other["angle"][coarse]]
-        bound(other["force"], force, sel=coarse)
-        bound(other["feedback"], force, sel=coarse)
-    off = np.vstack(off_rows)
-    if spec.max_rise > 0:
-        bound(nom["v"], 0.1, sel=t < spec.rise_start, both=False)
-        bound(-nom["v"], -0.9, sel=t >= spec.rise_start + spec.max_rise, both=False)
-    # objective: the time the nominal velocity spends below 90 % of the step, through slacks
-    # s >= 0.9 - v (s >= 0); unlike the integral error it leaves the last 10 % free, which is
-    # what the 10-90 % rise time measures. With max_rise, the worst off-nominal swing tau first.
-    n_s = int(np.count_nonzero(t < spec.residual_after[1]))
-    n_rows = sum(len(b) for b in bounds)
-    n_x = 2 * n_z + n_s + 1  # taps' knots, slacks, tau
-    A_ub = np.vstack([
-        np.hstack([np.vstack(rows), np.zeros((n_rows, n_s + 1))]),
-        np.hstack([-nom["v"][:n_s], -np.eye(n_s), np.zeros((n_s, 1))]),
-        np.hstack([off, np.zeros((off.shape[0], n_s)), -np.ones((off.shape[0], 1))]),
-    ])
-    b_ub = np.concatenate(bounds + [np.full(n_s, -0.9), np.zeros(off.shape[0])])
-    ends = np.zeros((2, n_x))
-    ends[0, n_z - 1] = ends[1, 2 * n_z - 1] = 1.0
-    big = 10.0 * lateral_limit / A
-    tau_max = math.radians(spec.max_swing_off_nominal_deg) * spec.swing_margin / A
-    cost = np.concatenate([-1e-3 * nom["v"].sum(axis=0), np.ones(n_s) * dt, [1e3 if spec.max_rise > 0 else 0.0]])
-    res = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=ends, b_eq=[1.0, 0.0],
-                  bounds=[(0.0, 1.0)] * n_z + [(-big, big)] * n_z + [(0.0, None)] * n_s
-                  + [(0.0, None if spec.max_rise > 0 else tau_max)],
-                  method="highs")
-    if res.status != 0:
-        raise DesignError(
-            f"reference.max_swing_deg: no {spec.duration:g} s shaper meets the budgets on this loop "
-            f"({res.message.split('.')[0].strip()}); raise reference.max_swing_deg, reference.max_rise_s or reference.duration"
-        )
-    h_r = diff @ res.x[:n_z]
-    h_f = diff @ res.x[n_z:2 * n_z]
-    h_r[np.abs(h_r) < 1e-12] = 0.0
-    h_f[np.abs(h_f) < 1e-12 * max(1.0, float(np.abs(h_f).max()))] = 0.0
-    h_r /= h_r.sum()
-    h_f -= h_f.sum() / len(h_f) * (h_f != 0) if np.count_nonzero(h_f) else 0.0
-    n_used = int(max(np.nonzero(h_r)[0].max(), np.nonzero(h_f)[0].max() if np.count_nonzero(h_f) else 0)) + 1
-    h_r, h_f = h_r[:n_used], h_f[:n_used]
+    nom, rows, off = _constraints(nominal, Kd, dt, lateral_limit, spec, diff, horizon)
+    x = _solve(nom, rows, off, n_z, dt, lateral_limit, spec, t)
+    h_r, h_f = _clean_taps(diff @ x[:n_z], diff @ x[n_z:2 * n_z])
     step = shaped_step(loop_responses(nominal, Kd, dt, 0, horizon), h_r, h_f)
     v = step["v"]
-    ang = np.degrees(step["angle"]) * A
+    ang = np.degrees(step["angle"]) * spec.step
     predicted = {
         "peak_swing_deg": float(np.abs(ang).max()),
         "rise_s": _rise(t, v),
-        "overshoot": float((v.max() - 1.0) * A),
+        "overshoot": float((v.max() - 1.0) * spec.step),
         "residual_deg": [float(np.abs(ang[t >= a]).max()) for a in spec.residual_after],
-        "peak_force": float(np.abs(step["force"]).max() * A),
-        "taps": n_used,
-        "off_nominal_swing_deg": float(np.degrees(res.x[-1]) * A),
+        "peak_force": float(np.abs(step["force"]).max() * spec.step),
+        "taps": len(h_r),
+        "off_nominal_swing_deg": float(np.degrees(x[-1]) * spec.step),
     }
-    zero = np.zeros(1)
-    return Shaper(taps=(h_r, h_r.copy(), np.ones(1)), ff_taps=(h_f, h_f.copy(), zero), dt=dt,
+    return Shaper(taps=(h_r, h_r.copy(), np.ones(1)), ff_taps=(h_f, h_f.copy(), np.zeros(1)), dt=dt,
                   spec=spec, predicted=predicted)
 
 
