@@ -12,6 +12,7 @@ pulses, without wind.
 """
 from __future__ import annotations
 
+import argparse
 import dataclasses
 from dataclasses import dataclass
 from typing import Any
@@ -24,10 +25,12 @@ from host_sim.simulate import SimResult, simulate
 from host_sim.track import CTrack, Float64Track, TrackAdapter
 from pygen.analysis.lqr import rise_time
 from pygen.analysis.robustness import RANGES
+from pygen.codegen.render import generate, spec_from_design
 from pygen.codegen.track import shaper_for_design
-from pygen.core.config import DesignConfig
+from pygen.core.config import DesignConfig, load_config
 from pygen.core.errors import ConfigError
 from pygen.core.model import PlantParams
+from pygen.design.pipeline import run_design
 
 __all__ = ["ShapedPulse", "shaped_metrics", "run_shaped", "shaped_runs", "with_shaper", "shaped_monte_carlo", "format_shaped"]
 
@@ -125,3 +128,30 @@ def format_shaped(pulses: list[ShapedPulse]) -> str:
         lines.append(f"  {q.axis:4}  {q.peak_swing_deg:7.2f} deg  {q.rise_s:7.3f} s  {q.overshoot:7.4f} m/s"
                      f"  {q.residual_deg[0]:.3f} / {q.residual_deg[1]:.4f} deg")
     return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m pygen.analysis.shaped [--config FILE] [--mc N] [--seed S]``: the shaper's figures.
+
+    Designs the shaper of the config's ``[reference]`` (enabled or not), flies
+    ``NAME_track`` of the generated C on the paper's pulses (nonlinear plant,
+    force limits on) and, with ``--mc``, on N plants from the Monte Carlo ranges.
+    """
+    parser = argparse.ArgumentParser(prog="python -m pygen.analysis.shaped")
+    parser.add_argument("--config", default=None)
+    parser.add_argument("--mc", type=int, default=0)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    cfg = with_shaper(load_config(args.config))
+    design = run_design(cfg)
+    spec = spec_from_design(design)
+    code = generate(spec)
+    print(f"shaper (linear model): {spec.shaper.predicted}")
+    print(format_shaped(shaped_metrics(run_shaped(code, cfg.plant))))
+    if args.mc > 0:
+        print(f"Monte Carlo: {shaped_monte_carlo(code, cfg.plant, args.mc, args.seed)}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
