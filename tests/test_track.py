@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from host_sim.plant_fast import linear_plant
 from host_sim.reference import STATUS
 from host_sim.track import CTrack, Float32Track, TrackAdapter
 from pygen.analysis.shaped import run_shaped, shaped_metrics
@@ -296,3 +297,17 @@ def test_reference_span_is_checked_against_dt_only_when_enabled():
     assert config_from_dict({"discretisation": {"dt": 0.001}}).reference.duration == 2.5
     with pytest.raises(ConfigError, match=r"2500|2\.5 s at dt 0\.001"):
         config_from_dict({"discretisation": {"dt": 0.001}, "reference": {"enabled": True}})
+
+
+def test_shaped_metrics_measure_the_axis_own_swing_and_windows(design):
+    shaper = synthetic_shaper(9)
+    code = _code(design, shaper)
+    res = run_shaped(code, design.config.plant, plant=linear_plant(design.plant, design.config.plant))
+    x, y = shaped_metrics(res)
+    t, theta = res.time, np.abs(res.angles_deg[:, 1])
+    assert x.axis == "x" and x.peak_swing_deg == theta.max()
+    window = ((t >= 23.0) & (t < 35.0)) | (t >= 38.0)  # 3 s after the x edges at 20 s and 35 s
+    assert x.residual_deg[0] == theta[window].max()
+    assert x.residual_deg[0] >= x.residual_deg[1] and x.overshoot >= 0.0
+    assert y.peak_swing_deg == np.abs(res.angles_deg[:, 0]).max()
+    assert 0.1 < x.rise_s < 5.0
