@@ -57,8 +57,10 @@ def track_context(shaper: Shaper | None) -> dict[str, Any] | None:
         return None
     h_r, h_f, step = track_tables(shaper)
     p = shaper.predicted
-    doc = "predicted on the linear nominal loop: " + (
-        f"peak {p['peak_swing_deg']:.2f} deg, vx 10-90 % rise {p['rise_s']:.2f} s" if p else "identity"
+    doc = (
+        f"linear nominal loop: peak {p['peak_swing_deg']:.2f} deg, vx 10-90 % rise {p['rise_s']:.2f} s; "
+        f"worst over the ranges {p['off_nominal_swing_deg']:.2f} deg"
+        if p else "taps supplied without design figures"
     )
     return {
         "taps": h_r.shape[1],
