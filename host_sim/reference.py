@@ -135,6 +135,11 @@ class Float32Reference(_Steps):
         """Magnitude check on the bit patterns, as the C does (NaN never passes)."""
         return bool(np.all((np.asarray(v, np.float32).view(np.uint32) & 0x7FFFFFFF) <= bound_bits))
 
+    def reject(self) -> tuple[np.ndarray, int]:
+        """What the step does with an input its guard refuses: ``(u, status)`` (the shaped
+        loop's twin, :mod:`host_sim.track`, guards its own inputs the same way)."""
+        return _reject(self, self._fault_after, self._u_safe)
+
     def _clamp(self, v) -> tuple[np.ndarray, bool]:
         """``NAME_clamp``: each entry to its limits by the order keys (a NaN goes to a limit too)."""
         out = np.array(v, dtype=np.float32)

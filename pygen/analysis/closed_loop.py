@@ -16,7 +16,8 @@ from typing import Any
 from host_sim.metrics import Metrics, compute_metrics, deviation
 from host_sim.plant_fast import linear_plant, nonlinear_plant
 from host_sim.scenarios import Scenario
-from host_sim.simulate import CController, DoubleController, simulate
+from host_sim.simulate import CController, DoubleController, SimResult, simulate
+from pygen.analysis.shaped import ShapedPulse, shaped_metrics, shaped_runs, with_shaper
 from pygen.codegen.render import generate, spec_from_design
 from pygen.core.config import DesignConfig, config_from_dict, config_to_dict
 from pygen.core.output_dir import PNG_SOFTWARE, write_output_png
@@ -33,10 +34,11 @@ class SimRun:
     """One flight: the flown run, the float64 run on the same scenario, the metrics
     (with the C-vs-float64 deviation when the C flew) and the design's gamma."""
 
-    result: Any  # host_sim.simulate.SimResult
-    reference: Any  # host_sim.simulate.SimResult of the float64 design
+    result: SimResult
+    reference: SimResult  # the float64 design (shaped too when the flight was)
     metrics: Metrics
     gamma: float
+    shaped: list[ShapedPulse] | None = None  # swing, rise and residual per x/y pulse of a shaped flight
 
 
 def with_dt(cfg: DesignConfig, dt: float) -> DesignConfig:
@@ -47,7 +49,8 @@ def with_dt(cfg: DesignConfig, dt: float) -> DesignConfig:
 
 
 def simulate_design(cfg: DesignConfig, scenario: Scenario, controller: str = "c", plant_kind: str = "nonlinear",
-                    realisation: str = "modal", arithmetic: str = "float32", vehicle_model: str | None = None) -> SimRun:
+                    realisation: str = "modal", arithmetic: str = "float32", vehicle_model: str | None = None,
+                    shaped: bool = False) -> SimRun:
     """Design ``cfg``, emit its C and fly ``scenario`` in closed loop.
 
     Parameters
@@ -64,25 +67,30 @@ def simulate_design(cfg: DesignConfig, scenario: Scenario, controller: str = "c"
         The C realisation and step arithmetic (``float32`` or ``q31``).
     vehicle_model : {"ideal", "quadrotor"}, optional
         Overrides the config's ``vehicle.model`` (its other ``[vehicle]`` values stay).
+    shaped : bool
+        Fly ``NAME_track`` (the reference shaper of ``[reference]``, designed even when not
+        enabled) against its float64 twin, instead of ``NAME_step``.
 
     Returns
     -------
     SimRun
         The flown run, the float64 run and the metrics.
     """
+    cfg = with_shaper(cfg) if shaped else cfg
     design = run_design(cfg)
     vehicle = cfg.vehicle if vehicle_model is None else dataclasses.replace(cfg.vehicle, model=vehicle_model)
     plant = (nonlinear_plant(cfg.plant, vehicle) if plant_kind == "nonlinear"
              else linear_plant(design.plant, cfg.plant, vehicle))
     code = generate(dataclasses.replace(spec_from_design(design, name=cfg.target.name, realisation=realisation),
                                         arithmetic=arithmetic))
-    reference = simulate(DoubleController.from_code(code), plant, scenario)
-    result, dev = reference, None
-    if controller == "c":
-        result = simulate(CController.from_code(code), plant, scenario)
-        dev = deviation(result, reference)
+    if shaped:
+        reference, result = shaped_runs(code, design, plant, scenario, controller)
+    else:
+        reference = simulate(DoubleController.from_code(code), plant, scenario)
+        result = simulate(CController.from_code(code), plant, scenario) if controller == "c" else reference
+    dev = deviation(result, reference) if controller == "c" else None
     return SimRun(result=result, reference=reference, metrics=compute_metrics(result, cfg.plant, dev),
-                  gamma=float(design.synthesis.gamma))
+                  gamma=float(design.synthesis.gamma), shaped=shaped_metrics(result) if shaped else None)
 
 
 def plot_result(result: Any, path: str | Path, reference: Any = None) -> None:

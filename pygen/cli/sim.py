@@ -19,6 +19,7 @@ from host_sim.plant_fast import PLANT_KINDS
 from host_sim.scenarios import SCENARIOS, get_scenario
 from pygen.analysis.closed_loop import CONTROLLERS, plot_result, simulate_design, with_dt
 from pygen.cli.arguments import add_config, add_json, choice, seconds, seed
+from pygen.analysis.shaped import format_shaped
 from pygen.codegen.realise import REALISATIONS
 from pygen.core.config import ARITHMETICS, VEHICLE_MODELS, load_config
 from pygen.core.errors import ConfigError
@@ -44,6 +45,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_json(p)
     p.add_argument("--plot", metavar="FILE.png", default=None, help="draw velocity and load-angle traces")
     p.add_argument("--force", action="store_true", help="let --plot replace a file pygen did not draw")
+    p.add_argument("--shaped", action="store_true",
+                   help="fly NAME_track: the reference shaper of [reference] (designed even when not enabled)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -64,7 +67,8 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_config(args.config)
     if args.dt is not None:
         cfg = with_dt(cfg, seconds("--dt", args.dt))
-    flight = simulate_design(cfg, scenario, kind, plant_kind, realisation, arithmetic, vehicle_model)
+    flight = simulate_design(cfg, scenario, kind, plant_kind, realisation, arithmetic, vehicle_model,
+                             shaped=args.shaped)
     if plot_path is not None:
         plot_result(flight.result, plot_path, flight.reference if kind == "c" else None)
     if args.json:
@@ -76,6 +80,8 @@ def run(args: argparse.Namespace) -> int:
         sys.stdout.write("\n")
     else:
         print(format_metrics(flight.metrics))
+        if flight.shaped is not None:
+            print(format_shaped(flight.shaped))
         if args.plot is not None:
             print(f"  plot         {args.plot}")
     return 0

@@ -15,6 +15,7 @@ from pygen.codegen.program import StepProgram
 from pygen.codegen.realise import Realisation
 from pygen.codegen.safety import FLOAT32_MAX, MARGINAL_TOLERANCE, Safety
 from pygen.codegen.spec import ControllerSpec
+from pygen.codegen.track import track_context
 from pygen.codegen.statuses import STATUSES
 
 __all__ = ["TEMPLATE_H", "TEMPLATE_C", "TEMPLATE_CDEF", "template_context"]
@@ -151,6 +152,7 @@ def template_context(spec: ControllerSpec, r: Realisation, prog: StepProgram) ->
         "ne": ne,
         "nu": nu,
         "trim": float_literals(r.trim),
+        "track": track_context(spec.shaper),  # None: no NAME_track (pygen.codegen.track)
         **_safety_context(safety),
         "antiwindup": bool(lines.antiwindup),
         "projecting": bool(prog.safety.antiwindup),

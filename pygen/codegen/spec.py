@@ -7,6 +7,7 @@ must be a finite, normal float32 value or zero.
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,6 +22,7 @@ from pygen.core.errors import BuildError, ConfigError, shown
 from pygen.core.limits import force_limits
 from pygen.core.names import name_problem
 from pygen.design.pipeline import Design
+from pygen.design.shaper import Shaper
 
 __all__ = [
     "STYLES",
@@ -85,6 +87,7 @@ class ControllerSpec:
     arithmetic: str = "float32"  # or "q31": the fixed-point step of pygen.codegen.q31
     limits_source: str = "user"  # where u_min/u_max come from: "user" or "vehicle"
     allow_unstable: bool = False  # emit an unstable or marginal A (state bound and reset keep it finite)
+    shaper: Shaper | None = None  # also emit NAME_track (templates/track*.j2) with this reference shaper
 
 
 def _validate_name(name: str) -> None:
@@ -342,7 +345,8 @@ def spec_from_design(design: Design, name: str = "hinf", **kwargs: Any) -> Contr
     cfg = design.config
     provenance = {"gamma": design.synthesis.gamma, "config_hash": config_hash(cfg), "source": "design"}
     _vehicle_limits(cfg, kwargs)
-    return spec_from_matrices(
+    spec = spec_from_matrices(
         name, K.A, K.B, K.C, K.D, design.discrete.dt, design.plant.trim_force,
         method=design.discrete.method, provenance=provenance, limits=cfg.limits, **kwargs,
     )
+    return dataclasses.replace(spec, shaper=design.shaper)  # None unless [reference] enabled

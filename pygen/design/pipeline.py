@@ -21,6 +21,7 @@ from pygen.core.config import SynthesisSpec
 from pygen.core.errors import DesignError
 from pygen.design.inner_loop import point_mass_input, with_inner_loop
 from pygen.design.margins import BandwidthSearch, LoopMargins, loop_margins, sampled_radius, smallest_bandwidth
+from pygen.design.shaper import Shaper, shaper_for
 from pygen.design.reduction import ReductionResult, hankel_singular_values, is_stable, loop_poles, reduce_controller
 from pygen.design.structure import Block, assemble_controller, plant_blocks, sub_plant
 from pygen.design.synthesis import (
@@ -95,6 +96,7 @@ class Design:
     synthesis_plant: LinearPlant  # the plant the problem was solved for (= plant unless synthesis.inner_loop)
     margins: tuple[LoopMargins, ...]  # sampled loop: ideal plant, then through the [vehicle] inner loop
     bandwidth: BandwidthSearch  # smallest attitude bandwidth keeping synthesis.margin_phase_deg
+    shaper: Shaper | None = None  # the [reference] shaper (feed-forward + prefilter) when reference.enabled
 
 
 def loop_metrics(plant: LinearPlant, K: SS, w: np.ndarray = _W_LOOP) -> LoopMetrics:
@@ -308,6 +310,10 @@ def run_design(cfg: DesignConfig) -> Design:
         disc = discretise(red.controller, sampled_check, cfg.discretisation)
     with numerical_stage("margins", describe("vehicle", cfg.vehicle)):
         margins, search = _margins(cfg, plant, disc)
+    shaper = None
+    if cfg.reference.enabled:
+        with numerical_stage("reference shaper", describe("reference", cfg.reference)):
+            shaper = shaper_for(cfg, disc.sys, disc.dt)
     return Design(
         config=cfg,
         plant=plant,
@@ -324,6 +330,7 @@ def run_design(cfg: DesignConfig) -> Design:
         synthesis_plant=synth_plant,
         margins=margins,
         bandwidth=search,
+        shaper=shaper,
     )
 
 
