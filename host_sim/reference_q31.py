@@ -120,6 +120,10 @@ class Q31Reference:
             self._fail("state view beyond 2^31 - 1")
         return v
 
+    def _low_words(self) -> np.ndarray:
+        """``(((uint32_t)X + 2^30) << 1) >> 16`` of every state: the view's dropped bits, 0..2^16 - 1."""
+        return ((self.x + _I64(2 ** (VIEW_SHIFT - 1))) & _I64(2**31 - 1)) >> _I64(15)
+
     # -- steps -----------------------------------------------------------------
     def _reject(self, rows: np.ndarray, u: np.ndarray, status: np.ndarray) -> None:
         bc = self.bad_count
@@ -137,7 +141,7 @@ class Q31Reference:
             self._fail("input beyond max_error_q passed the guard")
         self.bad_count[ok] = 0
         v = self._views()
-        vars_ = {"v": v, "e": eq}
+        vars_ = {"v": v, "w": self._low_words(), "e": eq}
         uq = np.empty((self.batch, self.nu), dtype=_I64)
         sat = np.zeros(self.batch, dtype=bool)
         for s in p.outputs:

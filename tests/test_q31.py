@@ -32,22 +32,17 @@ from pygen.cli.bench import closed_loop_accuracy, dc_gain_error_q31, measure_cod
 from pygen.core.config import config_from_dict
 from pygen.design.pipeline import run_design
 from pygen.core.errors import BuildError, ConfigError
-from pygen.codegen.q31 import ACC_LIMIT, INT32_MAX, STATE_LIMIT, VIEW_LIMIT, VIEW_SHIFT, reach_bounds
+from pygen.codegen.q31 import ACC_LIMIT, INT32_MAX, LOW_MAX, STATE_LIMIT, VIEW_LIMIT, VIEW_SHIFT, reach_bounds
 
 NAME = "hinf"
 ROOT = Path(__file__).resolve().parents[1]
 
 
-# The q31 path was validated on the paper formulation's controller; on the default
-# (disturbance) controller its closed-loop deviation is 2.2e-5 m/s against float32's 2.9e-7,
-# so issue 15 stays open there (docs/q31.md). These tests pin the design they hold for.
-Q31_VALIDATED = {"synthesis": {"formulation": "paper"}}
-
-
-def _design(dt):
+def _design(dt, **sections):
+    """The default design (disturbance formulation: integral action) at ``dt``."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return run_design(config_from_dict({**Q31_VALIDATED, "discretisation": {"dt": dt}}))
+        return run_design(config_from_dict({**sections, "discretisation": {"dt": dt}}))
 
 
 def _q31(design):
@@ -133,7 +128,7 @@ def test_every_sum_and_view_fits_by_construction(pair):
         for t in s.terms:
             assert 0 < abs(t.mantissa) <= INT32_MAX
         # recompute the accumulator bound from the variables' own bounds
-        var_bound = {"v": p.view_bound, "e": [p.max_error_q] * 3, "d": p.d_bound_q,
+        var_bound = {"v": p.view_bound, "w": [LOW_MAX] * 7, "e": [p.max_error_q] * 3, "d": p.d_bound_q,
                      "u": [max(max(map(abs, p.u_min_q)), max(map(abs, p.u_max_q)))] * 3}
         bound = sum(abs(t.mantissa) * var_bound[t.var][t.index] for t in s.terms) + abs(s.constant)
         assert bound == s.bound <= ACC_LIMIT
@@ -572,9 +567,7 @@ def test_q31_identifiers_are_in_the_name_lists():
 def test_sim_arithmetic_q31_prints_its_deviation(capsys, tmp_path):
     from pygen.cli.main import main
 
-    cfg = tmp_path / "paper.toml"
-    cfg.write_text('[synthesis]\nformulation = "paper"\n')  # the design q31 is validated on
-    assert main(["sim", "--arithmetic", "q31", "--json", "--config", str(cfg)]) == 0
+    assert main(["sim", "--arithmetic", "q31", "--json"]) == 0
     import json
 
     out = json.loads(capsys.readouterr().out)

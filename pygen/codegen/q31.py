@@ -63,6 +63,8 @@ from pygen.codegen.safety import Safety
 
 __all__ = [
     "ACC_LIMIT",
+    "LOW_MAX",
+    "LOW_SHIFT",
     "VIEW_LIMIT",
     "INT32_MAX",
     "QTerm",
@@ -71,6 +73,7 @@ __all__ = [
     "q31_program",
     "block_structure",
     "reach_bounds",
+    "saturation_bounds",
     "quantised_realisation",
 ]
 
@@ -81,13 +84,15 @@ VIEW_LIMIT = 2**31 - 1  # every 32-bit state view stays at or below this
 STATE_LIMIT = VIEW_LIMIT * 2**VIEW_SHIFT - 2**(VIEW_SHIFT - 1) - 1  # |X_i| <= this keeps the view in int32
 STATE_HEADROOM = 1.0 + 2.0**-8  # x_bound = this x the exact-arithmetic reach (covers quantisation and rounding)
 _TAIL_TERMS = 20000
+LOW_SHIFT = 16  # low-word term: w = floor(rho / 2^15) + 2^15, coefficient round(m / 2^16)
+LOW_MAX = 2**16 - 1  # 0 <= w <= LOW_MAX
 
 
 @dataclass(frozen=True)
 class QTerm:
     """One product ``mantissa * var[index]`` of a sum."""
 
-    var: str  # "v" state view, "e" input, "u" set_output target, "d" set_output residual
+    var: str  # "v" state view, "w" its low-word term, "e" input, "u" set_output target, "d" set_output residual
     index: int
     mantissa: int
     value: float  # the float64 coefficient it stands for
@@ -190,14 +195,36 @@ def _round_shift(value: int, shift: int) -> int:
     return value << -shift
 
 
+def refine_terms(mants, live, refine) -> tuple[tuple[QTerm, ...], int]:
+    """Low-word terms for the state views of ``refine`` in one sum, and the constant they need.
+
+    A view ``v = (X + 2^30) >> 31`` drops ``rho = X - v 2^31`` (``-2^30 <= rho < 2^30``), which
+    multiplied by the view's mantissa ``m`` is ``m rho / 2^31``. The C forms
+    ``w = (((uint32_t)X + 2^30) << 1) >> 16 = floor(rho / 2^15) + 2^15`` (0..LOW_MAX, from the
+    low word alone) and adds ``a w`` with ``a = round(m / 2^16)``; the constant takes
+    ``-2^15 a``. What is left of ``m rho / 2^31`` is at most ``|a| + 2^14`` accumulator units,
+    against ``|m| / 2`` for the view alone: 15 more bits of the state reach the sum.
+    """
+    low = []
+    offset = 0
+    for m, (var, i, _v, _f, _b) in zip(mants, live):
+        if var == "v" and i in refine:
+            a = _mantissa(float(m), -LOW_SHIFT)
+            if a:
+                low.append(QTerm("w", i, a, 0.0))
+                offset -= a << (LOW_SHIFT - 1)
+    return tuple(low), offset
+
+
 def _make_sum(target: str, index: int, coefs, constant: float, dest_frac: int, name: str,
-              min_scale: int | None = None, exact_within: int = 0) -> QSum:
+              min_scale: int | None = None, exact_within: int = 0, refine: tuple[int, ...] = ()) -> QSum:
     """Choose the accumulator scale of one sum (see the module docstring).
 
     ``coefs`` is a list of (var, index, value, var_frac, var_bound) with var_bound
     the largest |var| in its integer format. With ``exact_within`` > 0 the
     destination's own scale is used (no shift, no rounding) when that costs at
-    most ``exact_within`` bits of coefficient precision.
+    most ``exact_within`` bits of coefficient precision. Each state of ``refine`` also gets
+    its low-word term (:func:`refine_terms`).
     """
     live = [c for c in coefs if c[2] != 0.0]
     if live:
@@ -211,7 +238,10 @@ def _make_sum(target: str, index: int, coefs, constant: float, dest_frac: int, n
         if any(abs(m) > INT32_MAX for m in mants):
             continue
         const_q = _mantissa(constant, scale) if constant else 0
+        low, offset = refine_terms(mants, live, refine)
+        const_q += offset
         bound = sum(abs(m) * b for m, (_v, _i, _c, _f, b) in zip(mants, live)) + abs(const_q)
+        bound += sum(abs(t.mantissa) * LOW_MAX for t in low)
         if bound > ACC_LIMIT:
             continue
         if min_scale is not None and scale < min_scale:
@@ -219,7 +249,7 @@ def _make_sum(target: str, index: int, coefs, constant: float, dest_frac: int, n
         shift = scale - dest_frac
         if shift < 0 and (bound << -shift) > ACC_LIMIT:
             continue
-        terms = tuple(QTerm(var, i, m, float(v)) for m, (var, i, v, _f, _b) in zip(mants, live))
+        terms = tuple(QTerm(var, i, m, float(v)) for m, (var, i, v, _f, _b) in zip(mants, live)) + low
         return QSum(target, index, scale, terms, const_q, bound, shift)
     raise BuildError(f"q31 arithmetic: no accumulator scale fits {name} in 64 bits")
 
@@ -229,10 +259,14 @@ def quantised_realisation(prog: Q31Program, nx: int, ne: int, nu: int) -> dict[s
     F, B, C, D = np.zeros((nx, nx)), np.zeros((nx, ne)), np.zeros((nu, nx)), np.zeros((nu, ne))
     for s in prog.states:
         for t in s.terms:
+            if t.var == "w":
+                continue  # a refinement of the view term's own coefficient
             f = prog.view_frac[t.index] if t.var == "v" else prog.e_frac
             (F if t.var == "v" else B)[s.index, t.index] = math.ldexp(t.mantissa, -(s.scale - f))
     for s in prog.outputs:
         for t in s.terms:
+            if t.var == "w":
+                continue
             f = prog.view_frac[t.index] if t.var == "v" else prog.e_frac
             (C if t.var == "v" else D)[s.index, t.index] = math.ldexp(t.mantissa, -(s.scale - f))
     return {"F": F, "B": B, "C": C, "D": D}
@@ -273,6 +307,42 @@ def reach_bounds(F: np.ndarray, B: np.ndarray, blocks, freeze, e_bound: float, w
     return reach
 
 
+def saturation_bounds(reach: np.ndarray, F: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
+                      trim: np.ndarray, u_lo: np.ndarray, u_hi: np.ndarray, blocks, freeze,
+                      e_bound: float, w: np.ndarray, view_q: np.ndarray, out_round: float) -> np.ndarray:
+    """Tighter ranges for the frozen (integrator-like) 1x1 states, from the anti-windup.
+
+    A frozen state ``i`` advances only in a step where no output saturates, so in that step
+    every output ``k`` has ``u_lo_k <= C_k v + D_k e + trim_k <= u_hi_k`` (up to the output
+    rounding ``out_round``). With every other state inside its bound this gives
+    ``|x^_i| <= V_i = (max|u_k - trim_k| + sum_{j != i} |C_kj| (R_j + q_j/2) + |D_k| E) / |C_ki|``
+    for its view ``x^_i``, and after the step ``|x_i+| <= |1 + f_i| V_i + q_i/2 + |b_i| E + w_i``.
+    A frozen step leaves ``x_i`` as it was. So ``min(R_i, that)`` is again an invariant bound
+    (every bound it uses is one), iterated to a fixed point. ``reach`` holds the leak bounds
+    of :func:`reach_bounds`; ``view_q`` is each view's quantum (0 for exact arithmetic).
+    """
+    reach = np.array(reach, dtype=float)
+    single = [blk[0] for blk in blocks if len(blk) == 1 and blk[0] in freeze]
+    span = np.maximum(np.abs(u_hi + out_round - trim), np.abs(u_lo - out_round - trim))
+    for _sweep in range(50):
+        changed = False
+        for i in single:
+            best = reach[i]
+            for k in range(C.shape[0]):
+                if C[k, i] == 0.0:
+                    continue
+                rest = sum(abs(C[k, j]) * (reach[j] + 0.5 * view_q[j]) for j in range(len(reach)) if j != i)
+                V = (span[k] + rest + np.abs(D[k]).sum() * e_bound) / abs(C[k, i])
+                bound = abs(1.0 + F[i, i]) * V + 0.5 * view_q[i] + np.abs(B[i]).sum() * e_bound + w[i]
+                best = min(best, bound)
+            if best < reach[i] * (1.0 - 1e-12):
+                reach[i] = best
+                changed = True
+        if not changed:
+            break
+    return reach
+
+
 def q31_program(r: Realisation, safety: Safety) -> Q31Program:
     """Formats, mantissas and the overflow argument for the integer step of ``r``."""
     if r.kind != "modal":
@@ -307,7 +377,11 @@ def q31_program(r: Realisation, safety: Safety) -> Q31Program:
     set_reach = np.abs(safety.P) @ dmax
     # first pass: exact coefficients, no rounding, to size the formats
     reach0 = reach_bounds(r.F, r.B, blocks, freeze, E, np.zeros(n))
-    x_bound = STATE_HEADROOM * np.maximum(reach0, set_reach)
+    reach0 = saturation_bounds(reach0, r.F, r.B, r.C, r.D, r.trim, safety.u_min, safety.u_max, blocks, freeze,
+                               E, np.zeros(n), np.zeros(n), 0.0)
+    # set_output's residual sums are bounded by |u0| + |trim| + |D| E (below): size the states for that
+    d_range = u_abs + np.abs(r.trim) + np.abs(r.D).sum(axis=1) * E
+    x_bound = STATE_HEADROOM * np.maximum(reach0, np.abs(safety.P) @ d_range)
     x_bound = np.where(x_bound > 0, x_bound, 1.0)
     # the step checks the high word of a state: |x| is kept inside [-(B+1) 2^32, (B+1) 2^32 - 1]
     view_frac = tuple(_frac_for(float(b), (VIEW_LIMIT - 3) * (1.0 - 2.0**-6)) for b in x_bound)
@@ -330,14 +404,14 @@ def q31_program(r: Realisation, safety: Safety) -> Q31Program:
     for i in range(nu):
         coefs = [("v", j, float(r.C[i, j]), *var("v", j)) for j in range(n)]
         coefs += [("e", k, float(r.D[i, k]), *var("e", k)) for k in range(ne)]
-        outputs.append(_make_sum("u", i, coefs, float(r.trim[i]), u_frac, f"output {i}", min_scale=u_frac))
+        outputs.append(_make_sum("u", i, coefs, float(r.trim[i]), u_frac, f"output {i}", min_scale=u_frac,
+                                 refine=freeze))
     states = []
     for i in range(n):
         coefs = [("v", j, float(r.F[i, j]), *var("v", j)) for j in range(n)]
         coefs += [("e", k, float(r.B[i, k]), *var("e", k)) for k in range(ne)]
         states.append(_make_sum("x", i, coefs, 0.0, VIEW_SHIFT + view_frac[i], f"state {i}", exact_within=4))
-    # the residual's accumulator bound is |u0| + |trim| + |D| E (looser than dmax); size d from it
-    d_range = u_abs + np.abs(r.trim) + np.abs(r.D).sum(axis=1) * E
+    # the residual's accumulator bound is d_range (looser than dmax); size d from it
     d_frac = tuple(_frac_for(float(b), 2.0**30) for b in d_range)
     feed = []
     d_bound_q = []
@@ -370,6 +444,13 @@ def q31_program(r: Realisation, safety: Safety) -> Q31Program:
             w[s.index] += math.ldexp(0.5, -(VIEW_SHIFT + view_frac[s.index]))
     e_max = math.ldexp(max_error_q, -e_frac)
     reach = reach_bounds(nxq["F"], nxq["B"], blocks, freeze, e_max, w)
+    # the constant without the low-word offset; a refined view is within one quantum of its state
+    trim_q = np.array([math.ldexp(s.constant + sum(t.mantissa << (LOW_SHIFT - 1) for t in s.terms if t.var == "w"),
+                                  -s.scale) for s in outputs])
+    u_lo = np.array([math.ldexp(v, -u_frac) for v in u_min_q])
+    u_hi = np.array([math.ldexp(v, -u_frac) for v in u_max_q])
+    reach = saturation_bounds(reach, nxq["F"], nxq["B"], nxq["C"], nxq["D"], trim_q, u_lo, u_hi, blocks, freeze,
+                              e_max, w, 4.0 * half_view, math.ldexp(0.5, -u_frac))
     x_bound_real = np.array([math.ldexp(xb, -(VIEW_SHIFT + g)) for xb, g in zip(x_bound_q, view_frac)])
     if np.any(reach > x_bound_real):
         bad = int(np.argmax(reach / x_bound_real))

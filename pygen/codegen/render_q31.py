@@ -32,7 +32,10 @@ def sum_expression(s: QSum) -> str:
     for t in s.terms:
         # the variable first: GCC then makes it the ARM7 multiplier operand Rs, whose
         # magnitude sets the early termination (small signals multiply faster)
-        prod = f"(int64_t){_C_VARS[t.var]}[{t.index}] * {abs(t.mantissa)}"
+        if t.var == "w":  # the low-word term of a view (pygen.codegen.q31.refine_terms)
+            prod = f"(int64_t)(int32_t)((((uint32_t)x[{t.index}] + 0x40000000u) << 1) >> 16) * {abs(t.mantissa)}"
+        else:
+            prod = f"(int64_t){_C_VARS[t.var]}[{t.index}] * {abs(t.mantissa)}"
         if not parts:
             parts.append(("-" if t.mantissa < 0 else "") + prod)
         else:
