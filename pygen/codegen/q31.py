@@ -12,6 +12,12 @@ The integer step (``templates/controller_q31.c.j2``, twin
   near-integrator mode (pole 1 - 2.4e-7 at 1 ms) still integrates an input
   of one ``e`` quantum exactly.
 
+The wide states (the frozen ones: their range is set by the force span over a
+small output gain) also enter the outputs through their low word
+(:func:`refine_terms`): 15 more bits of the state than the 32-bit view, so
+that an integrator holding a large steady value does not put the view's
+quantum (1e-6 N) into the force.
+
 Every sum (an output, a state increment, the two sums of the bumpless
 ``set_output``) is ``acc = sum m_j var_j + constant`` in int64 with one
 accumulator scale ``2^-S``: each coefficient ``c_j`` becomes the int32
@@ -29,10 +35,13 @@ with the anti-windup's conditional integration (a frozen state keeps its
 value), is bounded by
 
 * 1x1 block ``x+ = a x + b.e + w``: ``|x| <= (sum|b| E + w) / (1 - |a|)``, an
-  invariant interval whether or not the step freezes it. This is how the
-  near-integrator (W_S) modes are bounded: by their own leak ``1 - a``, not
-  by the saturation (their output gain is so small that saturation bounds
-  them far more loosely);
+  invariant interval whether or not the step freezes it (the leak bound);
+* a frozen (integrator-like) 1x1 state also by the anti-windup
+  (:func:`saturation_bounds`): it advances only in a step where no output
+  saturates, so then ``|C_ki x_i| <= max|u_k - trim_k| + sum_{j != i} |C_kj| R_j
+  + |D_k| E`` for every output ``k``, and one step past that is again an
+  invariant. For the integral-action (disturbance) design this is 270x
+  tighter than the leak bound (8 more bits for the view);
 * 2x2 block (never frozen: anti-windup freezes only integrator-like modes):
   the l1 norm of its impulse response, ``sum_n |(A^n [B I])_i| [E; w]``,
   summed to ``N`` terms with the rigorous tail

@@ -73,8 +73,13 @@ def core_order(prog: Q31Program) -> list[dict[str, Any]]:
                 items.append({"kind": "view", "index": j})
 
     def block(kind: str, s: QSum) -> dict[str, Any]:
-        return {"kind": kind, "index": s.index, "scale": s.scale, "expr": sum_expression(s),
-                "shifted": shifted_expression(s), "bound_hi": bound_hi[s.index]}
+        item = {"kind": kind, "index": s.index, "scale": s.scale, "expr": sum_expression(s),
+                "shifted": shifted_expression(s), "bound_hi": bound_hi[s.index], "shift": s.shift}
+        if kind == "output":  # outputs shift right (their scale is at least u_frac)
+            item["rounding"] = f" + {_int64(1 << (s.shift - 1))}" if s.shift > 0 else ""
+            item["above"] = _int64((prog.u_max_q[s.index] + 1) << s.shift)
+            item["below"] = _int64(prog.u_min_q[s.index] << s.shift)
+        return item
 
     free = [s for s in prog.states if s.index not in prog.freeze]
     done: set[int] = set()
