@@ -527,9 +527,9 @@ def test_lpc2148_integer_entry_at_most_0_2_of_float32(cycles):
 
 
 @pytest.mark.slow
-def test_lpc2148_integer_entry_at_most_0_25_of_float32(cycles):
-    """What it achieves today (guards against regressions while the 0.2x target is open)."""
-    assert _x_default(cycles, "step_q31", "lpc2148") <= 0.25
+def test_lpc2148_integer_entry_at_most_0_235_of_float32(cycles):
+    """What it achieves today, 0.223-0.227x (guards against regressions while 0.2x is open)."""
+    assert _x_default(cycles, "step_q31", "lpc2148") <= 0.235
 
 
 @pytest.mark.slow
