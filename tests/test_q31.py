@@ -153,7 +153,9 @@ def test_manifest_records_formats_and_their_bounds(pair):
     assert m["u"]["frac_bits"] == code.q31.u_frac and m["u"]["from"] == "force limits"
     assert len(m["states"]) == 7
     for s in m["states"]:
-        assert s["reach"] <= s["x_bound"] and "block" in s["from"]
+        assert s["reach"] <= s["x_bound"]
+        assert ("anti-windup" in s["from"]) == (s["index"] in code.q31.freeze) or "block" in s["from"]
+    assert all("anti-windup" in m["states"][i]["from"] for i in code.q31.freeze)
     assert all(o["bound_bits"] <= 63 for o in m["outputs"] + m["state_updates"])
     assert code.manifest["arithmetic"] == "q31"
 

@@ -452,13 +452,13 @@ def q31_program(r: Realisation, safety: Safety) -> Q31Program:
         if s.shift > 0:
             w[s.index] += math.ldexp(0.5, -(VIEW_SHIFT + view_frac[s.index]))
     e_max = math.ldexp(max_error_q, -e_frac)
-    reach = reach_bounds(nxq["F"], nxq["B"], blocks, freeze, e_max, w)
+    leak = reach_bounds(nxq["F"], nxq["B"], blocks, freeze, e_max, w)
     # the constant without the low-word offset; a refined view is within one quantum of its state
     trim_q = np.array([math.ldexp(s.constant + sum(t.mantissa << (LOW_SHIFT - 1) for t in s.terms if t.var == "w"),
                                   -s.scale) for s in outputs])
     u_lo = np.array([math.ldexp(v, -u_frac) for v in u_min_q])
     u_hi = np.array([math.ldexp(v, -u_frac) for v in u_max_q])
-    reach = saturation_bounds(reach, nxq["F"], nxq["B"], nxq["C"], nxq["D"], trim_q, u_lo, u_hi, blocks, freeze,
+    reach = saturation_bounds(leak, nxq["F"], nxq["B"], nxq["C"], nxq["D"], trim_q, u_lo, u_hi, blocks, freeze,
                               e_max, w, 4.0 * half_view, math.ldexp(0.5, -u_frac))
     x_bound_real = np.array([math.ldexp(xb, -(VIEW_SHIFT + g)) for xb, g in zip(x_bound_q, view_frac)])
     if np.any(reach > x_bound_real):
@@ -470,6 +470,11 @@ def q31_program(r: Realisation, safety: Safety) -> Q31Program:
         "state_headroom": STATE_HEADROOM,
         "input_bound": E,
         "rounding_per_step": [float(v) for v in w],
+        "leak_reach": [float(v) for v in leak],
+        "reach_from": ["anti-windup: advances only while no output saturates" if r < lk else
+                       ("1x1 block: (sum|b| E + w) / (1 - |a|)" if len(next(b for b in blocks if i in b)) == 1
+                        else "2x2 block: l1 norm of the impulse response")
+                       for i, (r, lk) in enumerate(zip(reach, leak))],
         "argument": "states stay within x_bound (checked before storing); every sum's bound is "
                     "sum |mantissa| * max|var| + |constant| <= 2^62 with |view| <= 2^31 - 1 and |e_q| <= max_error_q",
     }

@@ -167,10 +167,10 @@ def q31_manifest(prog: Q31Program) -> dict[str, Any]:
         "states": [
             {"index": i, "frac_bits": f, "view_frac_bits": g, "x_bound": b, "x_bound_q": bq, "reset_above_high_word": bh,
              "reach": rch, "set_output_reach": sr,
-             "from": "1x1 block: (sum|b| E + w) / (1 - |a|)" if len(blk) == 1 else "2x2 block: l1 norm of the impulse response"}
-            for i, (f, g, b, bq, bh, rch, sr, blk) in enumerate(zip(
+             "from": src}
+            for i, (f, g, b, bq, bh, rch, sr, src) in enumerate(zip(
                 prog.state_frac, prog.view_frac, prog.x_bound, prog.x_bound_q, prog.bound_hi, prog.reach, prog.set_reach,
-                [next(b for b in prog.blocks if i in b) for i in range(len(prog.reach))]))
+                prog.proof["reach_from"]))
         ],
         "freeze": list(prog.freeze),
         "outputs": [_sum_record(s) for s in prog.outputs],
