@@ -31,7 +31,10 @@ def sum_expression(s: QSum) -> str:
     for t in s.terms:
         # the variable first: GCC then makes it the ARM7 multiplier operand Rs, whose
         # magnitude sets the early termination (small signals multiply faster)
-        prod = f"(int64_t){_C_VARS[t.var]}[{t.index}] * {abs(t.mantissa)}"
+        if t.var == "w":  # the low-word term of a view (pygen.codegen.q31.refine_terms)
+            prod = f"(int64_t)(int32_t)((((uint32_t)x[{t.index}] + 0x40000000u) << 1) >> 16) * {abs(t.mantissa)}"
+        else:
+            prod = f"(int64_t){_C_VARS[t.var]}[{t.index}] * {abs(t.mantissa)}"
         if not parts:
             parts.append(("-" if t.mantissa < 0 else "") + prod)
         else:
@@ -69,8 +72,13 @@ def core_order(prog: Q31Program) -> list[dict[str, Any]]:
                 items.append({"kind": "view", "index": j})
 
     def block(kind: str, s: QSum) -> dict[str, Any]:
-        return {"kind": kind, "index": s.index, "scale": s.scale, "expr": sum_expression(s),
-                "shifted": shifted_expression(s), "bound_hi": bound_hi[s.index]}
+        item = {"kind": kind, "index": s.index, "scale": s.scale, "expr": sum_expression(s),
+                "shifted": shifted_expression(s), "bound_hi": bound_hi[s.index], "shift": s.shift}
+        if kind == "output":  # outputs shift right (their scale is at least u_frac)
+            item["rounding"] = f" + {_int64(1 << (s.shift - 1))}" if s.shift > 0 else ""
+            item["above"] = _int64((prog.u_max_q[s.index] + 1) << s.shift)
+            item["below"] = _int64(prog.u_min_q[s.index] << s.shift)
+        return item
 
     free = [s for s in prog.states if s.index not in prog.freeze]
     done: set[int] = set()
@@ -158,10 +166,10 @@ def q31_manifest(prog: Q31Program) -> dict[str, Any]:
         "states": [
             {"index": i, "frac_bits": f, "view_frac_bits": g, "x_bound": b, "x_bound_q": bq, "reset_above_high_word": bh,
              "reach": rch, "set_output_reach": sr,
-             "from": "1x1 block: (sum|b| E + w) / (1 - |a|)" if len(blk) == 1 else "2x2 block: l1 norm of the impulse response"}
-            for i, (f, g, b, bq, bh, rch, sr, blk) in enumerate(zip(
+             "from": src}
+            for i, (f, g, b, bq, bh, rch, sr, src) in enumerate(zip(
                 prog.state_frac, prog.view_frac, prog.x_bound, prog.x_bound_q, prog.bound_hi, prog.reach, prog.set_reach,
-                [next(b for b in prog.blocks if i in b) for i in range(len(prog.reach))]))
+                prog.proof["reach_from"]))
         ],
         "freeze": list(prog.freeze),
         "outputs": [_sum_record(s) for s in prog.outputs],
