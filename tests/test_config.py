@@ -1,4 +1,5 @@
 """Configuration parsing and validation: defaults, presets, and one-line errors."""
+import dataclasses
 import subprocess
 import sys
 from pathlib import Path
@@ -9,11 +10,14 @@ from pygen.core.config import DesignConfig, config_from_dict, config_hash, load_
 from pygen.core.errors import ConfigError
 
 
-def test_default_is_the_paper():
+def test_default_is_the_paper_but_for_the_horizontal_sensitivity_bandwidth():
     cfg = load_config()
     assert cfg == DesignConfig()
     assert (cfg.plant.m_c, cfg.plant.m_L, cfg.plant.L, cfg.plant.g) == (2.5, 0.2, 2.0, 9.8)
-    assert cfg.weights.w_bs == (0.024, 0.024, 0.162)
+    assert cfg.weights.preset == "mission" and cfg.weights.w_bs == (0.05, 0.05, 0.162)
+    paper = config_from_dict({"weights": {"preset": "paper"}}).weights
+    assert paper.w_bs == (0.024, 0.024, 0.162)  # the paper's eq. 14
+    assert dataclasses.replace(paper, preset="mission", w_bs=cfg.weights.w_bs) == cfg.weights
     assert cfg.weights.w_bt == (4590.0, 4590.0, 5100.0)
     assert (cfg.weights.order_s, cfg.weights.order_t) == (1, 1)
     assert cfg.reduction.order == 7

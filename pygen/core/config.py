@@ -1,7 +1,9 @@
 """Design configuration: TOML file -> frozen, validated dataclasses.
 
-Every value has a default that reproduces the paper's design, so an empty file
-(or no file) is the paper. Unknown keys, wrong types and out-of-range values
+Every value has a default: the paper's plant and limits, the paper's weights but
+for the horizontal W_S bandwidth (preset ``mission``), and the ``disturbance``
+formulation, so an empty file is a design that rejects wind; ``weights.preset =
+"paper"`` with ``synthesis.formulation = "paper"`` is the paper's design. Unknown keys, wrong types and out-of-range values
 raise :class:`ConfigError` naming the key, e.g. ``plant.m_L: must be > 0``.
 
 Over the ~500-line guideline with its numpydoc docstrings: the sections, their
@@ -91,10 +93,17 @@ class WeightSpec:
     ``W_C = (s + w_bc/M_c) / (eps_c s + w_bc)`` and
     ``W_T = ((s + w_bt/M_t^(1/n)) / (eps_t^(1/n) s + w_bt))^n`` with ``n = order_t``.
     ``n = 1`` is the paper's eqs. 14-16; ``n = 2`` the authors' public code.
+
+    The defaults are the ``mission`` preset: the paper's weights except the
+    horizontal W_S bandwidth ``w_bs[0:2]``, 0.05 rad/s instead of the paper's
+    0.024. With the ``disturbance`` formulation that is what rejects the
+    Monte Carlo's wind (the fraction of runs tracking to 0.1 m/s goes from
+    about 80 % to 99 %) and it lowers the unshaped overshoot a little; the
+    paper's own weights stay the ``paper`` preset (``pygen report`` flies both).
     """
 
-    preset: str = "paper"
-    w_bs: Triple = (0.024, 0.024, 0.162)
+    preset: str = "mission"
+    w_bs: Triple = (0.05, 0.05, 0.162)
     M_s: float = 460.0
     eps_s: float = 1e-2
     order_s: int = 1
@@ -108,7 +117,8 @@ class WeightSpec:
 
 
 WEIGHT_PRESETS: dict[str, dict[str, Any]] = {
-    "paper": {},
+    "mission": {},
+    "paper": {"w_bs": (0.024, 0.024, 0.162)},
     "authors-code": {
         "w_bs": (0.021, 0.0264, 0.162),
         "order_s": 2,
@@ -563,7 +573,7 @@ def config_from_dict(raw: dict[str, Any]) -> DesignConfig:
             raise ConfigError(f"{one_line(str(key), 40)}: unknown section; known sections: {', '.join(_SECTIONS)}")
     default = DesignConfig()
     weights_raw = raw.get("weights", {})
-    preset = weights_raw.get("preset", "paper") if isinstance(weights_raw, dict) else "paper"
+    preset = weights_raw.get("preset", "mission") if isinstance(weights_raw, dict) else "mission"
     if not isinstance(preset, str):
         raise ConfigError(f"weights.preset: expected a string, got {shown(preset)}")
     _choice("weights.preset", preset, tuple(WEIGHT_PRESETS))

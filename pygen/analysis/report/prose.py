@@ -106,8 +106,8 @@ def comparison_prose(doc: Doc, study: Study, runs: Runs, table: list[dict[str, A
         "not say from when its settling times count; read as absolute times its vz value (17.7 s) is 2.7 s "
         "after the 15 s edge, consistent with its 'V_z in 2.6 seconds', so they are printed as given. "
         f"pygen rows use the design's formulation ('{cfg.synthesis.formulation}')"
-        + ("; rows marked formulation 'paper' fly the paper's own S/KS/T formulation (w = r only), "
-           "the same weights, side by side." if runs.paper_form else ".")
+        + ("; rows marked formulation 'paper' fly the paper's own design side by side: its weights "
+           "(preset 'paper') and its S/KS/T formulation (w = r only)." if runs.paper_form else ".")
     )
     header = ["source", "weights", "limits", "plant", "gamma", "overshoot vx / vy / vz [m/s]",
               "2% settling vx / vy / vz [s]", "peak phi_L [deg] at [s]", "peak theta_L [deg] at [s]",

@@ -99,7 +99,10 @@ def make_study(cfg: DesignConfig) -> Study:
     designs: dict[str, Design] = {"main": run_design(cfg)}
     for p in presets[1:]:
         designs[p] = run_design(variant(cfg, preset=p))
-    designs["alt_form"] = run_design(variant(cfg, synthesis={"formulation": other_form}))
+    # The paper's own design beside a default that is not it: its weights and its formulation.
+    alt = (variant(cfg, preset="paper", synthesis={"formulation": "paper"}) if other_form == "paper"
+           else variant(cfg, synthesis={"formulation": other_form}))
+    designs["alt_form"] = run_design(alt)
     preset_key = {presets[0]: "main", **{p: p for p in presets[1:]}}
     return Study(cfg=cfg, designs=designs, presets=presets, preset_key=preset_key)
 
