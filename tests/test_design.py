@@ -212,7 +212,7 @@ def test_margin_option_changes_only_the_bandwidth_search(designs):
     """synthesis.margin_phase_deg is a requirement the summary checks, not a design input: the
     controller is bit-identical, and asking more margin needs at least as fast an attitude loop."""
     base = designs["paper", "disturbance"]
-    d = run_design(config_from_dict({"synthesis": {"margin_phase_deg": 45.0}}))
+    d = run_design(config_from_dict({"weights": {"preset": "paper"}, "synthesis": {"margin_phase_deg": 45.0}}))
     for k in "ABCD":
         assert np.array_equal(getattr(d.discrete.sys, k), getattr(base.discrete.sys, k))
     assert d.synthesis_plant is d.plant and not d.config.synthesis.inner_loop

@@ -207,7 +207,9 @@ def test_summary_and_json_report_the_margins(default_design):
 
 @pytest.fixture(scope="module")
 def inner_design():
-    return run_design(config_from_dict({"synthesis": {"inner_loop": True}}))
+    # the paper's weights: the default's faster horizontal W_S (preset 'mission', for wind on the
+    # ideal vehicle) asks more than an attitude loop at 5 rad/s gives
+    return run_design(config_from_dict({"weights": {"preset": "paper"}, "synthesis": {"inner_loop": True}}))
 
 
 @pytest.mark.slow

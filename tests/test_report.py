@@ -78,13 +78,16 @@ def _table(md, first_header):
     raise AssertionError(f"no table starting with {first_header!r}")
 
 
+MAIN = DesignConfig().weights.preset  # the default's weights ('mission'); 'paper' is eq. 14
+
+
 @functools.lru_cache(maxsize=None)
-def _design(preset="paper", formulation=DesignConfig().synthesis.formulation):
+def _design(preset=MAIN, formulation=DesignConfig().synthesis.formulation):
     return run_design(config_from_dict({"weights": {"preset": preset}, "synthesis": {"formulation": formulation}}))
 
 
 @functools.lru_cache(maxsize=None)
-def _code(preset="paper", saturation=True, formulation=DesignConfig().synthesis.formulation):
+def _code(preset=MAIN, saturation=True, formulation=DesignConfig().synthesis.formulation):
     d = _design(preset, formulation)
     cfg = dataclasses.replace(d.config, limits=dataclasses.replace(d.config.limits, saturation=saturation))
     return generate(spec_from_design(dataclasses.replace(d, config=cfg)))
@@ -162,8 +165,8 @@ def test_quoted_rows_are_labelled_and_every_variant_is_present(report):
     assert quoted[0][7] == "68.4 at 29.9" and quoted[1][8] == "-13.9 at 21.7"
     assert "(= 15.2 / 12.7 / 2.7 after the edges)" in quoted[0][6]
     combos = {(r[1], r[2].split()[0], r[3]) for r in rows if r[0] == "pygen"}
-    # the default formulation for both weight presets, and the paper's formulation beside it
-    assert combos == {(p, l, k) for p in ("paper", "authors-code", "paper, formulation 'paper'")
+    # the default formulation for every weight preset, and the paper's own design beside it
+    assert combos == {(p, l, k) for p in ("mission", "paper", "authors-code", "paper, formulation 'paper'")
                       for l in ("on", "off") for k in ("linear", "nonlinear")}
 
 
@@ -237,7 +240,7 @@ def test_reported_slopes_match_python_control(report):
     d = _design()
     w = frequency_grid(1e-5, 1e5, 1400)
     S = _python_control_S(d, w)
-    got = report["data"]["frequency"]["paper"]["full"]["slope_S"][0]
+    got = report["data"]["frequency"][MAIN]["full"]["slope_S"][0]
     for i in range(3):
         assert got[i] == pytest.approx(slope_db_per_decade(w, np.abs(S[:, i, i]), 1e-2, 1e-1), abs=1e-6)
     _, rows = _table(report["md"], "weights")
@@ -249,7 +252,8 @@ def test_loop_response_identities():
     w = np.logspace(-3, 2, 50)
     r = loop_response(d.plant, d.synthesis.controller, w)
     np.testing.assert_allclose(r.S + r.T, np.broadcast_to(np.eye(3), r.S.shape), atol=1e-12)
-    np.testing.assert_allclose(r.S, _python_control_S(d, w), rtol=1e-6, atol=1e-12)
+    # (|S| falls to ~5e-7 at 1e-3 rad/s, where python-control's evaluation keeps ~1e-5 relative)
+    np.testing.assert_allclose(r.S, _python_control_S(d, w), rtol=1e-6, atol=1e-11)
     # the sampled loop: low frequencies agree with the continuous loop of the same (reduced) controller
     wl = np.array([1e-3, 1e-2])
     rc = loop_response(d.plant, d.reduction.controller, wl)
@@ -297,7 +301,7 @@ def _zoh(A, B, dt):
 
 def test_lqr_rise_time_matches_hinf_and_gain_stabilises(report):
     lq = report["data"]["lqr"]
-    res, _ = _fresh("paper", False, "linear")
+    res, _ = _fresh(MAIN, False, "linear")
     target = rise_time(res.time, res.velocity[:, 0], 20.0, 5.0)
     assert lq["target_rise"] == pytest.approx(target, abs=1e-12)
     assert abs(lq["rise_exact"] - target) <= lq["tolerance"]
@@ -328,7 +332,7 @@ def test_lqr_table_matches_fresh_runs(report):
         row = next(r for r in rows if r[0] == "paper" and r[1].split()[0] == ("on" if sat else "off")
                    and r[2].startswith("LQR"))
         assert row[3] == f"{peak:.2f}"
-        _, mh = _fresh("paper", sat, "nonlinear")
+        _, mh = _fresh(MAIN, sat, "nonlinear")
         ratio = next(r for r in rows if r[0] == "paper" and r[1].split()[0] == ("on" if sat else "off")
                      and "ratio" in r[2])
         assert ratio[3] == f"**{max(abs(a.peak_deg) for a in mh.angles) / peak:.3f}**"
@@ -352,7 +356,7 @@ def test_monte_carlo_table_and_samples(report):
     # the samples are the seeded draw, and a sample re-run here gives the same outcome
     drawn = draw_samples(MC, SEED, _design().config.plant)
     assert [s["sample"]["m_L"] for s in mc["paper"]["samples"]] == [s.m_L for s in drawn]
-    code, disc = _code(formulation="paper"), _design(formulation="paper").discrete  # the 'paper' column
+    code, disc = _code("paper", formulation="paper"), _design("paper", "paper").discrete  # the 'paper' column
     _init_worker({"paper": (code.files, code.manifest, disc.sys, disc.dt)}, _design().config.plant,
                  get_scenario("wind"))
     again = run_sample("paper", drawn[2])
@@ -374,7 +378,7 @@ def test_recovery_time_definition():
 def test_disturbance_table_matches_fresh_runs(report):
     _, rows = _table(report["md"], "disturbance")
     for form in ("paper", "disturbance"):
-        res, _ = _fresh("paper", True, "nonlinear", scenario="gust", formulation=form)
+        res, _ = _fresh("paper" if form == "paper" else MAIN, True, "nonlinear", scenario="gust", formulation=form)
         err = np.abs(res.reference - res.velocity).max(axis=1)
         rec = recovery_time(res.time, err, 5.0)
         row = next(r for r in rows if "constant" in r[0] and r[1] == form)

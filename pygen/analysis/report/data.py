@@ -90,7 +90,8 @@ def comparison_data(study: Study, runs: Runs) -> list[dict[str, Any]]:
     formulation = study.cfg.synthesis.formulation
     variants = [((preset, sat, plant), study.preset_key[preset], formulation, run)
                 for (preset, sat, plant), run in runs.by_preset.items()]
-    variants += [((study.presets[0], sat, plant), "alt_form", "paper", run)
+    alt_preset = study.designs["alt_form"].config.weights.preset  # the paper's own design: preset 'paper'
+    variants += [((alt_preset, sat, plant), "alt_form", "paper", run)
                  for (sat, plant), run in runs.paper_form.items()]
     table = []
     for (preset, sat, plant), key, form, (_result, m) in variants:
