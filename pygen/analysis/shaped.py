@@ -117,7 +117,7 @@ def shaped_monte_carlo(code: Any, nominal: PlantParams, n: int, seed: int = 0,
     return {"runs": n, "seed": seed, "budget_deg": budget_deg,
             "fraction_within_budget": float(np.mean(swing_a <= budget_deg)),
             "swing_p95_deg": float(np.percentile(swing_a, 95)), "swing_max_deg": float(swing_a.max()),
-            "rise_max_s": float(rise_a.max()), "rise_median_s": float(np.median(rise_a))}
+            "rise_min_s": float(rise_a.min()), "rise_max_s": float(rise_a.max()), "rise_median_s": float(np.median(rise_a))}
 
 
 def format_shaped(pulses: list[ShapedPulse]) -> str:

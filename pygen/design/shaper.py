@@ -52,6 +52,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import control as ct
 import numpy as np
@@ -64,7 +65,7 @@ from pygen.core.model import PlantParams
 from pygen.core.ss import SS
 
 __all__ = ["ShaperSpec", "Shaper", "design_shaper", "loop_step_responses", "loop_responses",
-           "identity_shaper", "shaped_step", "shaper_for", "spec_from_config", "lateral_force_limit"]
+           "state_feedback_responses", "corner_plants", "identity_shaper", "shaped_step", "shaper_for", "spec_from_config", "lateral_force_limit"]
 
 _SWING_STATE = {0: 1, 1: 0}  # x motion swings theta_L (state 1), y motion phi_L (state 0)
 
@@ -158,6 +159,35 @@ def loop_step_responses(params: PlantParams, Kd: SS, dt: float, axis: int, n: in
     return loop_responses(params, Kd, dt, axis, n)["r"]
 
 
+def state_feedback_responses(params: PlantParams, K: np.ndarray, dt: float, axis: int,
+                             n: int) -> dict[str, dict[str, np.ndarray]]:
+    """:func:`loop_responses` of a full-state feedback ``u = K (x_ref - x)`` (the LQR baseline).
+
+    ``x_ref`` holds the reference velocity on ``axis`` and zero elsewhere; ``K``
+    (3 x 7) acts on the 7-state hover model of ``params`` (ZOH at ``dt``).
+    """
+    plant = reduce_to_velocity_model(*hover_linearisation(params), params)
+    Gd = ct.sample_system(ct.ss(plant.A, plant.B, plant.C, plant.D), dt, method="zoh")
+    A, B = np.asarray(Gd.A), np.asarray(Gd.B)
+    K = np.asarray(K, float)
+    x = np.zeros((A.shape[0], 2))
+    x_ref = np.zeros((A.shape[0], 2))
+    x_ref[2 + axis, 0] = 1.0
+    f = np.zeros((B.shape[1], 2))
+    f[axis, 1] = 1.0
+    swing = _SWING_STATE.get(axis)
+    out = {key: np.empty((n, 2)) for key in ("v", "angle", "force", "feedback")}
+    for k in range(n):
+        u_fb = K @ (x_ref - x)
+        u = u_fb + f
+        out["v"][k] = x[2 + axis]
+        out["angle"][k] = x[swing] if swing is not None else 0.0
+        out["force"][k] = u[axis]
+        out["feedback"][k] = u_fb[axis]
+        x = A @ x + B @ u
+    return {src: {key: val[:, j].copy() for key, val in out.items()} for j, src in enumerate("rf")}
+
+
 def _toeplitz(s: np.ndarray, n_taps: int) -> np.ndarray:
     """``T[k, i] = s[k - i]`` (0 for ``k < i``): the response to the FIR taps."""
     n = len(s)
@@ -174,7 +204,7 @@ def shaped_step(resp: dict[str, dict[str, np.ndarray]], h_r: np.ndarray, h_f: np
             for key in ("v", "angle", "force", "feedback")}
 
 
-def _corner_plants(nominal: PlantParams, spec: ShaperSpec) -> list[PlantParams]:
+def corner_plants(nominal: PlantParams, spec: ShaperSpec) -> list[PlantParams]:
     """The corners of the m_L x L x d box and the middles of its edges through the nominal."""
     out = []
     ds = [nominal.d * f for f in spec.d_range]
@@ -220,8 +250,9 @@ class _Rows:
             self.bounds.append(np.full(T.shape[0], upper))
 
 
-def _constraints(nominal: PlantParams, Kd: SS, dt: float, lateral_limit: float, spec: ShaperSpec,
-                 diff: np.ndarray, horizon: int) -> tuple[dict[str, np.ndarray], _Rows, np.ndarray]:
+def _constraints(nominal: PlantParams, loop: Any, dt: float, lateral_limit: float, spec: ShaperSpec,
+                 diff: np.ndarray, horizon: int,
+                 plants: list[PlantParams]) -> tuple[dict[str, np.ndarray], _Rows, np.ndarray]:
     """The nominal responses (per knot), the bounded rows, and the off-nominal swing rows (``<= tau``)."""
     n_taps = diff.shape[0]
     t = np.arange(horizon) * dt
@@ -229,7 +260,7 @@ def _constraints(nominal: PlantParams, Kd: SS, dt: float, lateral_limit: float, 
 
     def responses(p: PlantParams) -> dict[str, np.ndarray]:
         # x and y are the same problem (the reduction keeps them identical): solve x
-        resp = loop_responses(p, Kd, dt, 0, horizon)
+        resp = loop(p, 0, horizon)
         return {key: np.hstack([_toeplitz(resp[src][key], n_taps) @ diff for src in "rf"])
                 for key in ("v", "angle", "force", "feedback")}
 
@@ -249,12 +280,13 @@ def _constraints(nominal: PlantParams, Kd: SS, dt: float, lateral_limit: float, 
     rows.bound(nom["feedback"], force)
     coarse = np.arange(horizon) % spec.row_stride == 0  # the corners' swing is slow: every few samples
     off_rows: list[np.ndarray] = []
-    for p in _corner_plants(nominal, spec):
+    for p in plants:
         other = responses(p)
         off_rows += [other["angle"][coarse], -other["angle"][coarse]]
         rows.bound(other["force"], force, sel=coarse)
         rows.bound(other["feedback"], force, sel=coarse)
-    return nom, rows, np.vstack(off_rows)
+    n_z = nom["v"].shape[1]
+    return nom, rows, np.vstack(off_rows) if off_rows else np.zeros((0, n_z))
 
 
 def _solve(nom: dict[str, np.ndarray], rows: _Rows, off: np.ndarray, n_z: int, dt: float,
@@ -305,7 +337,8 @@ def _clean_taps(h_r: np.ndarray, h_f: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return h_r[:n_used], h_f[:n_used]
 
 
-def design_shaper(nominal: PlantParams, Kd: SS, dt: float, lateral_limit: float, spec: ShaperSpec) -> Shaper:
+def design_shaper(nominal: PlantParams, Kd: SS | None, dt: float, lateral_limit: float, spec: ShaperSpec,
+                  plants: list[PlantParams] | None = None, loop: Any = None) -> Shaper:
     """FIR taps for x and y from one linear program over the nominal and the corner plants.
 
     The LP variables are the shaped unit-step reference ``g[k]`` and the
@@ -320,6 +353,10 @@ def design_shaper(nominal: PlantParams, Kd: SS, dt: float, lateral_limit: float,
     dt : its sample time.
     lateral_limit : the horizontal force limit per axis [N] (deviation from trim).
     spec : the budgets.
+    plants : the off-nominal plants the swing is bounded on (default :func:`corner_plants`;
+        ``[]`` designs for the nominal plant alone).
+    loop : ``loop(params, axis, n)`` giving :func:`loop_responses`' dict for another
+        feedback law (e.g. :func:`state_feedback_responses` bound to an LQR gain); default ``Kd``'s loop.
 
     Raises
     ------
@@ -331,10 +368,13 @@ def design_shaper(nominal: PlantParams, Kd: SS, dt: float, lateral_limit: float,
     diff = (np.eye(n_taps) - np.eye(n_taps, k=-1)) @ _knots(n_taps, spec.knot / dt)  # taps h = diff @ P z
     n_z = diff.shape[1]
     t = np.arange(horizon) * dt
-    nom, rows, off = _constraints(nominal, Kd, dt, lateral_limit, spec, diff, horizon)
+    if loop is None:
+        loop = lambda p, axis, n: loop_responses(p, Kd, dt, axis, n)  # noqa: E731
+    plants = corner_plants(nominal, spec) if plants is None else list(plants)
+    nom, rows, off = _constraints(nominal, loop, dt, lateral_limit, spec, diff, horizon, plants)
     x = _solve(nom, rows, off, n_z, dt, lateral_limit, spec, t)
     h_r, h_f = _clean_taps(diff @ x[:n_z], diff @ x[n_z:2 * n_z])
-    step = shaped_step(loop_responses(nominal, Kd, dt, 0, horizon), h_r, h_f)
+    step = shaped_step(loop(nominal, 0, horizon), h_r, h_f)
     v = step["v"]
     ang = np.degrees(step["angle"]) * spec.step
     predicted = {

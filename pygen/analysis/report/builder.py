@@ -18,6 +18,7 @@ from pygen.analysis.report.document import Doc, Report
 from pygen.analysis.report.figures import Figure
 from pygen.analysis.report.paper import PAPER
 from pygen.analysis.report.prose_differences import differences_prose
+from pygen.analysis.report.shaping import shaping_data, shaping_figure, shaping_prose
 from pygen.analysis.report.study import Runs, Study, design_table, make_study, time_domain_runs
 from pygen.core.config import DesignConfig
 
@@ -66,6 +67,11 @@ def build_report(
     prose.intro_prose(page.doc, study)
     runs = _paper_sections(page, study, log)
     workers = _baseline_sections(page, study, runs, log, mc, seed, jobs, progress, scheduler)
+    log("reference shaper")  # section 7 (issue 12): its own module, its own data key
+    shaping = shaping_data(study, min(mc, 100), seed)
+    page.data["shaping"] = shaping.data
+    shaping_prose(page.doc, shaping)
+    page.show(shaping_figure(shaping, page.out))
     elapsed = time.perf_counter() - start
     page.doc.p(f"Analyses, simulations and figures took {elapsed:.1f} s (Monte Carlo with {workers} worker process(es)).")
     page.data["seconds"] = elapsed

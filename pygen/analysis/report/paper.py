@@ -42,6 +42,7 @@ FIGURES = (
     "fig_lqr.png",
     "fig_monte_carlo.png",
     "fig_disturbance.png",
+    "fig_shaping.png",
 )
 
 #: m/s: the velocity error below which a disturbance counts as rejected.

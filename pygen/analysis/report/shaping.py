@@ -1,0 +1,258 @@
+"""Report section 7: trading speed for swing (issue 12): swing vs rise time on the paper pulse.
+
+:func:`transfer_bound` is the physical limit: the least peak swing any
+open-loop force profile within the lateral force limit can keep on a 5 m/s
+transfer that ends at rest, for a given vx 10-90 % rise (one LP per rise on
+the sampled linear model). :func:`shaping_data` places against it the
+H-infinity 1-DOF loop (C, nonlinear plant, limits on), the same loop with the
+default reference shaper (``NAME_track`` of the C, nonlinear) and with shapers
+designed for the nominal plant at several budgets (linear model), the LQR
+baseline tuned to the 1-DOF rise (nonlinear) and the LQR with the same shaper
+LP designed against its loop (linear model), and the paper's quoted swing
+(it quotes no rise time). :func:`shaping_prose` and :func:`shaping_figure`
+write and draw it.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import control as ct
+import numpy as np
+from scipy.optimize import linprog
+
+from host_sim.plant_fast import linear_plant, nonlinear_plant
+from host_sim.scenarios import get_scenario
+from host_sim.simulate import CController, simulate
+from pygen.analysis.lqr import StateFeedback, rise_time, simulate_state_feedback, tune_lqr
+from pygen.analysis.report.document import Doc, fmt
+from pygen.analysis.report.paper import PAPER
+from pygen.analysis.report.study import Study
+from pygen.analysis.shaped import run_shaped, shaped_metrics, shaped_monte_carlo, with_shaper
+from pygen.codegen.render import generate, spec_from_design
+from pygen.core.errors import DesignError
+from pygen.core.linearise import hover_linearisation, reduce_to_velocity_model
+from pygen.core.model import PlantParams
+from pygen.design.shaper import (ShaperSpec, design_shaper, lateral_force_limit, loop_responses, shaped_step,
+                                 spec_from_config, state_feedback_responses)
+
+__all__ = ["transfer_bound", "ShapingData", "shaping_data", "shaping_prose", "shaping_figure", "BUDGETS"]
+
+#: deg: the nominal-plant swing budgets of the H-infinity + shaper curve.
+BUDGETS = (10.0, 12.5, 15.0, 20.0)
+#: s: the rises the bound curve is computed at.
+BOUND_RISES = (0.8, 0.9, 1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.7, 1.9, 2.1, 2.4)
+_STEP = 5.0  # m/s, the paper pulse
+
+
+def _sampled_x(params: PlantParams, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    plant = reduce_to_velocity_model(*hover_linearisation(params), params)
+    G = ct.sample_system(ct.ss(plant.A, plant.B, plant.C, plant.D), dt, method="zoh")
+    return np.asarray(G.A), np.asarray(G.B)[:, 0]
+
+
+def transfer_bound(params: PlantParams, lateral_limit: float, dt: float, rise_s: float, step: float = _STEP,
+                   pre: int = 20, settle: float = 2.0) -> dict[str, Any]:
+    """The least peak swing of an x transfer of ``step`` m/s with a 10-90 % rise of at most ``rise_s``.
+
+    LP over the force held per period ``f[k]``, ``|f| <= lateral_limit``, on the
+    ZOH linear model: ``v <= 0.1 step`` for the first ``pre`` samples, ``v >= 0.9
+    step`` from ``pre + rise_s / dt`` on, and the state at rest (``v = step``, no
+    swing, no swing rate) ``settle`` s later, after which no force is needed;
+    minimised: the largest ``|theta_L|`` at the samples.
+
+    Returns
+    -------
+    dict
+        ``rise_s``, ``swing_deg`` (the bound) and ``force`` (the optimal profile, N).
+    """
+    A, b = _sampled_x(params, dt)
+    n_rise = int(round(rise_s / dt))
+    N = pre + n_rise + int(round(settle / dt))
+    X = np.zeros((N + 1, A.shape[0], N))  # X[k] @ f: the state at sample k
+    for k in range(1, N + 1):
+        X[k] = A @ X[k - 1]
+        X[k][:, k - 1] += b
+    v, ang = X[:, 2, :], X[:, 1, :]
+    idx = np.arange(N + 1)
+    late = idx >= pre + n_rise
+    s_col = np.ones((N + 1, 1))
+    A_ub = np.vstack([
+        np.hstack([v[idx < pre], np.zeros(((idx < pre).sum(), 1))]),
+        np.hstack([-v[late], np.zeros((late.sum(), 1))]),
+        np.hstack([ang, -s_col]), np.hstack([-ang, -s_col]),
+    ])
+    b_ub = np.concatenate([np.full((idx < pre).sum(), 0.1 * step), np.full(late.sum(), -0.9 * step),
+                           np.zeros(2 * (N + 1))])
+    rest = np.hstack([X[N][[2, 1, 6, 0, 5]], np.zeros((5, 1))])
+    res = linprog(np.r_[np.zeros(N), 1.0], A_ub=A_ub, b_ub=b_ub, A_eq=rest, b_eq=[step, 0, 0, 0, 0],
+                  bounds=[(-lateral_limit, lateral_limit)] * N + [(0.0, None)], method="highs")
+    if res.status != 0:
+        return {"rise_s": rise_s, "swing_deg": math.inf, "force": []}
+    return {"rise_s": rise_s, "swing_deg": math.degrees(res.x[-1]), "force": res.x[:N].tolist()}
+
+
+def bound_rise_at(curve: list[dict[str, Any]], budget_deg: float) -> float:
+    """The least rise of the bound curve at ``budget_deg`` (linear interpolation; the curve falls with rise)."""
+    rises = np.array([c["rise_s"] for c in curve])
+    swings = np.array([c["swing_deg"] for c in curve])
+    ok = np.isfinite(swings)
+    return float(np.interp(budget_deg, swings[ok][::-1], rises[ok][::-1]))
+
+
+def _linear_point(resp: dict, shaper: Any, dt: float, windows: tuple[float, float] = (3.0, 5.0)) -> dict[str, Any]:
+    """Peak swing, rise, overshoot and residuals of a shaper on a loop's linear responses."""
+    st = shaped_step(resp, shaper.taps[0], shaper.ff_taps[0])
+    t = np.arange(len(st["v"])) * dt
+    ang = np.degrees(np.abs(st["angle"])) * _STEP
+    return {"peak_swing_deg": float(ang.max()), "rise_s": rise_time(t, st["v"] * _STEP, 0.0, _STEP),
+            "overshoot": float((st["v"].max() - 1.0) * _STEP),
+            "residual_deg": [float(ang[t >= a].max()) for a in windows]}
+
+
+def _flown_point(result: Any) -> dict[str, Any]:
+    """The x pulse of a nonlinear run (:func:`pygen.analysis.shaped.shaped_metrics`)."""
+    q = next(p for p in shaped_metrics(result) if p.axis == "x")
+    return {"peak_swing_deg": q.peak_swing_deg, "rise_s": q.rise_s, "overshoot": q.overshoot,
+            "residual_deg": list(q.residual_deg)}
+
+
+def _curve_point(params: PlantParams, Kd: Any, dt: float, limit: float, spec: ShaperSpec, budget: float,
+                 resp: dict) -> dict[str, Any]:
+    """A nominal-plant shaper at ``budget`` (rise minimised); the residual windows move 1.5 s later
+    when the issue's 3 / 5 s cannot be met at that budget (slow transfers are still moving at 3 s)."""
+    for shift in (0.0, 1.5, 3.0):
+        windows = (spec.residual_after[0] + shift, spec.residual_after[1] + shift)
+        nominal_spec = dataclasses.replace(spec, max_swing_deg=budget, max_rise=0.0, duration=4.0 + shift,
+                                           residual_after=windows)
+        try:
+            s = design_shaper(params, Kd, dt, limit, nominal_spec, plants=[])
+        except DesignError:
+            continue
+        return {"budget_deg": budget, "residual_after": list(windows), **_linear_point(resp, s, dt, windows)}
+    return {"budget_deg": budget, "residual_after": None, "peak_swing_deg": math.nan, "rise_s": math.nan,
+            "overshoot": math.nan, "residual_deg": [math.nan, math.nan]}
+
+
+@dataclass
+class ShapingData:
+    """Section 7: ``data`` for ``report.json`` and the optimal bound profile at 15 deg."""
+
+    data: dict[str, Any]
+
+
+def shaping_data(study: Study, mc: int, seed: int) -> ShapingData:
+    """Every point of the swing-vs-rise picture, the residual table and the shaper's Monte Carlo."""
+    cfg = study.cfg
+    main = study.designs["main"]
+    Kd, dt = main.discrete.sys, main.discrete.dt
+    limit = lateral_force_limit(cfg.plant, cfg.limits.max_tilt_deg)
+    spec = spec_from_config(cfg)
+    horizon = int(round(12.0 / dt))
+    scenario = get_scenario("paper")
+    points: dict[str, Any] = {}
+    one_dof = simulate(CController.from_code(study.code("main", True)), nonlinear_plant(cfg.plant), scenario)
+    points["hinf"] = _flown_point(one_dof)
+    shaper = design_shaper(cfg.plant, Kd, dt, limit, spec)
+    shaped = dataclasses.replace(main, config=with_shaper(main.config), shaper=shaper)
+    code = generate(spec_from_design(shaped))
+    points["hinf_shaped"] = _flown_point(run_shaped(code, cfg.plant))
+    hinf_resp = loop_responses(cfg.plant, Kd, dt, 0, horizon)
+    points["hinf_shaped_linear"] = _linear_point(hinf_resp, shaper, dt)
+    curve = [_curve_point(cfg.plant, Kd, dt, limit, spec, budget, hinf_resp) for budget in BUDGETS]
+    # LQR tuned to the 1-DOF loop's vx rise on the linear plant, limits off (as section 4)
+    lin = simulate(CController.from_code(study.code("main", False)), linear_plant(main.plant, cfg.plant), scenario)
+    lqr = tune_lqr(main.plant, cfg.plant, cfg.limits, dt, rise_time(lin.time, lin.velocity[:, 0], 20.0, _STEP))
+    sf = StateFeedback.from_design(lqr, cfg.plant, dataclasses.replace(cfg.limits, saturation=True))
+    points["lqr"] = _flown_point(simulate_state_feedback(sf, nonlinear_plant(cfg.plant), scenario))
+    lqr_loop = lambda p, axis, n: state_feedback_responses(p, lqr.K, dt, axis, n)  # noqa: E731
+    lqr_shaper = design_shaper(cfg.plant, None, dt, limit, spec, loop=lqr_loop)
+    points["lqr_shaped_linear"] = _linear_point(lqr_loop(cfg.plant, 0, horizon), lqr_shaper, dt)
+    bound = [transfer_bound(cfg.plant, limit, dt, r) for r in BOUND_RISES]
+    robust = shaped_monte_carlo(code, cfg.plant, mc, seed)
+    data = {
+        "points": points, "curve": curve,
+        "bound": [{"rise_s": b["rise_s"], "swing_deg": b["swing_deg"]} for b in bound],
+        "bound_rise_at": {f"{b:g}": bound_rise_at(bound, b) for b in BUDGETS},
+        "bound_force_15": next((b["force"] for b in bound if b["swing_deg"] <= 15.0), []),
+        "shaper_spec": dataclasses.asdict(spec), "shaper_predicted": shaper.predicted,
+        "lqr_shaper_predicted": lqr_shaper.predicted, "lqr_v_max": lqr.v_max,
+        "monte_carlo": robust, "lateral_limit": limit,
+        "paper_swing_deg": max(abs(PAPER["nonlinear"]["phi"][0]), abs(PAPER["nonlinear"]["theta"][0])),
+    }
+    return ShapingData(data=data)
+
+
+_ROWS = (("hinf", "H-infinity 1-DOF (C, nonlinear)"), ("hinf_shaped", "H-infinity + shaper (C `NAME_track`, nonlinear)"),
+         ("hinf_shaped_linear", "H-infinity + shaper (linear model)"), ("lqr", "LQR, same rise (nonlinear)"),
+         ("lqr_shaped_linear", "LQR + shaper LP on the LQR loop (linear model)"))
+
+
+def shaping_prose(doc: Doc, sd: ShapingData) -> None:
+    """Section 7's heading, text and tables."""
+    d = sd.data
+    pts, mc, spec = d["points"], d["monte_carlo"], d["shaper_spec"]
+    doc.h(2, "7. Trading speed for swing: the reference shaper")
+    doc.p("Paper pulse (5 m/s in x), force limits on. The **physical bound** is the least peak swing any "
+          f"open-loop force profile within +-{d['lateral_limit']:.2f} N per axis can keep on a transfer that "
+          "ends at rest, for a given vx 10-90 % rise (an LP over the force per 10 ms period on the sampled "
+          "linear model): " + ", ".join(f"{b} deg needs at least {fmt(r, '.2f')} s" for b, r in d["bound_rise_at"].items())
+          + ". The H-infinity + shaper curve uses shapers designed for the nominal plant alone at those budgets "
+          "(linear model); the default shaper (`[reference]`, designed over the nominal and the corners of the m_L x L x d ranges, "
+          f"max_rise_s {spec['max_rise']:g}) is also flown as `NAME_track` of the C on the nonlinear plant. "
+          f"The paper quotes {d['paper_swing_deg']:.1f} deg peak swing on its nonlinear run and no rise time "
+          "(drawn as a line).")
+    rows = []
+    for key, label in _ROWS:
+        q = pts[key]
+        rows.append([label, fmt(q["peak_swing_deg"], ".2f"), fmt(q["rise_s"], ".3f"), fmt(q["overshoot"], ".4f"),
+                     fmt(q["residual_deg"][0], ".3f"), fmt(q["residual_deg"][1], ".4f")])
+    doc.table(["loop", "peak swing [deg]", "vx rise 10-90 [s]", "overshoot [m/s]",
+               "residual from 3 s [deg]", "residual from 5 s [deg]"], rows)
+    doc.table(["nominal budget [deg]", "peak swing [deg]", "rise [s]", "bound rise [s]", "residual windows [s]",
+               "residual [deg]"],
+              [[f"{c['budget_deg']:g}", fmt(c["peak_swing_deg"], ".2f"), fmt(c["rise_s"], ".3f"),
+                fmt(d["bound_rise_at"][f"{c['budget_deg']:g}"], ".2f"),
+                "-" if c["residual_after"] is None else "{:g} / {:g}".format(*c["residual_after"]),
+                f"{c['residual_deg'][0]:.3f} / {c['residual_deg'][1]:.4f}"] for c in d["curve"]])
+    doc.p(f"Robustness of the default shaper (C, nonlinear plant, {mc['runs']} plants with m_L, L and d uniform over "
+          f"the Monte Carlo ranges, seed {mc['seed']}): {100 * mc['fraction_within_budget']:.0f} % of the runs stay "
+          f"within {mc['budget_deg']:g} deg (95th percentile {mc['swing_p95_deg']:.2f} deg, worst "
+          f"{mc['swing_max_deg']:.2f} deg); rise {mc['rise_min_s']:.3f}-{mc['rise_max_s']:.3f} s. "
+          "The feedback measures velocity only, so a payload the feed-forward was not designed for swings freely: "
+          "a fast nominal rise and a tight swing over the ranges pull apart.")
+
+
+def shaping_figure(sd: ShapingData, out: Path) -> tuple[str, str]:
+    """Peak swing against vx 10-90 % rise: bound, shaped curve, the loops, the paper's swing."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    d = sd.data
+    fig, ax = plt.subplots(figsize=(8, 5.5), constrained_layout=True)
+    bound = [b for b in d["bound"] if math.isfinite(b["swing_deg"])]
+    ax.plot([b["rise_s"] for b in bound], [b["swing_deg"] for b in bound], "k-", label="physical bound (ends at rest)")
+    ax.plot([c["rise_s"] for c in d["curve"]], [c["peak_swing_deg"] for c in d["curve"]], "o-", color="tab:blue",
+            label="H-inf + nominal shaper, 10/12.5/15/20 deg (linear)")
+    marks = {"hinf": ("s", "tab:red"), "hinf_shaped": ("*", "tab:blue"), "hinf_shaped_linear": ("x", "tab:blue"),
+             "lqr": ("D", "tab:green"), "lqr_shaped_linear": ("P", "tab:green")}
+    labels = dict(_ROWS)
+    for key, (marker, color) in marks.items():
+        q = d["points"][key]
+        ax.plot(q["rise_s"], q["peak_swing_deg"], marker, color=color, ms=10, ls="none", label=labels[key])
+    ax.axhline(d["paper_swing_deg"], color="tab:purple", ls=":", label="paper, nonlinear (no rise quoted)")
+    ax.set_xlabel("vx 10-90 % rise [s]")
+    ax.set_ylabel("peak payload swing [deg]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    caption = "Swing vs rise time on the paper pulse (5 m/s, force limits on)"
+    ax.set_title(caption)
+    name = "fig_shaping.png"
+    fig.savefig(out / name, dpi=110)
+    plt.close(fig)
+    return name, caption

@@ -1,0 +1,108 @@
+"""Report section 7 (swing vs rise): the physical bound, the LQR loop's shaper, the points' consistency."""
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+
+import numpy as np
+import pytest
+from scipy.signal import cont2discrete
+
+from pygen.analysis.lqr import rise_time, step_response, tune_lqr
+from pygen.analysis.report.shaping import bound_rise_at, transfer_bound
+from pygen.core.config import DesignConfig
+from pygen.core.linearise import hover_linearisation, reduce_to_velocity_model
+from pygen.design.pipeline import run_design
+from pygen.design.shaper import (ShaperSpec, design_shaper, lateral_force_limit, loop_responses, shaped_step,
+                                 state_feedback_responses)
+
+DT = 0.01
+
+
+@functools.lru_cache(maxsize=None)
+def _design():
+    return run_design(DesignConfig())
+
+
+def _limit(cfg):
+    return lateral_force_limit(cfg.plant, cfg.limits.max_tilt_deg)
+
+
+def _replay(params, force, dt, tail=3.0, sub=20):
+    """The held force through the continuous linear model, exact ZOH at dt / sub (not the LP's matrices)."""
+    plant = reduce_to_velocity_model(*hover_linearisation(params), params)
+    Ad, Bd, *_ = cont2discrete((plant.A, plant.B[:, [0]], np.eye(7), np.zeros((7, 1))), dt / sub, "zoh")
+    f = np.repeat(np.concatenate([np.asarray(force), np.zeros(int(tail / dt))]), sub)
+    x = np.zeros((7, len(f) + 1))
+    for k, fk in enumerate(f):
+        x[:, k + 1] = Ad @ x[:, k] + Bd[:, 0] * fk
+    return np.arange(len(f) + 1) * dt / sub, x
+
+
+def test_bound_profile_replayed_on_the_continuous_model_ends_at_rest_within_the_budget():
+    cfg = DesignConfig()
+    limit = _limit(cfg)
+    b = transfer_bound(cfg.plant, limit, DT, 1.4)
+    assert 5.0 < b["swing_deg"] < 30.0
+    f = np.asarray(b["force"])
+    assert np.abs(f).max() <= limit * (1 + 1e-9)
+    t, x = _replay(cfg.plant, f, DT)
+    v, theta = x[2], np.degrees(x[1])
+    # the continuous swing between samples may exceed the sampled bound by a hair only
+    assert np.abs(theta).max() <= b["swing_deg"] * 1.01
+    end = t >= len(f) * DT
+    assert np.abs(v[end] - 5.0).max() < 1e-6 and np.abs(theta[end]).max() < 1e-6
+    # the LP's rise: below 10 % until sample 20 (its pre-roll), at or above 90 % from 1.4 s later on
+    at = v[::20]
+    assert at[:20].max() <= 0.5 + 1e-9 and at[20 + 140:].min() >= 4.5 - 1e-9
+
+
+def test_bound_falls_with_rise_and_interpolates_at_the_budgets():
+    cfg = DesignConfig()
+    limit = _limit(cfg)
+    curve = [transfer_bound(cfg.plant, limit, DT, r) for r in (1.0, 1.4, 2.0)]
+    swings = [c["swing_deg"] for c in curve]
+    assert swings[0] > swings[1] > swings[2]
+    mid = 0.5 * (swings[0] + swings[1])
+    assert 1.0 < bound_rise_at(curve, mid) < 1.4
+    # a tighter force limit can only make the bound worse
+    assert transfer_bound(cfg.plant, 0.7 * limit, DT, 1.4)["swing_deg"] > swings[1]
+
+
+def test_bound_lies_below_a_shaped_loop_at_its_rise():
+    """Any shaped closed loop is also an open-loop force profile: the bound at its rise is no higher."""
+    d = _design()
+    cfg = d.config
+    spec = ShaperSpec(max_swing_deg=15.0, max_rise=0.0, duration=3.0)
+    sh = design_shaper(cfg.plant, d.discrete.sys, d.discrete.dt, _limit(cfg), spec, plants=[])
+    assert sh.predicted["peak_swing_deg"] <= 15.0
+    bound = transfer_bound(cfg.plant, _limit(cfg), DT, sh.predicted["rise_s"])
+    assert bound["swing_deg"] <= sh.predicted["peak_swing_deg"] + 1e-6
+
+
+def test_state_feedback_responses_match_the_lqr_step_response():
+    d = _design()
+    cfg = d.config
+    lqr = tune_lqr(d.plant, cfg.plant, cfg.limits, DT, 1.0)
+    t, y = step_response(d.plant, lqr.K, DT, amplitude=1.0, duration=6.0)
+    resp = state_feedback_responses(cfg.plant, lqr.K, DT, 0, len(t))
+    np.testing.assert_allclose(resp["r"]["v"], y, atol=1e-9)
+    # the force response: a unit force step adds one to the force on top of the feedback
+    np.testing.assert_allclose(resp["f"]["force"] - resp["f"]["feedback"], 1.0, atol=1e-12)
+
+
+@pytest.mark.slow
+def test_shaper_designed_on_the_lqr_loop_holds_its_budgets():
+    d = _design()
+    cfg = d.config
+    lqr = tune_lqr(d.plant, cfg.plant, cfg.limits, DT, 1.0)
+    loop = lambda p, axis, n: state_feedback_responses(p, lqr.K, DT, axis, n)  # noqa: E731
+    spec = ShaperSpec(max_rise=0.0, duration=3.0)
+    sh = design_shaper(cfg.plant, None, DT, _limit(cfg), spec, plants=[], loop=loop)
+    st = shaped_step(loop(cfg.plant, 0, 1200), sh.taps[0], sh.ff_taps[0])
+    assert np.degrees(np.abs(st["angle"]).max()) * 5.0 <= 15.0 * spec.swing_margin + 1e-4  # LP tolerance
+    assert (st["v"].max() - 1.0) * 5.0 <= spec.max_overshoot + 1e-9
+    # the same taps on the H-infinity loop are not what the LQR loop was shaped for
+    other = shaped_step(loop_responses(cfg.plant, d.discrete.sys, DT, 0, 1200), sh.taps[0], sh.ff_taps[0])
+    assert not np.allclose(other["v"], st["v"], atol=1e-3)
