@@ -419,3 +419,27 @@ def test_failed_report_leaves_existing_output_untouched(tmp_path, capsys, monkey
     assert "synthetic failure halfway" in capsys.readouterr().err
     assert (out / "keep.txt").read_text() == "previous report"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r"]
+
+
+def test_shaping_section_numbers_match_fresh_runs_and_lie_above_the_bound(report):
+    from pygen.analysis.report.shaping import transfer_bound
+    from pygen.analysis.shaped import shaped_metrics
+
+    sd = report["data"]["shaping"]
+    bound = [b for b in sd["bound"] if math.isfinite(b["swing_deg"])]
+    swings = [b["swing_deg"] for b in bound]
+    assert len(bound) >= 5 and all(a > b for a, b in zip(swings, swings[1:]))  # more time, less swing
+    # the 1-DOF point is the C on the nonlinear plant, limits on (recomputed here)
+    res, _ = _fresh(DesignConfig().weights.preset, True, "nonlinear")
+    x = next(q for q in shaped_metrics(res) if q.axis == "x")
+    assert sd["points"]["hinf"]["peak_swing_deg"] == pytest.approx(x.peak_swing_deg, rel=1e-9)
+    assert sd["points"]["hinf"]["rise_s"] == pytest.approx(x.rise_s, rel=1e-9)
+    # nothing that ends at rest beats the bound: at each shaped point's rise, a fresh bound LP swings no more
+    p = DesignConfig().plant
+    for q in [sd["points"]["hinf_shaped_linear"], sd["points"]["lqr_shaped_linear"]] + sd["curve"]:
+        if math.isfinite(q["rise_s"]):
+            b = transfer_bound(p, sd["lateral_limit"], 0.01, (math.ceil(q["rise_s"] / 0.01) + 1) * 0.01)
+            assert b["swing_deg"] <= q["peak_swing_deg"] + 1e-6, (q, b["swing_deg"])
+    assert sd["monte_carlo"]["runs"] == MC and 0.0 <= sd["monte_carlo"]["fraction_within_budget"] <= 1.0
+    header, rows = _table(report["md"], "loop")
+    assert len(rows) == 5 and float(rows[0][1]) == pytest.approx(x.peak_swing_deg, abs=0.006)

@@ -14,7 +14,7 @@ from pygen.core.config import config_from_dict
 from pygen.design.pipeline import run_design
 from pygen.design.discretise import discrete_loop_poles
 from pygen.core.errors import DesignError
-from pygen.design.shaper import (ShaperSpec, _corner_plants, _toeplitz, design_shaper, lateral_force_limit,
+from pygen.design.shaper import (ShaperSpec, corner_plants, _toeplitz, design_shaper, lateral_force_limit,
                                  loop_responses, loop_step_responses, shaped_step, spec_from_config)
 
 
@@ -74,7 +74,7 @@ def _check_constraints(d, sh, spec, n=2000):
         v = nominal["v"]
         assert t[np.argmax(v >= 0.9)] - t[np.argmax(v >= 0.1)] <= spec.max_rise + 1e-9
     worst = 0.0
-    for p in _corner_plants(d.config.plant, spec):
+    for p in corner_plants(d.config.plant, spec):
         other = shaped_step(loop_responses(p, d.discrete.sys, d.discrete.dt, 0, n), h_r, h_f)
         worst = max(worst, float(np.degrees(np.abs(other["angle"][lp][::spec.row_stride]).max()) * spec.step))
     return nominal, worst

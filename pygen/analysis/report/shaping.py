@@ -44,7 +44,7 @@ __all__ = ["transfer_bound", "ShapingData", "shaping_data", "shaping_prose", "sh
 #: deg: the nominal-plant swing budgets of the H-infinity + shaper curve.
 BUDGETS = (10.0, 12.5, 15.0, 20.0)
 #: s: the rises the bound curve is computed at.
-BOUND_RISES = (0.8, 0.9, 1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.7, 1.9, 2.1, 2.4)
+BOUND_RISES = (0.9, 1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.7, 1.9, 2.1, 2.4)
 _STEP = 5.0  # m/s, the paper pulse
 
 
@@ -169,7 +169,9 @@ def shaping_data(study: Study, mc: int, seed: int) -> ShapingData:
     sf = StateFeedback.from_design(lqr, cfg.plant, dataclasses.replace(cfg.limits, saturation=True))
     points["lqr"] = _flown_point(simulate_state_feedback(sf, nonlinear_plant(cfg.plant), scenario))
     lqr_loop = lambda p, axis, n: state_feedback_responses(p, lqr.K, dt, axis, n)  # noqa: E731
-    lqr_shaper = design_shaper(cfg.plant, None, dt, limit, spec, loop=lqr_loop)
+    # the 15 deg nominal-plant shaper of the curve, designed against the LQR loop instead
+    lqr_spec = dataclasses.replace(spec, max_swing_deg=15.0, max_rise=0.0, duration=4.0)
+    lqr_shaper = design_shaper(cfg.plant, None, dt, limit, lqr_spec, plants=[], loop=lqr_loop)
     points["lqr_shaped_linear"] = _linear_point(lqr_loop(cfg.plant, 0, horizon), lqr_shaper, dt)
     bound = [transfer_bound(cfg.plant, limit, dt, r) for r in BOUND_RISES]
     robust = shaped_monte_carlo(code, cfg.plant, mc, seed)
@@ -188,7 +190,7 @@ def shaping_data(study: Study, mc: int, seed: int) -> ShapingData:
 
 _ROWS = (("hinf", "H-infinity 1-DOF (C, nonlinear)"), ("hinf_shaped", "H-infinity + shaper (C `NAME_track`, nonlinear)"),
          ("hinf_shaped_linear", "H-infinity + shaper (linear model)"), ("lqr", "LQR, same rise (nonlinear)"),
-         ("lqr_shaped_linear", "LQR + shaper LP on the LQR loop (linear model)"))
+         ("lqr_shaped_linear", "LQR + 15 deg nominal shaper LP on the LQR loop (linear model)"))
 
 
 def shaping_prose(doc: Doc, sd: ShapingData) -> None:
@@ -201,7 +203,9 @@ def shaping_prose(doc: Doc, sd: ShapingData) -> None:
           "ends at rest, for a given vx 10-90 % rise (an LP over the force per 10 ms period on the sampled "
           "linear model): " + ", ".join(f"{b} deg needs at least {fmt(r, '.2f')} s" for b, r in d["bound_rise_at"].items())
           + ". The H-infinity + shaper curve uses shapers designed for the nominal plant alone at those budgets "
-          "(linear model); the default shaper (`[reference]`, designed over the nominal and the corners of the m_L x L x d ranges, "
+          "(linear model); the LQR + shaper point is the same 15 deg LP designed against the LQR loop. "
+          "The default shaper (`[reference]`, designed over the nominal and the corners of the "
+          "m_L x L x d ranges, "
           f"max_rise_s {spec['max_rise']:g}) is also flown as `NAME_track` of the C on the nonlinear plant. "
           f"The paper quotes {d['paper_swing_deg']:.1f} deg peak swing on its nonlinear run and no rise time "
           "(drawn as a line).")
@@ -234,7 +238,7 @@ def shaping_figure(sd: ShapingData, out: Path) -> tuple[str, str]:
     import matplotlib.pyplot as plt
 
     d = sd.data
-    fig, ax = plt.subplots(figsize=(8, 5.5), constrained_layout=True)
+    fig, ax = plt.subplots(figsize=(10.5, 6), constrained_layout=True)
     bound = [b for b in d["bound"] if math.isfinite(b["swing_deg"])]
     ax.plot([b["rise_s"] for b in bound], [b["swing_deg"] for b in bound], "k-", label="physical bound (ends at rest)")
     ax.plot([c["rise_s"] for c in d["curve"]], [c["peak_swing_deg"] for c in d["curve"]], "o-", color="tab:blue",
