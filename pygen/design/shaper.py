@@ -58,11 +58,12 @@ import control as ct
 import numpy as np
 from scipy.optimize import linprog
 
-from pygen.core.config import DesignConfig
+from pygen.core.config import DesignConfig, VehicleSpec
 from pygen.core.errors import DesignError
 from pygen.core.linearise import hover_linearisation, reduce_to_velocity_model
 from pygen.core.model import PlantParams
 from pygen.core.ss import SS
+from pygen.design.inner_loop import with_inner_loop
 
 __all__ = ["ShaperSpec", "Shaper", "design_shaper", "loop_step_responses", "loop_responses",
            "state_feedback_responses", "corner_plants", "identity_shaper", "shaped_step", "shaper_for", "spec_from_config", "lateral_force_limit"]
@@ -120,16 +121,24 @@ def identity_shaper(dt: float, spec: ShaperSpec | None = None) -> Shaper:
                   dt=dt, spec=spec or ShaperSpec(), predicted={})
 
 
-def loop_responses(params: PlantParams, Kd: SS, dt: float, axis: int, n: int) -> dict[str, dict[str, np.ndarray]]:
+def loop_responses(params: PlantParams, Kd: SS, dt: float, axis: int, n: int,
+                   vehicle: VehicleSpec | None = None) -> dict[str, dict[str, np.ndarray]]:
     """Unit steps on ``axis`` through the sampled loop (ZOH plant at hover, ``Kd``).
 
     ``"r"``: a unit step of the reference; ``"f"``: a unit step of force added to
     the controller's output. Each gives the velocity on that axis, the swing
     angle it excites [rad], the total force on that axis [N] and the feedback
     controller's part of it (``NAME_step`` clamps that part on its own), ``n``
-    samples from the step (sample 0 is the period of the edge).
+    samples from the step (sample 0 is the period of the edge). With a
+    ``vehicle`` (``model = "quadrotor"``) the force command goes through its
+    linear inner loop (:func:`pygen.design.inner_loop.with_inner_loop`) and the
+    controller sees the velocity ``vehicle.delay`` late (whole samples).
     """
     plant = reduce_to_velocity_model(*hover_linearisation(params), params)
+    lag = 0
+    if vehicle is not None:
+        plant = with_inner_loop(plant, vehicle)
+        lag = int(round(vehicle.delay / dt))
     Gd = ct.sample_system(ct.ss(plant.A, plant.B, plant.C, plant.D), dt, method="zoh")
     A, B, C = np.asarray(Gd.A), np.asarray(Gd.B), np.asarray(Gd.C)
     KA, KB, KC, KD = (np.asarray(m, float) for m in (Kd.A, Kd.B, Kd.C, Kd.D))
@@ -141,9 +150,11 @@ def loop_responses(params: PlantParams, Kd: SS, dt: float, axis: int, n: int) ->
     f[axis, 1] = 1.0
     swing = _SWING_STATE.get(axis)
     out = {key: np.empty((n, 2)) for key in ("v", "angle", "force", "feedback")}
+    measured = [np.zeros((C.shape[0], 2)) for _ in range(lag)]
     for k in range(n):
         y = C @ x
-        e = r - y
+        measured.append(y)
+        e = r - measured.pop(0)
         u = KC @ xk + KD @ e + f
         out["v"][k] = y[axis]
         out["angle"][k] = x[swing] if swing is not None else 0.0
@@ -404,6 +415,13 @@ def spec_from_config(cfg: DesignConfig) -> ShaperSpec:
 
 
 def shaper_for(cfg: DesignConfig, Kd: SS, dt: float) -> Shaper:
-    """Design the shaper of ``cfg.reference`` for the discrete controller ``Kd``."""
+    """Design the shaper of ``cfg.reference`` for the discrete controller ``Kd``.
+
+    With ``cfg.vehicle.model = "quadrotor"`` the LP's loop has the vehicle's
+    linear inner loop and measurement delay in it (issue 13): a shaper tuned for
+    the ideal plant overshoots and swings more behind an attitude loop.
+    """
+    vehicle = cfg.vehicle if cfg.vehicle.model == "quadrotor" else None
+    loop = lambda p, axis, n: loop_responses(p, Kd, dt, axis, n, vehicle=vehicle)  # noqa: E731
     return design_shaper(cfg.plant, Kd, dt, lateral_force_limit(cfg.plant, cfg.limits.max_tilt_deg),
-                         spec_from_config(cfg))
+                         spec_from_config(cfg), loop=loop)
