@@ -121,3 +121,44 @@ def test_config_maps_onto_the_shaper_spec():
 def _lateral_limit_cfg(cfg):
     p = cfg.plant
     return (p.m_c + p.m_L) * p.g * math.tan(math.radians(cfg.limits.max_tilt_deg)) / math.sqrt(2)
+
+
+def test_loop_with_a_vehicle_tends_to_the_ideal_loop_and_delays_the_measurement(paper_form):
+    from pygen.core.config import VehicleSpec
+
+    d = paper_form
+    args = (d.config.plant, d.discrete.sys, d.discrete.dt, 0, 1500)
+    ideal = loop_responses(*args)
+    fast = loop_responses(*args, vehicle=VehicleSpec(model="quadrotor", attitude_order=1, attitude_bandwidth=500.0,
+                                                     motor_tau=0.0, delay=0.0))
+    assert np.abs(fast["r"]["v"] - ideal["r"]["v"]).max() < 0.02  # a 2 ms lag barely shows
+    delayed = loop_responses(*args, vehicle=VehicleSpec(model="quadrotor", attitude_order=1, attitude_bandwidth=500.0,
+                                                        motor_tau=0.0, delay=0.02))
+    # the command sees no measurement for two periods more: equal commands until the first v arrives
+    fb_fast, fb_delay = fast["r"]["feedback"], delayed["r"]["feedback"]
+    assert fb_delay[0] == fb_fast[0] and fb_delay[1] != fb_fast[1]
+    lagged = loop_responses(*args, vehicle=VehicleSpec(model="quadrotor", attitude_order=1, attitude_bandwidth=10.0,
+                                                       motor_tau=0.0, delay=0.02))
+    # the force reaches the point mass late: the velocity trails the ideal loop's at first
+    assert lagged["r"]["v"][5] < ideal["r"]["v"][5]
+    assert lagged["r"]["v"][-1] == pytest.approx(1.0, abs=5e-3)
+
+
+@pytest.mark.slow
+def test_shaper_designed_with_the_inner_loop_holds_behind_a_first_order_attitude_lag():
+    """Issue 13's first bullet: tau 0.1 s first-order lag + 20 ms delay, generated C, nonlinear plant."""
+    from host_sim.plant_fast import nonlinear_plant
+    from pygen.analysis.shaped import run_shaped, shaped_metrics
+    from pygen.codegen.render import generate, spec_from_design
+    from pygen.core.config import config_from_dict as cfd
+
+    cfg = cfd({"reference": {"enabled": True, "max_rise_s": 0.0, "duration": 3.5, "max_swing_off_nominal_deg": 17.0},
+               "vehicle": {"model": "quadrotor", "attitude_order": 1, "attitude_bandwidth": 10.0, "motor_tau": 0.0,
+                           "delay": 0.02}})
+    design = run_design(cfg)
+    code = generate(spec_from_design(design))
+    res = run_shaped(code, cfg.plant, plant=nonlinear_plant(cfg.plant, cfg.vehicle))
+    for q in shaped_metrics(res):
+        assert q.peak_swing_deg <= 15.5 and q.overshoot <= 0.05, q
+    # stable: the swing dies out before the run ends
+    assert np.all(np.isfinite(res.velocity)) and np.abs(res.angles_deg[res.time > res.time[-1] - 5.0]).max() < 0.1
