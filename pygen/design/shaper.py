@@ -39,13 +39,22 @@ velocity only, so a payload the feed-forward was not designed for swings freely)
 
 - ``max_rise > 0`` (default 1.52 s): the nominal 10-90 % rise is bounded and the
   LP minimises the worst swing over the off-nominal plants. Measured on the
-  paper's pulses (nonlinear plant, limits on, generated C): nominal 14.70 deg,
-  rise 1.524 s, overshoot 0.014 m/s, residual 0.45 / 0.036 deg; over 100 plants
-  from the Monte Carlo ranges 58 % stay within 16.5 deg (worst 22.2 deg).
+  paper's pulses with the default (``mission``) loop (nonlinear plant, limits on,
+  generated C, ``python -m pygen.analysis.shaped --mc 100``): nominal 14.89 deg,
+  rise 1.523 s, overshoot 0.014 m/s, residual 0.47 / 0.037 deg; over 100 plants
+  from the Monte Carlo ranges 48 % stay within 16.5 deg (95th percentile 21.8,
+  worst 23.4 deg).
 - ``max_rise = 0``: the off-nominal swing is bounded by
   ``max_swing_off_nominal_deg`` and the rise is minimised. With 17 deg and 3.5 s
-  of taps: nominal 14.70 deg, rise 1.779 s; 98 % of 100 plants within 16.5 deg
-  (worst 17.2 deg), rise at most 1.79 s.
+  of taps: nominal 14.70 deg, rise 1.785 s, overshoot 0.013 m/s, residual 0.42 /
+  0.046 deg; 98 % of 100 plants within 16.5 deg (95th percentile 16.0, worst
+  17.3 deg), rise at most 1.79 s.
+
+Bounding the swing on a sample of plants instead of the corners does not close
+the gap: minimising the worst swing over 24 sampled plants at a 1.52 s rise
+left 50 % of 200 fresh plants within 16.5 deg (linear model). With a vehicle
+(``[vehicle] model = "quadrotor"``) the loop model has its inner loop and delay
+(:func:`loop_responses`), see :func:`shaper_for`.
 """
 from __future__ import annotations
 
@@ -66,7 +75,8 @@ from pygen.core.ss import SS
 from pygen.design.inner_loop import with_inner_loop
 
 __all__ = ["ShaperSpec", "Shaper", "design_shaper", "loop_step_responses", "loop_responses",
-           "state_feedback_responses", "corner_plants", "identity_shaper", "shaped_step", "shaper_for", "spec_from_config", "lateral_force_limit"]
+           "state_feedback_responses", "corner_plants", "identity_shaper", "shaped_step", "shaper_for",
+           "spec_from_config", "lateral_force_limit"]
 
 _SWING_STATE = {0: 1, 1: 0}  # x motion swings theta_L (state 1), y motion phi_L (state 0)
 

@@ -188,7 +188,8 @@ def shaping_data(study: Study, mc: int, seed: int) -> ShapingData:
     return ShapingData(data=data)
 
 
-_ROWS = (("hinf", "H-infinity 1-DOF (C, nonlinear)"), ("hinf_shaped", "H-infinity + shaper (C `NAME_track`, nonlinear)"),
+_ROWS = (("hinf", "H-infinity 1-DOF (C, nonlinear)"),
+         ("hinf_shaped", "H-infinity + shaper (C `NAME_track`, nonlinear)"),
          ("hinf_shaped_linear", "H-infinity + shaper (linear model)"), ("lqr", "LQR, same rise (nonlinear)"),
          ("lqr_shaped_linear", "LQR + 15 deg nominal shaper LP on the LQR loop (linear model)"))
 
@@ -201,8 +202,10 @@ def shaping_prose(doc: Doc, sd: ShapingData) -> None:
     doc.p("Paper pulse (5 m/s in x), force limits on. The **physical bound** is the least peak swing any "
           f"open-loop force profile within +-{d['lateral_limit']:.2f} N per axis can keep on a transfer that "
           "ends at rest, for a given vx 10-90 % rise (an LP over the force per 10 ms period on the sampled "
-          "linear model): " + ", ".join(f"{b} deg needs at least {fmt(r, '.2f')} s" for b, r in d["bound_rise_at"].items())
-          + ". The H-infinity + shaper curve uses shapers designed for the nominal plant alone at those budgets "
+          "linear model): "
+          + ", ".join(f"{b} deg needs at least {fmt(r, '.2f')} s" for b, r in d["bound_rise_at"].items())
+          + ". The H-infinity + shaper curve uses shapers designed for the nominal plant alone "
+          "at those budgets "
           "(linear model); the LQR + shaper point is the same 15 deg LP designed against the LQR loop. "
           "The default shaper (`[reference]`, designed over the nominal and the corners of the "
           "m_L x L x d ranges, "
