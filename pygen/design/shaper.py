@@ -39,32 +39,44 @@ velocity only, so a payload the feed-forward was not designed for swings freely)
 
 - ``max_rise > 0`` (default 1.52 s): the nominal 10-90 % rise is bounded and the
   LP minimises the worst swing over the off-nominal plants. Measured on the
-  paper's pulses (nonlinear plant, limits on, generated C): nominal 14.70 deg,
-  rise 1.524 s, overshoot 0.014 m/s, residual 0.45 / 0.036 deg; over 100 plants
-  from the Monte Carlo ranges 58 % stay within 16.5 deg (worst 22.2 deg).
+  paper's pulses with the default (``mission``) loop (nonlinear plant, limits on,
+  generated C, ``python -m pygen.analysis.shaped --mc 100``): nominal 14.89 deg,
+  rise 1.523 s, overshoot 0.014 m/s, residual 0.47 / 0.037 deg; over 100 plants
+  from the Monte Carlo ranges 48 % stay within 16.5 deg (95th percentile 21.8,
+  worst 23.4 deg).
 - ``max_rise = 0``: the off-nominal swing is bounded by
   ``max_swing_off_nominal_deg`` and the rise is minimised. With 17 deg and 3.5 s
-  of taps: nominal 14.70 deg, rise 1.779 s; 98 % of 100 plants within 16.5 deg
-  (worst 17.2 deg), rise at most 1.79 s.
+  of taps: nominal 14.70 deg, rise 1.785 s, overshoot 0.013 m/s, residual 0.42 /
+  0.046 deg; 98 % of 100 plants within 16.5 deg (95th percentile 16.0, worst
+  17.3 deg), rise at most 1.79 s.
+
+Bounding the swing on a sample of plants instead of the corners does not close
+the gap: minimising the worst swing over 24 sampled plants at a 1.52 s rise
+left 50 % of 200 fresh plants within 16.5 deg (linear model). With a vehicle
+(``[vehicle] model = "quadrotor"``) the loop model has its inner loop and delay
+(:func:`loop_responses`), see :func:`shaper_for`.
 """
 from __future__ import annotations
 
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import control as ct
 import numpy as np
 from scipy.optimize import linprog
 
-from pygen.core.config import DesignConfig
+from pygen.core.config import DesignConfig, VehicleSpec
 from pygen.core.errors import DesignError
 from pygen.core.linearise import hover_linearisation, reduce_to_velocity_model
 from pygen.core.model import PlantParams
 from pygen.core.ss import SS
+from pygen.design.inner_loop import with_inner_loop
 
 __all__ = ["ShaperSpec", "Shaper", "design_shaper", "loop_step_responses", "loop_responses",
-           "identity_shaper", "shaped_step", "shaper_for", "spec_from_config", "lateral_force_limit"]
+           "state_feedback_responses", "corner_plants", "identity_shaper", "shaped_step", "shaper_for",
+           "spec_from_config", "lateral_force_limit"]
 
 _SWING_STATE = {0: 1, 1: 0}  # x motion swings theta_L (state 1), y motion phi_L (state 0)
 
@@ -119,16 +131,24 @@ def identity_shaper(dt: float, spec: ShaperSpec | None = None) -> Shaper:
                   dt=dt, spec=spec or ShaperSpec(), predicted={})
 
 
-def loop_responses(params: PlantParams, Kd: SS, dt: float, axis: int, n: int) -> dict[str, dict[str, np.ndarray]]:
+def loop_responses(params: PlantParams, Kd: SS, dt: float, axis: int, n: int,
+                   vehicle: VehicleSpec | None = None) -> dict[str, dict[str, np.ndarray]]:
     """Unit steps on ``axis`` through the sampled loop (ZOH plant at hover, ``Kd``).
 
     ``"r"``: a unit step of the reference; ``"f"``: a unit step of force added to
     the controller's output. Each gives the velocity on that axis, the swing
     angle it excites [rad], the total force on that axis [N] and the feedback
     controller's part of it (``NAME_step`` clamps that part on its own), ``n``
-    samples from the step (sample 0 is the period of the edge).
+    samples from the step (sample 0 is the period of the edge). With a
+    ``vehicle`` (``model = "quadrotor"``) the force command goes through its
+    linear inner loop (:func:`pygen.design.inner_loop.with_inner_loop`) and the
+    controller sees the velocity ``vehicle.delay`` late (whole samples).
     """
     plant = reduce_to_velocity_model(*hover_linearisation(params), params)
+    lag = 0
+    if vehicle is not None:
+        plant = with_inner_loop(plant, vehicle)
+        lag = int(round(vehicle.delay / dt))
     Gd = ct.sample_system(ct.ss(plant.A, plant.B, plant.C, plant.D), dt, method="zoh")
     A, B, C = np.asarray(Gd.A), np.asarray(Gd.B), np.asarray(Gd.C)
     KA, KB, KC, KD = (np.asarray(m, float) for m in (Kd.A, Kd.B, Kd.C, Kd.D))
@@ -140,9 +160,11 @@ def loop_responses(params: PlantParams, Kd: SS, dt: float, axis: int, n: int) ->
     f[axis, 1] = 1.0
     swing = _SWING_STATE.get(axis)
     out = {key: np.empty((n, 2)) for key in ("v", "angle", "force", "feedback")}
+    measured = [np.zeros((C.shape[0], 2)) for _ in range(lag)]
     for k in range(n):
         y = C @ x
-        e = r - y
+        measured.append(y)
+        e = r - measured.pop(0)
         u = KC @ xk + KD @ e + f
         out["v"][k] = y[axis]
         out["angle"][k] = x[swing] if swing is not None else 0.0
@@ -156,6 +178,35 @@ def loop_responses(params: PlantParams, Kd: SS, dt: float, axis: int, n: int) ->
 def loop_step_responses(params: PlantParams, Kd: SS, dt: float, axis: int, n: int) -> dict[str, np.ndarray]:
     """The unit reference step of :func:`loop_responses` (the unshaped 1-DOF loop)."""
     return loop_responses(params, Kd, dt, axis, n)["r"]
+
+
+def state_feedback_responses(params: PlantParams, K: np.ndarray, dt: float, axis: int,
+                             n: int) -> dict[str, dict[str, np.ndarray]]:
+    """:func:`loop_responses` of a full-state feedback ``u = K (x_ref - x)`` (the LQR baseline).
+
+    ``x_ref`` holds the reference velocity on ``axis`` and zero elsewhere; ``K``
+    (3 x 7) acts on the 7-state hover model of ``params`` (ZOH at ``dt``).
+    """
+    plant = reduce_to_velocity_model(*hover_linearisation(params), params)
+    Gd = ct.sample_system(ct.ss(plant.A, plant.B, plant.C, plant.D), dt, method="zoh")
+    A, B = np.asarray(Gd.A), np.asarray(Gd.B)
+    K = np.asarray(K, float)
+    x = np.zeros((A.shape[0], 2))
+    x_ref = np.zeros((A.shape[0], 2))
+    x_ref[2 + axis, 0] = 1.0
+    f = np.zeros((B.shape[1], 2))
+    f[axis, 1] = 1.0
+    swing = _SWING_STATE.get(axis)
+    out = {key: np.empty((n, 2)) for key in ("v", "angle", "force", "feedback")}
+    for k in range(n):
+        u_fb = K @ (x_ref - x)
+        u = u_fb + f
+        out["v"][k] = x[2 + axis]
+        out["angle"][k] = x[swing] if swing is not None else 0.0
+        out["force"][k] = u[axis]
+        out["feedback"][k] = u_fb[axis]
+        x = A @ x + B @ u
+    return {src: {key: val[:, j].copy() for key, val in out.items()} for j, src in enumerate("rf")}
 
 
 def _toeplitz(s: np.ndarray, n_taps: int) -> np.ndarray:
@@ -174,7 +225,7 @@ def shaped_step(resp: dict[str, dict[str, np.ndarray]], h_r: np.ndarray, h_f: np
             for key in ("v", "angle", "force", "feedback")}
 
 
-def _corner_plants(nominal: PlantParams, spec: ShaperSpec) -> list[PlantParams]:
+def corner_plants(nominal: PlantParams, spec: ShaperSpec) -> list[PlantParams]:
     """The corners of the m_L x L x d box and the middles of its edges through the nominal."""
     out = []
     ds = [nominal.d * f for f in spec.d_range]
@@ -220,8 +271,9 @@ class _Rows:
             self.bounds.append(np.full(T.shape[0], upper))
 
 
-def _constraints(nominal: PlantParams, Kd: SS, dt: float, lateral_limit: float, spec: ShaperSpec,
-                 diff: np.ndarray, horizon: int) -> tuple[dict[str, np.ndarray], _Rows, np.ndarray]:
+def _constraints(nominal: PlantParams, loop: Any, dt: float, lateral_limit: float, spec: ShaperSpec,
+                 diff: np.ndarray, horizon: int,
+                 plants: list[PlantParams]) -> tuple[dict[str, np.ndarray], _Rows, np.ndarray]:
     """The nominal responses (per knot), the bounded rows, and the off-nominal swing rows (``<= tau``)."""
     n_taps = diff.shape[0]
     t = np.arange(horizon) * dt
@@ -229,7 +281,7 @@ def _constraints(nominal: PlantParams, Kd: SS, dt: float, lateral_limit: float, 
 
     def responses(p: PlantParams) -> dict[str, np.ndarray]:
         # x and y are the same problem (the reduction keeps them identical): solve x
-        resp = loop_responses(p, Kd, dt, 0, horizon)
+        resp = loop(p, 0, horizon)
         return {key: np.hstack([_toeplitz(resp[src][key], n_taps) @ diff for src in "rf"])
                 for key in ("v", "angle", "force", "feedback")}
 
@@ -249,12 +301,13 @@ def _constraints(nominal: PlantParams, Kd: SS, dt: float, lateral_limit: float, 
     rows.bound(nom["feedback"], force)
     coarse = np.arange(horizon) % spec.row_stride == 0  # the corners' swing is slow: every few samples
     off_rows: list[np.ndarray] = []
-    for p in _corner_plants(nominal, spec):
+    for p in plants:
         other = responses(p)
         off_rows += [other["angle"][coarse], -other["angle"][coarse]]
         rows.bound(other["force"], force, sel=coarse)
         rows.bound(other["feedback"], force, sel=coarse)
-    return nom, rows, np.vstack(off_rows)
+    n_z = nom["v"].shape[1]
+    return nom, rows, np.vstack(off_rows) if off_rows else np.zeros((0, n_z))
 
 
 def _solve(nom: dict[str, np.ndarray], rows: _Rows, off: np.ndarray, n_z: int, dt: float,
@@ -305,7 +358,8 @@ def _clean_taps(h_r: np.ndarray, h_f: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return h_r[:n_used], h_f[:n_used]
 
 
-def design_shaper(nominal: PlantParams, Kd: SS, dt: float, lateral_limit: float, spec: ShaperSpec) -> Shaper:
+def design_shaper(nominal: PlantParams, Kd: SS | None, dt: float, lateral_limit: float, spec: ShaperSpec,
+                  plants: list[PlantParams] | None = None, loop: Any = None) -> Shaper:
     """FIR taps for x and y from one linear program over the nominal and the corner plants.
 
     The LP variables are the shaped unit-step reference ``g[k]`` and the
@@ -320,6 +374,10 @@ def design_shaper(nominal: PlantParams, Kd: SS, dt: float, lateral_limit: float,
     dt : its sample time.
     lateral_limit : the horizontal force limit per axis [N] (deviation from trim).
     spec : the budgets.
+    plants : the off-nominal plants the swing is bounded on (default :func:`corner_plants`;
+        ``[]`` designs for the nominal plant alone).
+    loop : ``loop(params, axis, n)`` giving :func:`loop_responses`' dict for another
+        feedback law (e.g. :func:`state_feedback_responses` bound to an LQR gain); default ``Kd``'s loop.
 
     Raises
     ------
@@ -331,10 +389,13 @@ def design_shaper(nominal: PlantParams, Kd: SS, dt: float, lateral_limit: float,
     diff = (np.eye(n_taps) - np.eye(n_taps, k=-1)) @ _knots(n_taps, spec.knot / dt)  # taps h = diff @ P z
     n_z = diff.shape[1]
     t = np.arange(horizon) * dt
-    nom, rows, off = _constraints(nominal, Kd, dt, lateral_limit, spec, diff, horizon)
+    if loop is None:
+        loop = lambda p, axis, n: loop_responses(p, Kd, dt, axis, n)  # noqa: E731
+    plants = corner_plants(nominal, spec) if plants is None else list(plants)
+    nom, rows, off = _constraints(nominal, loop, dt, lateral_limit, spec, diff, horizon, plants)
     x = _solve(nom, rows, off, n_z, dt, lateral_limit, spec, t)
     h_r, h_f = _clean_taps(diff @ x[:n_z], diff @ x[n_z:2 * n_z])
-    step = shaped_step(loop_responses(nominal, Kd, dt, 0, horizon), h_r, h_f)
+    step = shaped_step(loop(nominal, 0, horizon), h_r, h_f)
     v = step["v"]
     ang = np.degrees(step["angle"]) * spec.step
     predicted = {
@@ -364,6 +425,13 @@ def spec_from_config(cfg: DesignConfig) -> ShaperSpec:
 
 
 def shaper_for(cfg: DesignConfig, Kd: SS, dt: float) -> Shaper:
-    """Design the shaper of ``cfg.reference`` for the discrete controller ``Kd``."""
+    """Design the shaper of ``cfg.reference`` for the discrete controller ``Kd``.
+
+    With ``cfg.vehicle.model = "quadrotor"`` the LP's loop has the vehicle's
+    linear inner loop and measurement delay in it (issue 13): a shaper tuned for
+    the ideal plant overshoots and swings more behind an attitude loop.
+    """
+    vehicle = cfg.vehicle if cfg.vehicle.model == "quadrotor" else None
+    loop = lambda p, axis, n: loop_responses(p, Kd, dt, axis, n, vehicle=vehicle)  # noqa: E731
     return design_shaper(cfg.plant, Kd, dt, lateral_force_limit(cfg.plant, cfg.limits.max_tilt_deg),
-                         spec_from_config(cfg))
+                         spec_from_config(cfg), loop=loop)
