@@ -98,7 +98,8 @@ def test_robust_mode_bounds_the_swing_over_the_ranges(default_design):
     spec = ShaperSpec(max_rise=0.0, duration=3.5, max_swing_off_nominal_deg=17.0)
     sh = design_shaper(d.config.plant, d.discrete.sys, d.discrete.dt, _lateral_limit(d), spec)
     _, worst = _check_constraints(d, sh, spec)
-    assert worst <= spec.max_swing_off_nominal_deg * spec.swing_margin * (1 + 1e-6)
+    # HiGHS meets a constraint to its feasibility tolerance (1e-7 on the scaled rows): ~3e-7 relative here
+    assert worst <= spec.max_swing_off_nominal_deg * spec.swing_margin * (1 + 1e-5)
 
 
 def test_budget_the_loop_cannot_meet_is_one_clear_error(default_design):

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from host_sim.plant_fast import FastPlant, nonlinear_plant
-from host_sim.scenarios import Scenario, get_scenario, scenario_signals
+from host_sim.scenarios import Pulse, Scenario, get_scenario, scenario_signals
 from host_sim.simulate import SimResult, simulate
 from host_sim.track import CTrack, Float64Track, TrackAdapter
 from pygen.analysis.lqr import rise_time
@@ -31,7 +31,8 @@ from pygen.core.errors import ConfigError
 from pygen.core.model import PlantParams
 from pygen.design.pipeline import run_design
 
-__all__ = ["ShapedPulse", "shaped_metrics", "run_shaped", "shaped_runs", "with_shaper", "shaped_monte_carlo", "format_shaped"]
+__all__ = ["ShapedPulse", "shaped_metrics", "run_shaped", "shaped_runs", "with_shaper", "shaped_monte_carlo",
+           "MANOEUVRES", "manoeuvre_swings", "format_shaped"]
 
 _SWING_COLUMN = {0: 1, 1: 0}  # x excites theta_L (angles[:, 1]), y phi_L (angles[:, 0])
 RESIDUAL_AFTER = (3.0, 5.0)
@@ -120,6 +121,28 @@ def shaped_monte_carlo(code: Any, nominal: PlantParams, n: int, seed: int = 0,
             "rise_min_s": float(rise_a.min()), "rise_max_s": float(rise_a.max()), "rise_median_s": float(np.median(rise_a))}
 
 
+#: References that test what docs/safety.md says of NAME_track: (label, x-axis pulses from 5 s).
+MANOEUVRES: tuple[tuple[str, tuple[tuple[float, float, float], ...]], ...] = (
+    ("0 -> 5 m/s", ((5.0, 0.0, 40.0),)),
+    ("0 -> 40 m/s (clamped to 5)", ((40.0, 0.0, 40.0),)),
+    ("0 -> 5, back to 0 after 0.5 s", ((5.0, 0.0, 0.5),)),
+    ("0 -> 5, back to 0 after 1 s", ((5.0, 0.0, 1.0),)),
+    ("0 -> 5, to -5 after 1 s (a 10 m/s change)", ((5.0, 0.0, 1.0), (-5.0, 1.0, 39.0))),
+    ("0 -> 5, to -5 after 3 s", ((5.0, 0.0, 3.0), (-5.0, 3.0, 37.0))),
+)
+
+
+def manoeuvre_swings(code: Any, params: PlantParams) -> list[tuple[str, float]]:
+    """Peak |theta_L| [deg] of ``NAME_track`` on each of :data:`MANOEUVRES` (nonlinear plant, limits on)."""
+    track = CTrack.from_code(code)
+    out = []
+    for label, parts in MANOEUVRES:
+        pulses = tuple(Pulse(axis=0, amplitude=a, start=5.0 + start, width=width) for a, start, width in parts)
+        result = run_shaped(code, params, Scenario(name="manoeuvre", duration=45.0, pulses=pulses), track=track)
+        out.append((label, float(np.abs(result.angles_deg[:, 1]).max())))
+    return out
+
+
 def format_shaped(pulses: list[ShapedPulse]) -> str:
     """A small table of :func:`shaped_metrics`."""
     lines = ["  axis  peak swing  rise 10-90  overshoot  residual 3 s / 5 s"]
@@ -140,6 +163,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--config", default=None)
     parser.add_argument("--mc", type=int, default=0)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--manoeuvres", action="store_true",
+                        help="also fly the references of docs/safety.md (a new reference mid-manoeuvre)")
     args = parser.parse_args(argv)
     cfg = with_shaper(load_config(args.config))
     design = run_design(cfg)
@@ -149,6 +174,9 @@ def main(argv: list[str] | None = None) -> int:
     print(format_shaped(shaped_metrics(run_shaped(code, cfg.plant))))
     if args.mc > 0:
         print(f"Monte Carlo: {shaped_monte_carlo(code, cfg.plant, args.mc, args.seed)}")
+    if args.manoeuvres:
+        for label, swing in manoeuvre_swings(code, cfg.plant):
+            print(f"  {label:45} peak swing {swing:6.2f} deg")
     return 0
 
 
