@@ -24,10 +24,18 @@ wind rejection, not of stability alone.
 
 Each sample also draws the inner loop of a quadrotor: attitude bandwidth
 ``U(4, 10)`` rad/s, motor lag ``U(0.01, 0.04)`` s and measurement delay
-``U(0, 0.04)`` s (:data:`VEHICLE_RANGES`). They are recorded with the sample
-but have **no effect yet**: the simulator flies the ``ideal`` vehicle (the
-force acts at once) until its quadrotor model exists. They are drawn after the
-plant parameters and seeds, so those are the values they always were.
+``U(0, 0.04)`` s (:data:`VEHICLE_RANGES`), drawn after the plant parameters
+and seeds, so those are the values they always were. An ``ideal`` campaign
+(the default, ``vehicle=None``) records them only: the force acts at once. A
+``quadrotor`` campaign (``vehicle`` a quadrotor :class:`VehicleSpec`) flies
+each sample through that vehicle with the sample's bandwidth, motor lag and
+delay (:func:`sample_vehicle`): the C plant integrates the attitude loop and
+the motors, the sensor delays the velocity. Its plant step is
+``dt / QUADROTOR_SUBSTEPS`` (5 ms at 10 ms: RK4 at ``h / motor_tau <= 0.5``,
+the load angles within 1e-5 deg of 1 ms steps), so the delay is flown rounded
+to 5 ms; the linearised check (rule 1) is then the exact sampled loop through
+the linear inner loop with that flown delay
+(:func:`pygen.design.margins.sampled_radius`).
 
 Samples are drawn from ``numpy.random.default_rng(seed)`` in the submitting
 process, each with its own scenario seed, and every outcome is stored at its
@@ -61,13 +69,16 @@ import numpy as np
 
 from host_sim.plant_fast import nonlinear_plant
 from host_sim.scenarios import get_scenario
-from host_sim.simulate import CController, SimulationError, simulate
+from host_sim.simulate import CController, SimulationError, default_substeps, simulate
 from pygen.codegen.manifest import Manifest
 from pygen.core.errors import ConfigError
 from pygen.core.linearise import hover_linearisation, reduce_to_velocity_model
 from pygen.core.model import PlantParams
 from pygen.core.ss import SS
+from pygen.core.config import VehicleSpec
 from pygen.design.discretise import discrete_loop_poles
+from pygen.design.inner_loop import with_inner_loop
+from pygen.design.margins import sampled_radius
 
 __all__ = [
     "RANGES",
@@ -79,7 +90,10 @@ __all__ = [
     "McSample",
     "McOutcome",
     "McResult",
+    "QUADROTOR_SUBSTEPS",
     "draw_samples",
+    "sample_vehicle",
+    "flown_delay",
     "evaluate_run",
     "run_sample",
     "run_monte_carlo",
@@ -90,7 +104,7 @@ __all__ = [
 #: Uniform ranges: absolute for m_L [kg] and L [m], relative to the nominal for d.
 RANGES = {"m_L": (0.1, 0.4), "L": (1.5, 2.5), "d_factor": (0.5, 1.5)}
 #: Uniform ranges of the quadrotor's inner loop: attitude bandwidth [rad/s], motor lag and
-#: measurement delay [s]. Recorded per sample; no effect until the simulator models a quadrotor.
+#: measurement delay [s]. Flown by a quadrotor campaign, recorded only by an ideal one.
 VEHICLE_RANGES = {"attitude_bandwidth": (4.0, 10.0), "motor_tau": (0.01, 0.04), "delay": (0.0, 0.04)}
 #: Seconds to wait for an existing scheduler before ``--scheduler`` is refused.
 CONNECT_TIMEOUT = 5.0
@@ -103,6 +117,8 @@ STABILITY_RULE = (
     f"inside |z| = 1, and the nonlinear run stays bounded (|load angle| < {MAX_ANGLE_DEG:g} deg, "
     f"|v| < {MAX_SPEED:g} m/s, no FAULT or STATE_RESET status)"
 )
+#: RK4 steps per controller period of a quadrotor campaign (see the module docstring).
+QUADROTOR_SUBSTEPS = 2
 TRACKING_RULE = f"stable, and max |r - v| < {ERROR_BOUND:g} m/s over the last {FINAL_WINDOW:g} s of the run"
 
 
@@ -113,7 +129,7 @@ class McSample:
     L: float
     d: float
     seed: int  # scenario seed (wind and noise)
-    # the quadrotor's inner loop (VEHICLE_RANGES): recorded, no effect on the ideal vehicle yet
+    # the quadrotor's inner loop (VEHICLE_RANGES): flown by a quadrotor campaign, recorded by an ideal one
     attitude_bandwidth: float = math.nan
     motor_tau: float = math.nan
     delay: float = math.nan
@@ -142,6 +158,7 @@ class McResult:
     scenario: str
     nominal: PlantParams
     seconds: float  # wall time of the whole batch (all controllers run together)
+    vehicle: str = "ideal"  # the vehicle model the samples flew
 
     @property
     def n(self) -> int:
@@ -222,36 +239,68 @@ def evaluate_run(sample: McSample, result: Any, max_abs_z: float) -> McOutcome:
     )
 
 
+def sample_vehicle(vehicle: VehicleSpec, sample: McSample) -> VehicleSpec:
+    """``vehicle`` with the sample's attitude bandwidth, motor lag and measurement delay."""
+    return dataclasses.replace(vehicle, attitude_bandwidth=sample.attitude_bandwidth,
+                               motor_tau=sample.motor_tau, delay=sample.delay)
+
+
+def flown_delay(delay: float, dt: float, substeps: int) -> float:
+    """The measurement delay the simulator flies: ``delay`` rounded to the plant step
+    (as :func:`host_sim.simulate.sensor_for` does)."""
+    h = dt / substeps
+    return round(delay / h) * h
+
+
+@dataclass(frozen=True)
+class _Campaign:
+    """What every sample of a campaign shares: nominal plant, scenario, vehicle, plant step."""
+
+    nominal: PlantParams
+    scenario: Any
+    vehicle: VehicleSpec | None  # None: the ideal vehicle
+    substeps: int | None  # None: host_sim.simulate.default_substeps
+
+
 # Per-process state of a worker: the loaded C controllers and the run setup.
 _WORKER: dict[str, Any] = {}
 
 
-def _init_worker(cases: dict[str, tuple[dict[str, str], Manifest, SS, float]],
-                 nominal: PlantParams, scenario: Any) -> None:
+def _init_worker(cases: dict[str, tuple[dict[str, str], Manifest, SS, float]], campaign: _Campaign) -> None:
 
     _WORKER.clear()
     _WORKER["cases"] = {
         name: (CController.from_files(files, manifest), Kd, dt)
         for name, (files, manifest, Kd, dt) in cases.items()
     }
-    _WORKER["nominal"] = nominal
-    _WORKER["scenario"] = scenario
+    _WORKER["campaign"] = campaign
+
+
+def _linear_check(params: PlantParams, Kd: SS, dt: float, vehicle: VehicleSpec | None, substeps: int) -> float:
+    """Largest |z| of the sampled plant's hover linearisation in closed loop with ``Kd``: through
+    the vehicle's linear inner loop with the delay flown when there is one."""
+    plant = reduce_to_velocity_model(*hover_linearisation(params), params)
+    if vehicle is None:
+        return float(np.abs(discrete_loop_poles(plant, Kd, dt)).max())
+    return sampled_radius(with_inner_loop(plant, vehicle), Kd, dt, flown_delay(vehicle.delay, dt, substeps))
 
 
 def run_sample(case: str, sample: McSample) -> McOutcome:
-    """Fly the worker's controller ``case`` (fresh state) on the sampled plant.
+    """Fly the worker's controller ``case`` (fresh state) on the sampled plant (and vehicle).
 
     See :data:`STABILITY_RULE` and :data:`TRACKING_RULE`.
     """
 
     template, Kd, dt = _WORKER["cases"][case]
+    campaign: _Campaign = _WORKER["campaign"]
     ctrl = CController(host=template.host, header=template.header, dt=template.dt)  # new, initialised state
-    params = dataclasses.replace(_WORKER["nominal"], m_L=sample.m_L, L=sample.L, d=sample.d)
-    scenario = dataclasses.replace(_WORKER["scenario"], seed=sample.seed)
-    plant = reduce_to_velocity_model(*hover_linearisation(params), params)
-    max_z = float(np.abs(discrete_loop_poles(plant, Kd, dt)).max())
+    params = dataclasses.replace(campaign.nominal, m_L=sample.m_L, L=sample.L, d=sample.d)
+    scenario = dataclasses.replace(campaign.scenario, seed=sample.seed)
+    vehicle = None if campaign.vehicle is None else sample_vehicle(campaign.vehicle, sample)
+    substeps = default_substeps(dt) if campaign.substeps is None else campaign.substeps
+    max_z = _linear_check(params, Kd, dt, vehicle, substeps)
     try:
-        result = simulate(ctrl, nonlinear_plant(params), scenario)
+        result = simulate(ctrl, nonlinear_plant(params, vehicle), scenario, substeps=substeps)
     except SimulationError as exc:
         nan = float("nan")
         return McOutcome(sample, False, False, f"diverged ({exc})", max_z, nan, nan, nan, nan, nan)
@@ -271,12 +320,12 @@ def _run_guarded(case: str, sample: McSample) -> McOutcome:
 _INIT_LOCK = threading.Lock()
 
 
-def _run_batch(key: str, setup: dict[str, Any], nominal: PlantParams, scenario: Any,
+def _run_batch(key: str, setup: dict[str, Any], campaign: _Campaign,
                batch: list[tuple[str, McSample]]) -> list[tuple[str, int, McOutcome]]:
     """One dask task: load the campaign's controllers once per worker (``key``), fly ``batch``."""
     with _INIT_LOCK:  # an external cluster may run several tasks per worker process at once
         if _WORKER.get("key") != key:
-            _init_worker(setup, nominal, scenario)
+            _init_worker(setup, campaign)
             _WORKER["key"] = key
     return [(name, s.index, _run_guarded(name, s)) for name, s in batch]
 
@@ -330,8 +379,9 @@ def _batch_result(fut: distributed.Future, batch: list[tuple[str, McSample]]) ->
 
 
 def _batches(tasks: list[tuple[str, McSample]], workers: int) -> list[list[tuple[str, McSample]]]:
-    """About eight batches per worker (balance) of at most 50 runs (progress, task overhead)."""
-    size = max(1, min(50, math.ceil(len(tasks) / (8 * workers))))
+    """About four batches per worker (balance) of at most 250 runs: each task costs dask a few
+    ms and a worker's first one the cffi load, each run 10-40 ms."""
+    size = max(1, min(250, math.ceil(len(tasks) / (4 * workers))))
     return [tasks[i:i + size] for i in range(0, len(tasks), size)]
 
 
@@ -345,6 +395,8 @@ def run_monte_carlo(
     progress: Callable[[int, int], None] | None = None,
     scheduler: str | None = None,
     samples: Sequence[McSample] | None = None,
+    vehicle: VehicleSpec | None = None,
+    substeps: int | None = None,
 ) -> dict[str, McResult]:
     """Fly every controller of ``cases`` on the same ``n`` sampled plants and seeds, on dask.
 
@@ -370,6 +422,12 @@ def run_monte_carlo(
         import this pygen. Unreachable: :class:`ConfigError`.
     samples : sequence of McSample, optional
         Fly these instead of ``draw_samples(n, seed, nominal)`` (``n`` is then ignored).
+    vehicle : VehicleSpec, optional
+        A ``quadrotor``: every sample flies it with its own attitude bandwidth, motor
+        lag and delay (:func:`sample_vehicle`). Default (or ``ideal``): the force acts at once.
+    substeps : int, optional
+        RK4 steps per controller period; default :data:`QUADROTOR_SUBSTEPS` with a
+        quadrotor, :func:`host_sim.simulate.default_substeps` (1 ms) without.
 
     Returns
     -------
@@ -380,6 +438,13 @@ def run_monte_carlo(
     if jobs < 1:
         raise ConfigError(f"--jobs: need at least 1 worker, got {jobs}")
     scenario = scenario or get_scenario("wind")
+    if vehicle is not None and vehicle.model == "ideal":
+        vehicle = None
+    if substeps is None and vehicle is not None:
+        substeps = QUADROTOR_SUBSTEPS
+    if substeps is not None and substeps < 1:
+        raise ConfigError(f"Monte Carlo substeps: need at least 1, got {substeps}")
+    campaign = _Campaign(nominal=nominal, scenario=scenario, vehicle=vehicle, substeps=substeps)
     samples = list(samples) if samples is not None else draw_samples(n, seed, nominal)
     start = time.perf_counter()
     setup = {name: (dict(code.files), code.manifest, discrete.sys, float(discrete.dt))
@@ -393,7 +458,7 @@ def run_monte_carlo(
     with _client(jobs, scheduler) as (client, workers):
         [shared] = client.scatter([setup], broadcast=True, hash=False)
         key = uuid.uuid4().hex
-        futures = {client.submit(_run_batch, key, shared, nominal, scenario, batch, pure=False): batch
+        futures = {client.submit(_run_batch, key, shared, campaign, batch, pure=False): batch
                    for batch in _batches(tasks, workers)}
         for fut in distributed.as_completed(futures, loop=client.loop):
             for name, index, outcome in _batch_result(fut, futures[fut]):
@@ -404,7 +469,7 @@ def run_monte_carlo(
     seconds = time.perf_counter() - start
     return {
         name: McResult(outcomes=tuple(outs), seed=seed, jobs=workers, scenario=scenario.name,  # type: ignore[arg-type]
-                       nominal=nominal, seconds=seconds)
+                       nominal=nominal, seconds=seconds, vehicle="ideal" if vehicle is None else vehicle.model)
         for name, outs in outcomes.items()
     }
 
