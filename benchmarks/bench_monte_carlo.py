@@ -38,9 +38,8 @@ def _campaign(cases, plant, n, jobs, vehicle):
 def _in_process_cost(cases, plant, vehicle, count=20):
     """Wall and CPU seconds per sample of :func:`rb.run_sample` in this process (no dask)."""
     (code, disc), = cases.values()
-    rb._init_worker({"k": (dict(code.files), code.manifest, disc.sys, float(disc.dt))},
-                    rb._Campaign(plant, rb.get_scenario("wind"), vehicle,
-                                 None if vehicle is None else rb.QUADROTOR_SUBSTEPS))
+    rb._init_worker({"k": (dict(code.files), code.manifest, disc.sys, float(disc.dt))}, plant,
+                    rb.get_scenario("wind"), vehicle, None if vehicle is None else rb.QUADROTOR_SUBSTEPS)
     samples = draw_samples(count + 1, 3, plant)
     rb.run_sample("k", samples[0])  # cffi load
     t0, c0 = time.perf_counter(), time.process_time()

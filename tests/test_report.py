@@ -51,7 +51,7 @@ def report(tmp_path_factory):
     proc = subprocess.run(
         [sys.executable, "-m", "pygen.cli", "report", "--out", str(out), "--mc", str(MC),
          "--seed", str(SEED), "--jobs", str(JOBS)],
-        cwd=ROOT, capture_output=True, text=True, timeout=170,
+        cwd=ROOT, capture_output=True, text=True, timeout=400,
         env={**os.environ, "PYTHONPATH": str(ROOT)},
     )
     assert proc.returncode == 0, proc.stderr

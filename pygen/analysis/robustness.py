@@ -266,14 +266,15 @@ class _Campaign:
 _WORKER: dict[str, Any] = {}
 
 
-def _init_worker(cases: dict[str, tuple[dict[str, str], Manifest, SS, float]], campaign: _Campaign) -> None:
-
+def _init_worker(cases: dict[str, tuple[dict[str, str], Manifest, SS, float]], nominal: PlantParams,
+                 scenario: Any, vehicle: VehicleSpec | None = None, substeps: int | None = None) -> None:
+    """Load ``cases`` (``name -> (files, manifest, Kd, dt)``) and the campaign into this process."""
     _WORKER.clear()
     _WORKER["cases"] = {
         name: (CController.from_files(files, manifest), Kd, dt)
         for name, (files, manifest, Kd, dt) in cases.items()
     }
-    _WORKER["campaign"] = campaign
+    _WORKER["campaign"] = _Campaign(nominal, scenario, vehicle, substeps)
 
 
 def _linear_check(params: PlantParams, Kd: SS, dt: float, vehicle: VehicleSpec | None, substeps: int) -> float:
@@ -325,7 +326,7 @@ def _run_batch(key: str, setup: dict[str, Any], campaign: _Campaign,
     """One dask task: load the campaign's controllers once per worker (``key``), fly ``batch``."""
     with _INIT_LOCK:  # an external cluster may run several tasks per worker process at once
         if _WORKER.get("key") != key:
-            _init_worker(setup, campaign)
+            _init_worker(setup, campaign.nominal, campaign.scenario, campaign.vehicle, campaign.substeps)
             _WORKER["key"] = key
     return [(name, s.index, _run_guarded(name, s)) for name, s in batch]
 

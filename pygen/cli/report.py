@@ -34,6 +34,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_out(p, "report")
     p.add_argument("--mc", default=str(DEFAULT_MC), metavar="N",
                    help=f"Monte Carlo samples per controller (default: {DEFAULT_MC})")
+    p.add_argument("--vehicle-mc", default=None, metavar="N",
+                   help="samples of the quadrotor Monte Carlo (section 7; default: the --mc value)")
     p.add_argument("--seed", default="0", metavar="S", help="Monte Carlo seed (default: 0)")
     p.add_argument("--jobs", default=None, metavar="J",
                    help="Monte Carlo worker processes of the local dask cluster (default: the machine's cores)")
@@ -72,6 +74,7 @@ def run(args: argparse.Namespace) -> int:
     """Check the arguments and the output directory, build and write the report, list the files."""
     start = time.perf_counter()
     mc = whole("--mc", args.mc, 1, _MAX_MC)
+    vehicle_mc = whole("--vehicle-mc", args.vehicle_mc, 1, _MAX_MC) if args.vehicle_mc is not None else mc
     mc_seed = seed("--seed", args.seed)
     jobs = whole("--jobs", args.jobs, 1, _MAX_JOBS) if args.jobs is not None else min(os.cpu_count() or 1, _MAX_JOBS)
     if args.scheduler is not None:
@@ -86,7 +89,8 @@ def run(args: argparse.Namespace) -> int:
 
     def fill(tmp: Path) -> None:
         bar = ProgressBar("monte carlo") if sys.stderr.isatty() else None  # no bar in logs and pipes
-        report = build_report(cfg, tmp, mc=mc, seed=mc_seed, jobs=jobs, log=log, progress=bar, scheduler=args.scheduler)
+        report = build_report(cfg, tmp, mc=mc, seed=mc_seed, jobs=jobs, log=log, progress=bar, scheduler=args.scheduler,
+                              vehicle_mc=vehicle_mc)
         written.extend(report.figures)
         written.extend(write_report(report, tmp))
 

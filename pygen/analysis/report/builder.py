@@ -1,7 +1,7 @@
 """Assemble the report: run each section's data function, write its prose, draw its figures.
 
 :func:`build_report` is the one entry point: it keeps the document's order
-(sections 1-6, each heading before its table and figures), logs each section
+(sections 1-7, each heading before its table and figures), logs each section
 as it starts, and gathers the sections' data into the JSON-able ``data``.
 """
 from __future__ import annotations
@@ -19,6 +19,7 @@ from pygen.analysis.report.figures import Figure
 from pygen.analysis.report.paper import PAPER
 from pygen.analysis.report.prose_differences import differences_prose
 from pygen.analysis.report.study import Runs, Study, design_table, make_study, time_domain_runs
+from pygen.analysis.report.vehicle import vehicle_data, vehicle_prose
 from pygen.core.config import DesignConfig
 
 __all__ = ["build_report"]
@@ -35,6 +36,7 @@ def build_report(
     log: Callable[[str], None] | None = None,
     progress: Callable[[int, int], None] | None = None,
     scheduler: str | None = None,
+    vehicle_mc: int | None = None,
 ) -> Report:
     """Run every analysis, draw the figures into ``out`` and return the document and its data.
 
@@ -51,6 +53,8 @@ def build_report(
         ``log(section)`` and ``progress(done, total)`` for the Monte Carlo.
     scheduler : str, optional
         Address of an existing dask scheduler for the Monte Carlo (``jobs`` is then unused).
+    vehicle_mc : int, optional
+        Samples of the quadrotor Monte Carlo (section 7; default ``mc``).
 
     Returns
     -------
@@ -66,6 +70,11 @@ def build_report(
     prose.intro_prose(page.doc, study)
     runs = _paper_sections(page, study, log)
     workers = _baseline_sections(page, study, runs, log, mc, seed, jobs, progress, scheduler)
+    vehicle_mc = mc if vehicle_mc is None else vehicle_mc  # section 7
+    log(f"quadrotor inner loop, Monte Carlo {vehicle_mc} samples")
+    vehicle = vehicle_data(study, vehicle_mc, seed, jobs, progress, scheduler)
+    page.data["vehicle"] = vehicle.data
+    vehicle_prose(page.doc, vehicle, vehicle_mc, seed)
     elapsed = time.perf_counter() - start
     page.doc.p(f"Analyses, simulations and figures took {elapsed:.1f} s (Monte Carlo with {workers} worker process(es)).")
     page.data["seconds"] = elapsed

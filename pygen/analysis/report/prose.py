@@ -196,7 +196,7 @@ def monte_carlo_prose(doc: Doc, study: Study, mc: MonteCarloData, samples: int, 
         f"designed for the nominal plant (limits {limits_label(cfg, cfg.limits.saturation)}). "
         f"**Stable**: {STABILITY_RULE}. **Tracking**: {TRACKING_RULE}. Each sample also records a quadrotor "
         "inner loop (" + ", ".join(f"{k} ~ U({lo:g}, {hi:g})" for k, (lo, hi) in VEHICLE_RANGES.items())
-        + "; rad/s and s), which has no effect yet: the simulator flies the ideal vehicle."
+        + "; rad/s and s), unused here (the ideal vehicle) and flown in section 7."
     )
     for key, r in mc.results.items():
         if r.failed:  # counted as not stable below; say which and why

@@ -161,8 +161,8 @@ def vehicle_prose(doc: Doc, vd: VehicleData, mc: int, seed: int) -> None:
 def _monte_carlo_prose(doc: Doc, e: dict[str, Any], r: McResult, mc: int, seed: int) -> None:
     ranges = ", ".join(f"{k} ~ U({lo:g}, {hi:g})" for k, (lo, hi) in VEHICLE_RANGES.items())
     verdict = "meets" if e["meets_target"] else "**misses**"
-    doc.p(f"Quadrotor Monte Carlo: the inner-loop design's C on the samples of section 5 ({mc} samples, seed "
-          f"{seed}: the same plants, wind and noise), each flown through the quadrotor with its own inner loop "
+    doc.p(f"Quadrotor Monte Carlo: the inner-loop design's C on {mc} samples drawn as in section 5 "
+          f"(seed {seed}; the same plants, wind and noise when the counts are equal), each flown through the quadrotor with its own inner loop "
           f"({ranges}; rad/s and s), plant step dt / {e['substeps']} (the delay rounded to it; the linearised "
           f"check is the exact sampled loop through the linear inner loop with that delay). **Stable**: "
           f"{STABILITY_RULE}. **Tracking**: {TRACKING_RULE}. Fraction stable {r.fraction_stable:.3f}: {verdict} "
