@@ -1,5 +1,6 @@
 """Monte Carlo campaigns on dask.distributed: the same summary for 1 and 2 workers, failed samples
-reported, the cluster on 127.0.0.1 only, the inner-loop ranges recorded, --scheduler refused in one line.
+reported, the cluster on 127.0.0.1 only, the inner-loop ranges recorded (and flown by a quadrotor
+campaign), --scheduler refused in one line.
 
 The only network traffic is to 127.0.0.1 (the LocalCluster and the refused scheduler address).
 Campaigns are a handful of samples: the CI machine has two cores.
@@ -20,6 +21,10 @@ from pygen.codegen.render import generate, spec_from_design
 from pygen.core.config import load_config
 from pygen.core.errors import ConfigError
 from pygen.design.pipeline import run_design
+from pygen.analysis.report.vehicle import inner_loop_config, quadrotor
+from pygen.core.linearise import hover_linearisation, reduce_to_velocity_model
+from pygen.design.inner_loop import with_inner_loop
+from pygen.design.margins import sampled_radius
 
 
 @functools.lru_cache(maxsize=None)
@@ -115,3 +120,75 @@ def test_sample_defaults_are_not_numbers_the_run_uses():
     """A McSample built without the inner loop (older callers) carries NaN, not an invented value."""
     s = McSample(0, 0.2, 2.0, 2.0, 1)
     assert all(math.isnan(getattr(s, k)) for k in VEHICLE_RANGES)
+
+
+# ----------------------------------------------------------------------------- quadrotor campaigns
+
+
+@functools.lru_cache(maxsize=None)
+def _inner_case():
+    d = run_design(inner_loop_config(load_config()))
+    return {"q": (generate(spec_from_design(d)), d.discrete)}, d.config.plant, quadrotor(d.config), d
+
+
+def _in_process(cases, plant, vehicle, substeps=None):
+    (name, (code, disc)), = cases.items()
+    rb._init_worker({name: (dict(code.files), code.manifest, disc.sys, float(disc.dt))}, plant,
+                    rb.get_scenario("wind"), vehicle, substeps)
+    return name
+
+
+def test_the_sampled_inner_loop_reaches_the_plant():
+    """Same sample and seed, only the attitude bandwidth differs: a slow attitude loop swings and
+    errs more (and its linearised loop is unstable); the ideal campaign ignores the inner loop."""
+    cases, plant, vehicle, _ = _inner_case()
+    base = draw_samples(1, 3, plant)[0]
+    slow = dataclasses.replace(base, attitude_bandwidth=0.8, motor_tau=0.02, delay=0.02)
+    fast = dataclasses.replace(base, attitude_bandwidth=30.0, motor_tau=0.02, delay=0.02)
+    name = _in_process(cases, plant, vehicle, rb.QUADROTOR_SUBSTEPS)
+    o_slow, o_fast = rb.run_sample(name, slow), rb.run_sample(name, fast)
+    assert o_fast.stable and not o_slow.stable, (o_fast.reason, o_slow.reason)
+    assert o_slow.max_abs_z > 1.0 > o_fast.max_abs_z
+    assert o_slow.rms_error > 2 * o_fast.rms_error or not np.isfinite(o_slow.rms_error)
+    # the delay and the motor lag reach it too
+    late = rb.run_sample(name, dataclasses.replace(fast, delay=0.04))
+    laggy = rb.run_sample(name, dataclasses.replace(fast, motor_tau=0.04))
+    assert late.peak_swing_deg != o_fast.peak_swing_deg and laggy.peak_swing_deg != o_fast.peak_swing_deg
+    assert late.max_abs_z != o_fast.max_abs_z and laggy.max_abs_z != o_fast.max_abs_z
+    # an ideal campaign flies the same outcome whatever the sample's inner loop
+    name = _in_process(cases, plant, None)
+    a, b = rb.run_sample(name, slow), rb.run_sample(name, fast)
+    assert dataclasses.replace(a, sample=fast) == b
+
+
+def test_quadrotor_linear_check_is_the_sampled_loop_with_the_flown_delay():
+    cases, plant, vehicle, d = _inner_case()
+    s = dataclasses.replace(draw_samples(1, 4, plant)[0], delay=0.0126)
+    assert rb.flown_delay(0.0126, 0.01, 2) == pytest.approx(0.015, abs=1e-15)
+    assert rb.flown_delay(0.0124, 0.01, 2) == pytest.approx(0.010, abs=1e-15)
+    name = _in_process(cases, plant, vehicle, 2)
+    out = rb.run_sample(name, s)
+    params = dataclasses.replace(plant, m_L=s.m_L, L=s.L, d=s.d)
+    lin = reduce_to_velocity_model(*hover_linearisation(params), params)
+    expected = sampled_radius(with_inner_loop(lin, rb.sample_vehicle(vehicle, s)), d.discrete.sys, 0.01, 0.015)
+    assert out.max_abs_z == expected
+    assert rb.sample_vehicle(vehicle, s).attitude_damping == vehicle.attitude_damping  # the rest is [vehicle]'s
+
+
+def test_quadrotor_campaign_identical_for_one_and_two_workers():
+    cases, plant, vehicle, _ = _inner_case()
+    one = run_monte_carlo(cases, plant, 4, 13, jobs=1, vehicle=vehicle)["q"]
+    two = run_monte_carlo(cases, plant, 4, 13, jobs=2, vehicle=vehicle)["q"]
+    assert (one.vehicle, two.vehicle, one.jobs, two.jobs) == ("quadrotor", "quadrotor", 1, 2)
+    assert _fingerprint(one) == _fingerprint(two)
+    assert one.summary()["failed"] == [] and one.fraction_stable == 1.0
+    # the same samples flown on the ideal vehicle give other outcomes (in-process, no cluster)
+    name = _in_process(cases, plant, None)
+    ideal = [rb.run_sample(name, o.sample) for o in one.outcomes]
+    assert all(i.peak_swing_deg != q.peak_swing_deg for i, q in zip(ideal, one.outcomes))
+
+
+def test_bad_substeps_is_a_config_error():
+    cases, plant, vehicle, _ = _inner_case()
+    with pytest.raises(ConfigError, match="substeps"):
+        run_monte_carlo(cases, plant, 1, 0, jobs=1, vehicle=vehicle, substeps=0)
