@@ -21,6 +21,9 @@ from pygen.codegen.render import generate, spec_from_design
 from pygen.core.config import VehicleSpec, config_from_dict
 from pygen.core.model import PlantParams, state_derivative
 from pygen.design.pipeline import run_design
+from pygen.analysis.report.vehicle import INNER_LOOP_W_BS_XY, inner_loop_config, quadrotor
+from pygen.analysis.robustness import QUADROTOR_SUBSTEPS
+from pygen.core.config import load_config
 
 PARAMS = PlantParams()
 DT = 0.01
@@ -221,3 +224,39 @@ def test_cli_vehicle_flag(capsys):
     assert main(["sim", "--vehicle", "hexacopter"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--vehicle" in err[0] and "quadrotor" in err[0]
+
+
+# ---------------------------------------------------------------- the report's inner-loop design
+
+
+@functools.lru_cache(maxsize=None)
+def _inner_design():
+    return run_design(inner_loop_config(load_config()))
+
+
+def test_inner_loop_design_keeps_the_issue_margins_through_the_default_vehicle():
+    """Second-order 5 rad/s, zeta 0.7, 20 ms motor lag, 20 ms delay: disk phase >= 30 deg and
+    critical delay >= 60 ms on every axis; the default (ideal-plant) design loses x and y there."""
+    d = _inner_design()
+    assert d.config.synthesis.inner_loop and list(d.config.weights.w_bs[:2]) == [INNER_LOOP_W_BS_XY] * 2
+    ideal, through = d.margins
+    assert through.inner_loop and through.delay == pytest.approx(0.02) and through.stable
+    assert all(a.disk_phase_margin_deg >= 30.0 and a.critical_delay >= 0.06 for a in through.axes), through
+    default = run_design(load_config()).margins[1]
+    assert [a.stable for a in default.axes] == [False, False, True]
+    # a config that already designs with the inner loop is used as it is
+    cfg = config_from_dict({"synthesis": {"inner_loop": True}})
+    assert inner_loop_config(cfg) is cfg
+
+
+def test_quadrotor_campaign_plant_step_is_accurate():
+    """The Monte Carlo flies the quadrotor at dt / QUADROTOR_SUBSTEPS; at 5 ms the wind run agrees
+    with 1 ms steps (same delay: a multiple of both steps) far inside the Monte Carlo's rules."""
+    d = _inner_design()
+    code = generate(spec_from_design(d))
+    q = quadrotor(d.config)
+    runs = [simulate(CController.from_code(code), nonlinear_plant(d.config.plant, q), get_scenario("wind"),
+                     substeps=n) for n in (QUADROTOR_SUBSTEPS, 10)]
+    assert runs[0].substeps == 2 and runs[1].substeps == 10
+    assert np.abs(runs[0].angles_deg - runs[1].angles_deg).max() < 1e-3
+    assert np.abs(runs[0].velocity - runs[1].velocity).max() < 1e-4
