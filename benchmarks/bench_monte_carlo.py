@@ -7,7 +7,8 @@ through the quadrotor with each sample's attitude bandwidth, motor lag and delay
 cost of one sample in this process (linear check + run, no dask), then for 1 and 2
 LocalCluster workers the campaign's wall time, the time to the first finished batch
 (cluster start, worker imports, cffi load) and the rate after it, the 2-worker / 1-worker
-ratios, the samples/s of the 2-worker campaign and what 10,000 samples would take at it,
+ratios, the samples/s of the 2-worker campaign and what 10,000 samples would take at it
+(the first batch holds up to 250 samples: it is not start-up alone),
 and whether the two summaries and every outcome are identical (they must be). The
 figures mean something only on an otherwise idle machine (the load average is printed).
 """
@@ -67,7 +68,11 @@ def main() -> None:
               f"({n / r.seconds:.1f} samples/s overall); stable {r.fraction_stable:.4f}")
     (r1, f1, q1), (r2, f2, q2) = runs[1], runs[2]
     print(f"ratio 2 workers / 1 worker: wall {r2.seconds / r1.seconds:.3f}, rate after start-up {q2 / q1:.3f}")
-    print(f"10,000 samples at the 2-worker rate: {f2 + 10_000 / q2:.0f} s (start-up {f2:.1f} s + {10_000 / q2:.0f} s)")
+    print(f"10,000 samples at the 2-worker overall rate ({n / r2.seconds:.1f} samples/s, start-up included): "
+          f"{10_000 * r2.seconds / n:.0f} s")
+    sw = r2.summary()["peak_swing_deg_pct"]
+    print(f"fraction stable {r2.fraction_stable:.4f}, tracking {r2.fraction_tracking:.4f}, peak swing p5/p50/p95/max "
+          + " / ".join(f"{v:.1f}" for v in sw) + " deg")
     same = repr(r1.summary()) == repr(r2.summary()) and [repr(o) for o in r1.outcomes] == [repr(o) for o in r2.outcomes]
     print(f"summary and outcomes identical for 1 and 2 workers: {same}")
 

@@ -37,7 +37,8 @@ from pygen.analysis.frequency import (
 from pygen.analysis.lqr import StateFeedback, rise_time, simulate_state_feedback
 import pygen.cli.report
 from pygen.analysis.report import FIGURES, recovery_time
-from pygen.analysis.robustness import _init_worker, draw_samples, run_monte_carlo, run_sample
+from pygen.analysis.robustness import QUADROTOR_SUBSTEPS, _init_worker, draw_samples, run_monte_carlo, run_sample
+from pygen.analysis.report.vehicle import inner_loop_config, quadrotor
 from pygen.design.weights import build_weights
 from pygen.core.ss import ss_freqresp
 
@@ -419,3 +420,62 @@ def test_failed_report_leaves_existing_output_untouched(tmp_path, capsys, monkey
     assert "synthetic failure halfway" in capsys.readouterr().err
     assert (out / "keep.txt").read_text() == "previous report"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r"]
+
+
+# ----------------------------------------------------------------------------- section 7: the quadrotor
+
+
+@functools.lru_cache(maxsize=None)
+def _inner_design():
+    return run_design(inner_loop_config(_design(DesignConfig().weights.preset).config))
+
+
+def test_vehicle_margins_are_the_designs_margins(report):
+    v = report["data"]["vehicle"]
+    fresh = {"main": _design(DesignConfig().weights.preset), "inner_loop": _inner_design()}
+    _, rows = _table(report["md"], "design")
+    by_row = {(r[0], r[1], r[2]): r for r in rows}
+    labels = {"main": "default design (ideal plant)", "inner_loop": "inner-loop design"}
+    for key, d in fresh.items():
+        for got, loop in zip(v["margins"][key]["loops"], d.margins):
+            assert got["stable"] == loop.stable and got["label"] == loop.label
+            for a_got, a in zip(got["axes"], loop.axes):
+                assert a_got["disk_phase_margin_deg"] == pytest.approx(a.disk_phase_margin_deg, rel=1e-9, abs=1e-9)
+                assert a_got["critical_delay"] == pytest.approx(a.critical_delay, rel=1e-9, abs=1e-12)
+                row = by_row[(labels[key], loop.label, a.axis)]
+                assert row[4] == f"{a.disk_phase_margin_deg:.1f}" and row[7] == f"{1e3 * a.critical_delay:.1f}"
+    assert v["inner_loop_w_bs"] == list(_inner_design().config.weights.w_bs)
+
+
+def test_vehicle_pulses_match_fresh_quadrotor_runs(report):
+    v = report["data"]["vehicle"]
+    d = _inner_design()
+    res = simulate(CController.from_code(generate(spec_from_design(d))),
+                   nonlinear_plant(d.config.plant, quadrotor(d.config)), get_scenario("paper"))
+    m = compute_metrics(res, d.config.plant)
+    got = v["pulses"]["inner_loop"]
+    by_axis = {p.axis: p for p in m.pulses}
+    assert got["overshoot"] == [by_axis[a].overshoot for a in "xyz"]
+    assert got["settling"] == [by_axis[a].settling_time for a in "xyz"]
+    assert got["peak_swing"] == max(abs(a.peak_deg) for a in m.angles)
+    pulse_rows = [r for h, rs in _tables(report["md"]) if h[1].startswith("overshoot") for r in rs]
+    assert [r[3] for r in pulse_rows][-1] == f"{got['peak_swing']:.1f}"
+
+
+def test_vehicle_monte_carlo_is_in_the_json_and_reproducible(report):
+    e = report["data"]["vehicle"]["monte_carlo"]
+    samples = e["samples"]
+    assert e["n"] == len(samples) == MC
+    assert e["fraction_stable"] == np.mean([s["stable"] for s in samples])
+    assert e["meets_target"] == (e["fraction_stable"] >= 0.99)
+    swing = [s["peak_swing_deg"] for s in samples]
+    assert e["peak_swing_pct"][1] == pytest.approx(np.percentile(swing, 50), rel=1e-12)
+    assert [s["sample"]["delay"] for s in samples] == [s.delay for s in draw_samples(MC, SEED, _design().config.plant)]
+    _, rows = _table(report["md"], "samples")
+    assert rows[0][1] == f"{e['fraction_stable']:.3f}" and rows[0][3].split(" / ")[3] == f"{max(swing):.1f}"
+    d = _inner_design()
+    code = generate(spec_from_design(d))
+    _init_worker({"q": (code.files, code.manifest, d.discrete.sys, d.discrete.dt)}, d.config.plant,
+                 get_scenario("wind"), quadrotor(d.config), QUADROTOR_SUBSTEPS)
+    again = run_sample("q", draw_samples(MC, SEED, d.config.plant)[1])
+    assert again.peak_swing_deg == samples[1]["peak_swing_deg"] and again.stable == samples[1]["stable"]
