@@ -389,6 +389,8 @@ def test_disturbance_table_matches_fresh_runs(report):
 @pytest.mark.parametrize("args,needle", [
     (["--mc", "0"], "--mc: must be in [1, 1000000]"),
     (["--mc", "many"], "--mc: expected a whole number"),
+    (["--vehicle-mc", "0"], "--vehicle-mc: must be in [1, 1000000]"),
+    (["--vehicle-mc", "1e3"], "--vehicle-mc: expected a whole number"),
     (["--jobs", "0"], "--jobs: must be in [1, 256]"),
     (["--seed", "-3"], "--seed: must be in [0, 2**128 - 1]"),
 ])
