@@ -32,7 +32,7 @@ each sample through that vehicle with the sample's bandwidth, motor lag and
 delay (:func:`sample_vehicle`): the C plant integrates the attitude loop and
 the motors, the sensor delays the velocity. Its plant step is
 ``dt / QUADROTOR_SUBSTEPS`` (5 ms at 10 ms: RK4 at ``h / motor_tau <= 0.5``,
-the load angles within 1e-5 deg of 1 ms steps), so the delay is flown rounded
+the load angles within 1e-3 deg of 1 ms steps, tests/test_vehicle.py), so the delay is flown rounded
 to 5 ms; the linearised check (rule 1) is then the exact sampled loop through
 the linear inner loop with that flown delay
 (:func:`pygen.design.margins.sampled_radius`).

@@ -6,7 +6,8 @@ Writes PNG figures, ``report.md``, ``report.html`` and ``report.json`` into
 succeeded (:mod:`pygen.core.output_dir`), so a failed run never leaves a
 half-written report, and only files pygen wrote are ever replaced. The Monte Carlo runs on dask.distributed
 (a LocalCluster of ``--jobs`` worker processes on 127.0.0.1, or the cluster of ``--scheduler ADDRESS``) and
-prints a progress bar when stderr is a terminal; the elapsed time is printed at the end.
+prints a progress bar when stderr is a terminal; the elapsed time is printed at the end. ``--vehicle-mc N``
+sets the samples of section 7's quadrotor Monte Carlo (default: ``--mc``).
 """
 from __future__ import annotations
 
