@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 import math
 
-from pygen.core.errors import ConfigError, PygenError, shown
+from pygen.core.errors import ConfigError, choice, shown
 
 __all__ = [
     "MAX_SEED", "add_config", "add_out", "add_work_dir", "add_json",
@@ -48,37 +48,6 @@ def add_work_dir(p: argparse.ArgumentParser, flag: str, what: str) -> None:
 def add_json(p: argparse.ArgumentParser, instead: str = "the table") -> None:
     """``--json``: print one JSON object instead of ``instead``."""
     p.add_argument("--json", action="store_true", help=f"print one JSON object instead of {instead}")
-
-
-def choice(value: str, choices: tuple[str, ...] | list[str], noun: str = "value", *, flag: str | None = None,
-           also: tuple[str, ...] = (), error: type[PygenError] = ConfigError) -> str:
-    """``value`` when it is one of ``choices`` (or of ``also``, e.g. ``all``).
-
-    Parameters
-    ----------
-    value : str
-        What the user gave.
-    choices : sequence of str
-        The allowed values.
-    noun : str
-        What a value is (``target``, ``realisation``): the message says
-        ``unknown <noun> 'x'; choose one of ...``.
-    flag : str, optional
-        The flag, printed first when given.
-    also : tuple of str
-        Further allowed values, listed after ``choices``.
-    error : type
-        The :class:`~pygen.core.errors.PygenError` subclass to raise.
-
-    Raises
-    ------
-    PygenError
-        ``error`` when ``value`` is not allowed.
-    """
-    if value in choices or value in also:
-        return value
-    head = f"{flag}: " if flag else ""
-    raise error(f"{head}unknown {noun} {shown(value)}; choose one of {', '.join([*choices, *also])}")
 
 
 def whole_number(flag: str, text: str) -> int:

@@ -7,7 +7,7 @@ from __future__ import annotations
 from typing import Any
 
 __all__ = ["PygenError", "ConfigError", "DesignError", "BuildError", "one_line", "shown", "MESSAGE_LIMIT",
-           "Interrupted"]
+           "Interrupted", "choice"]
 
 # An error line longer than this is cut: a 50 MB value must not become a 50 MB line.
 MESSAGE_LIMIT = 400
@@ -85,3 +85,34 @@ def shown(value: Any, limit: int = 60) -> str:
     if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 64:
         return f"<integer of {len(str(value)) if value.bit_length() < 10000 else 'many'} digits>"
     return one_line(repr(value), limit)
+
+
+def choice(value: str, choices: tuple[str, ...] | list[str], noun: str = "value", *, flag: str | None = None,
+           also: tuple[str, ...] = (), error: type[PygenError] = ConfigError) -> str:
+    """``value`` when it is one of ``choices`` (or of ``also``, e.g. ``all``).
+
+    Parameters
+    ----------
+    value : str
+        What the user gave.
+    choices : sequence of str
+        The allowed values.
+    noun : str
+        What a value is (``target``, ``realisation``): the message says
+        ``unknown <noun> 'x'; choose one of ...``.
+    flag : str, optional
+        The flag, printed first when given.
+    also : tuple of str
+        Further allowed values, listed after ``choices``.
+    error : type
+        The :class:`~pygen.core.errors.PygenError` subclass to raise.
+
+    Raises
+    ------
+    PygenError
+        ``error`` when ``value`` is not allowed.
+    """
+    if value in choices or value in also:
+        return value
+    head = f"{flag}: " if flag else ""
+    raise error(f"{head}unknown {noun} {shown(value)}; choose one of {', '.join([*choices, *also])}")

@@ -10,7 +10,9 @@ firmware build.
 ``measure``        image sizes, the one ``.su`` (stack usage) reader
 ``cache``          the one compile cache (cffi modules keyed by content hash)
 ``firmware``       the firmware image: sources, tick timer, link, measurements
+``build``          ``pygen build``'s work: design or load, emit C, host object, firmware
+                   images, the manifest, staged and moved into place
 =================  ===================================================================
 
-Imports :mod:`pygen.core` (and the generated sources it is handed).
+Imports :mod:`pygen.core`; ``build`` also the design and codegen layers below it.
 """

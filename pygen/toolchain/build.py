@@ -1,0 +1,199 @@
+"""The build of ``pygen build``: design (or load) a controller, emit C, compile and link per target.
+
+Everything is written into a staging directory beside the output directory and moved
+into place only when every step succeeded, so a failed build leaves an existing output
+directory untouched and never a half-written one. Only files pygen wrote are ever
+replaced (:mod:`pygen.core.output_dir`). The command (:mod:`pygen.cli.build`) only
+turns its flags into a :class:`BuildRequest`, calls :func:`build` and prints.
+"""
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+from pygen.codegen.manifest import Manifest
+from pygen.codegen.realise import REALISATIONS
+from pygen.codegen.render import STYLES, GeneratedCode, generate, spec_from_design, spec_from_json
+from pygen.codegen.render_q31 import Q31_TARGETS
+from pygen.codegen.spec import ControllerSpec
+from pygen.core.config import ARITHMETICS, MCU_TARGETS, load_config
+from pygen.core.errors import BuildError, choice, shown
+from pygen.core.names import name_problem
+from pygen.core.output_dir import prepare_output_dir, write_output_dir
+from pygen.design.pipeline import run_design
+from pygen.toolchain.compile import compile_host_object
+from pygen.toolchain.compiler import host_compiler
+from pygen.toolchain.firmware import build_firmware, cross_compiler, firmware_root
+
+__all__ = ["BuildRequest", "build", "build_artefacts"]
+
+
+@dataclasses.dataclass(frozen=True)
+class BuildRequest:
+    """What ``pygen build`` was asked for, as its flags give it.
+
+    Parameters
+    ----------
+    out : str or Path
+        Output directory.
+    config : str or Path or None
+        Config to design from (None: the default config, unless ``controller`` is given).
+    controller : str or Path or None
+        Discrete controller JSON to emit as it is, instead of designing one.
+    name : str or None
+        C name prefix (None: ``target.name`` of the config, ``hinf`` for a controller file).
+    target : str
+        One of the MCU targets, ``host`` or ``all``.
+    realisation, style : str
+        Realisation and code style of the C.
+    arithmetic : str or None
+        ``float32`` or ``q31`` (None: ``target.arithmetic`` of the config).
+    allow_unstable : bool
+        Emit a controller whose discrete A is unstable or marginal.
+    force : bool
+        Replace an existing output directory pygen did not mark as its own.
+    """
+
+    out: str | Path
+    config: str | Path | None = None
+    controller: str | Path | None = None
+    name: str | None = None
+    target: str = "all"
+    realisation: str = "modal"
+    style: str = "straight"
+    arithmetic: str | None = None
+    allow_unstable: bool = False
+    force: bool = False
+
+
+def _targets(arg: str, arithmetic: str = "float32") -> list[str]:
+    allowed = Q31_TARGETS if arithmetic == "q31" else MCU_TARGETS
+    if arg == "all":
+        return list(allowed)
+    choice(arg, MCU_TARGETS, "target", also=("all",), error=BuildError)
+    if arg not in allowed:
+        raise BuildError(f"q31 arithmetic is built for the FPU-less targets {', '.join(Q31_TARGETS)}; "
+                         f"{arg} has an FPU: use --arithmetic float32")
+    return [arg]
+
+
+def _host_compile(directory: Path, name: str) -> dict:
+    obj = directory / "host" / f"{name}.o"
+    obj.parent.mkdir()
+    flags = compile_host_object(directory / f"{name}.c", obj)
+    return {"object": f"host/{name}.o", "cflags": flags, "compiler": host_compiler()}
+
+
+def _check_name(name: str, flag: str) -> None:
+    """Refuse, before any work, a name whose C would not build with the firmware (see pygen.core.names)."""
+    problem = name_problem(name, firmware_root())
+    if problem:
+        raise BuildError(f"{flag}: {shown(name, 24)} {problem}")
+
+
+def _check_firmware_shape(spec: ControllerSpec, mcus: list[str]) -> None:
+    """The firmware loop feeds 3 velocity errors and writes 3 forces: refuse other shapes up front."""
+    ne, nu = spec.B.shape[1], spec.C.shape[0]
+    if mcus and (ne, nu) != (3, 3):
+        raise BuildError(f"the firmware needs a controller with 3 inputs (velocity errors) and 3 outputs "
+                         f"(forces); this one has {ne} and {nu}: build it with --target host")
+
+
+def build_artefacts(code: GeneratedCode, dt: float, targets: list[str], staging: Path,
+                    warnings: list[str]) -> Manifest:
+    """Write the generated C, its host object and firmware images into ``staging``.
+
+    Parameters
+    ----------
+    code : GeneratedCode
+        The rendered header, source and manifest.
+    dt : float
+        Sample time of the controller, s (the firmware's tick).
+    targets : list of str
+        ``host`` and/or MCU targets to build.
+    staging : Path
+        An existing, empty directory.
+    warnings : list of str
+        The design's warnings, recorded in the manifest.
+
+    Returns
+    -------
+    Manifest
+        The manifest written as ``NAME.json``, with one entry per built target.
+    """
+    name = code.manifest.name
+    for fname, text in code.files.items():
+        (staging / fname).write_text(text, encoding="utf-8")
+    built: dict[str, dict] = {}  # target -> its manifest entry
+    if "host" in targets:
+        built["host"] = _host_compile(staging, name)
+    for target in (t for t in targets if t != "host"):
+        image = build_firmware(target, staging, name, staging / target, dt)
+        built[target] = image.manifest_entry(staging)
+    manifest = dataclasses.replace(code.manifest, warnings=warnings, targets=built)
+    (staging / f"{name}.json").write_text(manifest.to_json(), encoding="utf-8")
+    return manifest
+
+
+def _arithmetic_and_targets(request: BuildRequest, default: str) -> tuple[str, list[str]]:
+    """The arithmetic and target list, refusing what the q31 code cannot be built as."""
+    arithmetic = choice(default if request.arithmetic is None else request.arithmetic, ARITHMETICS,
+                        "arithmetic", error=BuildError)
+    if arithmetic != "q31":
+        return arithmetic, _targets(request.target)
+    if request.realisation != "modal":
+        raise BuildError(f"q31 arithmetic needs --realisation modal, got {shown(request.realisation)}")
+    if request.style != "straight":
+        raise BuildError(f"q31 arithmetic needs --style straight, got {shown(request.style)}")
+    return arithmetic, _targets(request.target, arithmetic)
+
+
+def build(request: BuildRequest) -> Manifest:
+    """Run ``pygen build``: check the request, design or load, emit C, build every target.
+
+    Parameters
+    ----------
+    request : BuildRequest
+        The command's flags.
+
+    Returns
+    -------
+    Manifest
+        The manifest that was written.
+
+    Raises
+    ------
+    BuildError, ConfigError
+        On bad input, before any output is touched.
+    """
+    if request.arithmetic is not None:  # an unknown value is refused before any work
+        choice(request.arithmetic, ARITHMETICS, "arithmetic", error=BuildError)
+    _targets(request.target)
+    choice(request.realisation, REALISATIONS, "realisation", error=BuildError)
+    choice(request.style, STYLES, "code style", error=BuildError)
+    if request.config is not None and request.controller is not None:
+        raise BuildError("--config and --controller exclude each other: --controller emits the given "
+                         "controller as it is, --config designs a new one; give one of them")
+    cfg = None if request.controller is not None else load_config(request.config)
+    arithmetic, targets = _arithmetic_and_targets(request, cfg.target.arithmetic if cfg else "float32")
+    name = request.name if request.name is not None else ("hinf" if cfg is None else cfg.target.name)
+    _check_name(name, "--name" if request.name is not None else "target.name")
+    out = prepare_output_dir(request.out, "build", force=request.force)
+    mcus = [t for t in targets if t != "host"]
+    if mcus:
+        cross_compiler()  # fail before any work when the toolchain is missing
+    warnings: list[str] = []  # the design's warnings, as pygen design prints them
+    if cfg is None:
+        spec = spec_from_json(request.controller, name=name, realisation=request.realisation,
+                              style=request.style, allow_unstable=request.allow_unstable)
+    else:
+        design = run_design(cfg)
+        warnings = list(design.discrete.warnings)
+        spec = spec_from_design(design, name=name, realisation=request.realisation, style=request.style,
+                                allow_unstable=request.allow_unstable)
+    _check_firmware_shape(spec, mcus)
+    code = generate(dataclasses.replace(spec, arithmetic=arithmetic))
+    written: list[Manifest] = []
+    write_output_dir(out, lambda staging: written.append(build_artefacts(code, spec.dt, targets, staging,
+                                                                          warnings)))
+    return written[0]
