@@ -28,6 +28,7 @@ __all__ = [
     "element",
     "assign",
     "signed_sum",
+    "horner",
     "sum_expr",
     "step_statements",
 ]
@@ -195,6 +196,27 @@ def signed_sum(parts: Iterable[tuple[bool, str]]) -> str:
         else:
             out.append(("- " if negative else "+ ") + text)
     return " ".join(out)
+
+
+def horner(var: str, coefs: Sequence[float]) -> str:
+    """A polynomial in ``var`` in Horner form, every coefficient a float32 literal.
+
+    Parameters
+    ----------
+    var : str
+        The C variable.
+    coefs : sequence of float
+        Coefficients, constant term first (at least one).
+
+    Returns
+    -------
+    str
+        ``(c0 + (var * (c1 + (var * c2))))`` for three coefficients; one gives ``c0``.
+    """
+    expr = float_literal(coefs[-1])
+    for c in reversed(coefs[:-1]):
+        expr = f"({float_literal(c)} + ({var} * {expr}))"
+    return expr
 
 
 def sum_expr(terms: Sequence[Term], tables: Mapping[str, np.ndarray], rename: Mapping[str, str] | None = None) -> str:

@@ -12,6 +12,7 @@ import jinja2
 
 from pygen.core.config import ARITHMETICS
 from pygen.core.targets import Q31_TARGETS  # the FPU-less parts and the host (cortex-m4f: use float32)
+from pygen.codegen.c_printer import signed_sum
 from pygen.codegen.q31 import Q31Program, QSum, q31_program
 from pygen.codegen.realise import Realisation
 from pygen.codegen.safety import Safety
@@ -35,17 +36,10 @@ def sum_expression(s: QSum) -> str:
             prod = f"(int64_t)(int32_t)((((uint32_t)x[{t.index}] + 0x40000000u) << 1) >> 16) * {abs(t.mantissa)}"
         else:
             prod = f"(int64_t){_C_VARS[t.var]}[{t.index}] * {abs(t.mantissa)}"
-        if not parts:
-            parts.append(("-" if t.mantissa < 0 else "") + prod)
-        else:
-            parts.append(("- " if t.mantissa < 0 else "+ ") + prod)
+        parts.append((t.mantissa < 0, prod))
     if s.constant:
-        c = _int64(abs(s.constant))
-        if not parts:
-            parts.append(("-" if s.constant < 0 else "") + c)
-        else:
-            parts.append(("- " if s.constant < 0 else "+ ") + c)
-    return " ".join(parts) or _int64(0)
+        parts.append((s.constant < 0, _int64(abs(s.constant))))
+    return signed_sum(parts) or _int64(0)
 
 
 def shifted_expression(s: QSum, var: str = "acc") -> str:

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pygen.codegen.float32 import c_literal, f32_hex
+from pygen.codegen.c_printer import bits_literal, float_literal, horner
 
 __all__ = ["SetpointConstants", "setpoint_constants", "setpoint_for", "setpoint_context", "setpoint_manifest", "THRUST_CAP", "YAW_MAX"]
 
@@ -106,14 +106,6 @@ def setpoint_constants(trim: np.ndarray, u_min: np.ndarray, u_max: np.ndarray, m
     )
 
 
-def _horner(var: str, coefs: tuple[float, ...]) -> str:
-    """``(c0 + (var * (c1 + (var * c2))))`` with every coefficient a float32 literal."""
-    expr = c_literal(coefs[-1])
-    for c in reversed(coefs[:-1]):
-        expr = f"({c_literal(c)} + ({var} * {expr}))"
-    return expr
-
-
 def setpoint_for(nu: int, trim: np.ndarray, u_min: np.ndarray, u_max: np.ndarray,
                  max_tilt_deg: float) -> SetpointConstants | None:
     """The constants for a 3-output (force) controller; ``None`` for any other (no set-point function)."""
@@ -129,7 +121,7 @@ def setpoint_context(k: SetpointConstants | None) -> dict:
     """
     if k is None:
         return {"setpoint": False}
-    lit = c_literal
+    lit = float_literal
     return {
         "setpoint": True,
         "sp_thrust_min": lit(k.thrust_min),
@@ -140,7 +132,7 @@ def setpoint_context(k: SetpointConstants | None) -> dict:
         "sp_thrust_range_text": f"[{k.thrust_min:.6g}, {k.thrust_max:.6g}]",
         "sp_hover_text": f"{k.thrust_hover:.6g}",
         "sp_yaw_max": lit(k.yaw_max),
-        "sp_yaw_max_bits": f32_hex(k.yaw_max) + "u",
+        "sp_yaw_max_bits": bits_literal(k.yaw_max),
         "sp_yaw_max_text": f"{k.yaw_max:g}",
         "sp_two_over_pi": lit(k.two_over_pi),
         "sp_pio2": [lit(v) for v in k.pio2],
@@ -148,9 +140,9 @@ def setpoint_context(k: SetpointConstants | None) -> dict:
         "sp_pi_6": lit(k.pi_6),
         "sp_tan_pi_12": lit(k.tan_pi_12),
         "sp_sqrt3": lit(k.sqrt3),
-        "sp_sin_poly": _horner("z", k.sin_coef),
-        "sp_cos_poly": _horner("z", k.cos_coef),
-        "sp_atan_poly": _horner("z", k.atan_coef),
+        "sp_sin_poly": horner("z", k.sin_coef),
+        "sp_cos_poly": horner("z", k.cos_coef),
+        "sp_atan_poly": horner("z", k.atan_coef),
         "sp_small": lit(k.small),
         "sp_small_scale": lit(k.small_scale),
         "sp_small_unscale": lit(k.small_unscale),
