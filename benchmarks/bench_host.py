@@ -31,7 +31,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from host_sim.cffi_build import HOST_CFLAGS, build_host_module  # noqa: E402
+from host_sim.cffi_build import build_host_module  # noqa: E402
 from host_sim.plant_fast import nonlinear_plant  # noqa: E402
 from host_sim.reference import Float32Reference  # noqa: E402
 from host_sim.scenarios import get_scenario, scenario_signals  # noqa: E402
@@ -40,6 +40,9 @@ from pygen.codegen.render import generate, spec_from_design  # noqa: E402
 from pygen.core.config import config_from_dict  # noqa: E402
 from pygen.design.pipeline import run_design  # noqa: E402
 from pygen.core.model import state_derivative  # noqa: E402
+from pygen.toolchain.compile import compile_host_object  # noqa: E402
+from pygen.toolchain.compiler import host_compiler, run_tool  # noqa: E402
+from pygen.toolchain.targets import HOST_CFLAGS  # noqa: E402
 
 HARNESS = Path(__file__).with_name("step_timer.c")
 
@@ -59,16 +62,17 @@ def _best(fn, repeats: int) -> float:
 
 
 def c_ns_per_step(gen, steps: int, repeats: int) -> dict[str, float]:
-    """Build ``step_timer.c`` with the controller and the host flags; run it."""
+    """Build ``step_timer.c`` with the controller through the one host compile; run it."""
     with tempfile.TemporaryDirectory(prefix="pygen-bench-") as tmp:
         tmp_path = Path(tmp)
         for name, text in gen.files.items():
             (tmp_path / name).write_text(text)
+        defines = ["-DPG_NAME=hinf", '-DPG_HEADER="hinf.h"']
+        objects = [tmp_path / "step_timer.o", tmp_path / "hinf.o"]
+        compile_host_object(HARNESS, objects[0], include_dirs=[tmp_path], extra_flags=defines)
+        compile_host_object(tmp_path / "hinf.c", objects[1])
         exe = tmp_path / "step_timer"
-        cc = os.environ.get("CC", "cc")
-        cmd = [cc, *HOST_CFLAGS, "-DPG_NAME=hinf", '-DPG_HEADER="hinf.h"', "-I", tmp,
-               str(HARNESS), str(tmp_path / "hinf.c"), "-o", str(exe)]
-        subprocess.run(cmd, check=True, capture_output=True, text=True)
+        run_tool([host_compiler(), *map(str, objects), "-o", str(exe)], tmp_path, "host: linking step_timer")
         out = subprocess.run([str(exe), str(steps), str(repeats)], check=True, capture_output=True, text=True)
     return {k: float(v) for k, v in (item.split("=") for item in out.stdout.split())}
 

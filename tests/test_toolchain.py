@@ -16,6 +16,7 @@ from pygen.core.targets import BUILD_TARGETS, FIRMWARE_TARGETS, FPU_LESS_TARGETS
 from pygen.toolchain.cache import native_module
 from pygen.toolchain.compile import compile_host_object, compile_object
 from pygen.toolchain.compiler import first_error_line, run_tool
+from pygen.toolchain import targets as toolchain_targets
 from pygen.toolchain.link import link_image
 from pygen.toolchain.measure import stack_usage
 from pygen.toolchain.targets import (HOST_CFLAGS, STRICT_WARNINGS, TARGETS, firmware_root, load_target)
@@ -80,6 +81,27 @@ def test_run_tool_missing_program_is_one_line(tmp_path):
 def test_run_tool_silent_failure_names_the_status(tmp_path):
     with pytest.raises(BuildError, match=r"^probe failed: false exited with status 1$"):
         run_tool([shutil.which("false")], tmp_path, "probe")
+
+
+@pytest.mark.parametrize(
+    "content, message",
+    [
+        (b'{"name": "lpc2148",', r"target\.json: invalid JSON \(Expecting"),
+        (b"[1, 2]", r"target\.json: expected a JSON object, got list"),
+        (b'{"name": "\xff"}', r"target\.json: not UTF-8 text .*; not a firmware target description"),
+        (b" " * ((1 << 20) + 1), r"target\.json: larger than 1024 kB; not a firmware target description"),
+        (None, r"target\.json: cannot read firmware target description"),
+    ],
+)
+def test_bad_target_json_is_one_line_naming_the_file(tmp_path, monkeypatch, content, message):
+    """target.json goes through the one bounded JSON reader (pygen.core.jsonfile)."""
+    (tmp_path / "lpc2148").mkdir()
+    if content is not None:
+        (tmp_path / "lpc2148" / "target.json").write_bytes(content)
+    monkeypatch.setattr(toolchain_targets, "firmware_root", lambda: tmp_path)
+    with pytest.raises(BuildError, match=message) as exc:
+        load_target("lpc2148")
+    assert "\n" not in str(exc.value) and str(tmp_path / "lpc2148" / "target.json") in str(exc.value)
 
 
 # ---- the one host compile ----------------------------------------------------

@@ -18,17 +18,18 @@ Example
 """
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 from pygen.core.errors import BuildError, ConfigError
+from pygen.core.jsonfile import read_json_object
 from pygen.core.resources import data_root
 from pygen.core.targets import FIRMWARE_TARGETS
 
 __all__ = [
     "TARGETS",
+    "MAX_TARGET_BYTES",
     "STRICT_WARNINGS",
     "ARM_CFLAGS",
     "ARM_ASFLAGS",
@@ -47,6 +48,9 @@ __all__ = [
 
 #: Names of the supported firmware targets (folders under ``firmware/``).
 TARGETS: tuple[str, ...] = FIRMWARE_TARGETS
+
+#: Largest ``target.json`` read (a board description is a few hundred bytes).
+MAX_TARGET_BYTES = 1 << 20
 
 #: C standard and warnings every C file pygen compiles gets, on the host and the targets.
 STRICT_WARNINGS: tuple[str, ...] = (
@@ -164,19 +168,6 @@ def firmware_root() -> Path:
     return data_root("firmware")
 
 
-def _read_json(path: Path) -> dict:
-    try:
-        with path.open(encoding="utf-8") as fh:
-            data = json.load(fh)
-    except OSError as exc:
-        raise BuildError(f"cannot read {path}: {exc.strerror or exc}") from exc
-    except json.JSONDecodeError as exc:
-        raise BuildError(f"{path}: invalid JSON: {exc}") from exc
-    if not isinstance(data, dict):
-        raise BuildError(f"{path}: expected a JSON object")
-    return data
-
-
 def _int_field(data: Mapping, key: str, path: Path) -> int:
     value = data.get(key)
     if isinstance(value, bool):
@@ -229,7 +220,8 @@ def load_target(name: str) -> BoardSpec:
         raise ConfigError(f"unknown firmware target {name!r}; choose one of {', '.join(TARGETS)}")
     directory = firmware_root() / name
     path = directory / "target.json"
-    data = _read_json(path)
+    data = read_json_object(path, MAX_TARGET_BYTES, "firmware target description",
+                            f"{MAX_TARGET_BYTES >> 10} kB", BuildError)
     if data.get("name") != name:
         raise BuildError(f"{path}: name is {data.get('name')!r}, expected {name!r}")
     ints = {key: _int_field(data, key, path) for key in (
