@@ -10,7 +10,8 @@ from host_sim.reference import STATUS, Float32Reference
 from pygen.cli.main import main
 from pygen.codegen.render import STYLES, generate, spec_from_design, spec_from_json, spec_from_matrices
 from pygen.core.config import config_from_dict, load_config
-from pygen.design.pipeline import design_to_json, run_design
+from pygen.design.pipeline import run_design
+from pygen.design.summary import design_to_json
 from pygen.core.errors import PygenError
 from pygen.codegen.realise import REALISATIONS
 from user_controllers import large_coefficients, unstable_with_limits

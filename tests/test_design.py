@@ -9,7 +9,8 @@ import pytest
 import scipy.signal as sig
 
 from pygen.core.config import config_from_dict
-from pygen.design.pipeline import design_to_json, format_summary, run_design
+from pygen.design.pipeline import run_design
+from pygen.design.summary import design_to_json, format_summary
 from pygen.core.errors import DesignError
 
 CASES = [(p, f) for p in ("paper", "authors-code") for f in ("paper", "disturbance")]

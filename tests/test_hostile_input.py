@@ -12,7 +12,8 @@ import os
 import pytest
 
 from pygen.core.config import config_from_dict
-from pygen.design.pipeline import design_to_json, run_design
+from pygen.design.pipeline import run_design
+from pygen.design.summary import design_to_json
 
 
 # --------------------------------------------------------------------- config files

@@ -22,7 +22,8 @@ from pygen.design.margins import (
     sampled_plant,
     small_expm,
 )
-from pygen.design.pipeline import design_to_json, format_summary, run_design
+from pygen.design.pipeline import run_design
+from pygen.design.summary import design_to_json, format_summary
 
 DT = 0.01
 

@@ -15,7 +15,8 @@ from pygen.codegen.manifest import read_manifest
 from pygen.codegen.render import generate, spec_from_design
 from pygen.cli.main import main
 from pygen.core.config import load_config
-from pygen.design.pipeline import design_to_json, run_design
+from pygen.design.pipeline import run_design
+from pygen.design.summary import design_to_json
 from user_controllers import large_coefficients, unstable_with_limits
 
 

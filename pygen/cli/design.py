@@ -7,7 +7,8 @@ import sys
 
 from pygen.cli.arguments import add_config, add_json
 from pygen.core.config import load_config
-from pygen.design.pipeline import design_to_json, format_summary, run_design
+from pygen.design.pipeline import run_design
+from pygen.design.summary import design_to_json, format_summary
 
 __all__ = ["add_arguments", "run"]
 

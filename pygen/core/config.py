@@ -4,9 +4,9 @@ Every value has a default that reproduces the paper's design, so an empty file
 (or no file) is the paper. Unknown keys, wrong types and out-of-range values
 raise :class:`ConfigError` naming the key, e.g. ``plant.m_L: must be > 0``.
 
-Over the ~500-line guideline with its numpydoc docstrings: the sections, their
-parsing and their validation are one stage (TOML -> frozen dataclasses), and a
-reader looks up a key's default, type and range rule in one file.
+Long: over the ~500-line guideline with its numpydoc docstrings: the sections,
+their parsing and their validation are one stage (TOML -> frozen dataclasses), and
+a reader looks up a key's default, type and range rule in one file.
 """
 from __future__ import annotations
 
@@ -376,20 +376,31 @@ def _section(name: str, cls: type, raw: Any, base: Any) -> Any:
 
 
 def _validate(cfg: DesignConfig) -> None:
-    """Range checks of every section, in one flat list.
+    """Range checks of every section, section by section in the file's order (the first bad key is named)."""
+    _validate_plant(cfg.plant)
+    _validate_weights(cfg.weights)
+    _validate_synthesis(cfg.synthesis)
+    _validate_reduction(cfg.reduction)
+    _validate_discretisation(cfg.discretisation)
+    _validate_limits(cfg.limits, cfg.plant, cfg.discretisation.dt)
+    _validate_target(cfg.target)
+    _validate_vehicle(cfg.vehicle)
+    _validate_reference(cfg.reference, cfg.discretisation.dt)
 
-    Over the ~80-line guideline on purpose: each check is one independent rule
-    of one key, and keeping them in one place is what lets a reader find the
-    rule of any key by its name; splitting would scatter them without making
-    any one clearer.
-    """
-    p = cfg.plant
+
+
+
+def _validate_plant(p: PlantParams) -> None:
+    """plant: masses, length and gravity > 0; damping terms >= 0."""
     for key in ("m_c", "m_L", "L", "g"):
         _positive(f"plant.{key}", getattr(p, key))
     for key in ("d", "xi"):
         if getattr(p, key) < 0:
             raise ConfigError(f"plant.{key}: must be >= 0, got {shown(getattr(p, key))}")
-    w = cfg.weights
+
+
+def _validate_weights(w: WeightSpec) -> None:
+    """weights: every corner, peak and floor > 0; filter orders 1 to 3."""
     for key in ("w_bs", "w_bc", "w_bt"):
         for i, v in enumerate(getattr(w, key)):
             _positive(f"weights.{key}[{i}]", v)
@@ -398,7 +409,10 @@ def _validate(cfg: DesignConfig) -> None:
     for key in ("order_s", "order_t"):
         if getattr(w, key) not in (1, 2, 3):
             raise ConfigError(f"weights.{key}: must be 1, 2 or 3, got {shown(getattr(w, key))}")
-    s = cfg.synthesis
+
+
+def _validate_synthesis(s: SynthesisSpec) -> None:
+    """synthesis: the choices and the numerical bounds of the H-infinity solve."""
     _choice("synthesis.formulation", s.formulation, FORMULATIONS)
     _choice("synthesis.structure", s.structure, STRUCTURES)
     _choice("synthesis.regularisation", s.regularisation, REGULARISATIONS)
@@ -421,11 +435,17 @@ def _validate(cfg: DesignConfig) -> None:
     if not 0 < s.margin_phase_deg < 90:
         raise ConfigError(f"synthesis.margin_phase_deg: must be in (0, 90) deg (a symmetric disk margin's "
                           f"phase is below 90), got {shown(s.margin_phase_deg)}")
-    r = cfg.reduction
+
+
+def _validate_reduction(r: ReductionSpec) -> None:
+    """reduction: the method and an order of at least 1."""
     _choice("reduction.method", r.method, REDUCTION_METHODS)
     if r.order < 1:
         raise ConfigError(f"reduction.order: must be >= 1, got {shown(r.order)}")
-    d = cfg.discretisation
+
+
+def _validate_discretisation(d: DiscretisationSpec) -> None:
+    """discretisation: the sample time, the method and a prewarp below Nyquist."""
     _positive("discretisation.dt", d.dt)
     if d.dt < MIN_DT:
         raise ConfigError(
@@ -444,7 +464,10 @@ def _validate(cfg: DesignConfig) -> None:
             f"discretisation.prewarp: {d.prewarp} rad/s is above the Nyquist frequency "
             f"{math.pi / d.dt:.4g} rad/s"
         )
-    lim = cfg.limits
+
+
+def _validate_limits(lim: LimitsSpec, p: PlantParams, dt: float) -> None:
+    """limits: thrust, tilt, anti-windup and input guard; forces that fit the float32 C (needs the plant and dt)."""
     if not lim.thrust_to_weight > 1.0:
         raise ConfigError(
             f"limits.thrust_to_weight: must be > 1 (the vehicle must be able to hover), got {shown(lim.thrust_to_weight)}"
@@ -455,10 +478,10 @@ def _validate(cfg: DesignConfig) -> None:
         raise ConfigError(f"limits.min_thrust_fraction: must be in [0, 1), got {shown(lim.min_thrust_fraction)}")
     _choice("limits.anti_windup", lim.anti_windup, ANTI_WINDUP)
     _positive("limits.integrator_cutoff", lim.integrator_cutoff)
-    if lim.integrator_cutoff * d.dt >= math.pi:
+    if lim.integrator_cutoff * dt >= math.pi:
         raise ConfigError(
             f"limits.integrator_cutoff: {lim.integrator_cutoff:g} rad/s is above the Nyquist frequency "
-            f"{math.pi / d.dt:.4g} rad/s, so every controller mode would count as an integrator"
+            f"{math.pi / dt:.4g} rad/s, so every controller mode would count as an integrator"
         )
     low, high = MAX_ERROR_RANGE
     if not low <= lim.max_error <= high:
@@ -485,14 +508,15 @@ def _validate(cfg: DesignConfig) -> None:
             f"limits.thrust_to_weight: the thrust limit {lim.thrust_to_weight * weight:.4g} N does not fit "
             f"the float32 C (at most {_FLOAT32_MAX / 1e3:.3g} N), got {shown(lim.thrust_to_weight)}"
         )
-    t = cfg.target
+
+
+def _validate_target(t: TargetSpec) -> None:
+    """target: a C name the firmware builds with, a known MCU and arithmetic."""
     problem = name_problem(t.name)
     if problem:
         raise ConfigError(f"target.name: {shown(t.name, 24)} {problem}")
     _choice("target.mcu", t.mcu, MCU_TARGETS)
     _choice("target.arithmetic", t.arithmetic, ARITHMETICS)
-    _validate_vehicle(cfg.vehicle)
-    _validate_reference(cfg.reference, cfg.discretisation.dt)
 
 
 def _validate_vehicle(v: VehicleSpec) -> None:
