@@ -82,11 +82,13 @@ class Q31Reference:
 
     # -- state ---------------------------------------------------------------
     def init(self) -> None:
+        """Zero the states and the fault count; the held output is the safe output."""
         self.x = np.zeros((self.batch, self.nx), dtype=_I64)
         self.u_last = np.tile(self._usafe, (self.batch, 1))
         self.bad_count = np.zeros(self.batch, dtype=_I64)
 
     def reset(self, rows=None) -> None:
+        """Zero the states (of ``rows`` only when given), as ``NAME_reset_q31`` does."""
         if rows is None:
             self.x[:] = 0
         else:

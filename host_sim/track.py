@@ -41,6 +41,7 @@ class Float32Track:
         self.init()
 
     def init(self) -> None:
+        """Start over as ``NAME_track_init`` does: controller, reference history and held output."""
         self.ctl.init()
         self.r_hist = np.zeros((self.taps, 3), dtype=np.float32)
         self.head = 0
@@ -103,10 +104,12 @@ class Float64Track:
         self.init()
 
     def init(self) -> None:
+        """Start over: controller and reference history."""
         self.ctl.init()
         self.r_hist = np.zeros((self.h_r.shape[1], 3))  # newest first
 
     def step(self, r: Any, v: Any) -> tuple[np.ndarray, int]:
+        """One period in float64: ``(u, status)``, the output clamped to the limits."""
         rc = np.clip(np.asarray(r, float), -self.step_size, self.step_size)
         self.r_hist = np.vstack([rc, self.r_hist[:-1]])
         rf = np.einsum("at,ta->a", self.h_r, self.r_hist)
@@ -125,6 +128,7 @@ class CTrack:
 
     @classmethod
     def from_code(cls, code: Any) -> "CTrack":
+        """Build the generated C of ``code`` for the host and wrap its ``NAME_track``."""
         name, dims = code.manifest.name, code.manifest.dims
         return cls(build_host_module(code.files, name, dims.nx, dims.ne, dims.nu))
 
@@ -140,9 +144,11 @@ class CTrack:
         self.init()
 
     def init(self) -> None:
+        """Call ``NAME_track_init``."""
         self._init(self.state)
 
     def step(self, r: Any, v: Any) -> tuple[np.ndarray, int]:
+        """One call of ``NAME_track``: ``(u, status)`` as the C returns them."""
         r32, v32 = np.asarray(r, np.float32), np.asarray(v, np.float32)
         for i in range(3):
             self._r[i] = float(r32[i])
@@ -169,14 +175,17 @@ class TrackAdapter:
     k: int = 0
 
     def reset(self) -> None:
+        """Start the track and the reference over."""
         self.track.init()
         self.k = 0
 
     def step(self, e: np.ndarray) -> np.ndarray:
+        """One period from the simulator's error: the track's force output, in float64."""
         r = self.reference[min(self.k, len(self.reference) - 1)]
         self.k += 1
         u, self.last_status = self.track.step(r, r - np.asarray(e, float))
         return np.asarray(u, dtype=np.float64)
 
     def status_name(self, code: int) -> str:
+        """The ``STATUS`` name of ``code`` (the number itself when unknown)."""
         return {v: k for k, v in STATUS.items()}.get(int(code), str(code))

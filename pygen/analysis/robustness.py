@@ -108,6 +108,7 @@ TRACKING_RULE = f"stable, and max |r - v| < {ERROR_BOUND:g} m/s over the last {F
 
 @dataclass(frozen=True)
 class McSample:
+    """One Monte Carlo draw: payload mass, cable length, drag, scenario seed and inner-loop values."""
     index: int
     m_L: float
     L: float
@@ -121,6 +122,7 @@ class McSample:
 
 @dataclass(frozen=True)
 class McOutcome:
+    """What one draw did in closed loop: stability, tracking and the run's swing, error and force."""
     sample: McSample
     stable: bool
     tracking: bool
@@ -136,6 +138,7 @@ class McOutcome:
 
 @dataclass(frozen=True)
 class McResult:
+    """All outcomes of one Monte Carlo batch, with the seed, workers and scenario that made them."""
     outcomes: tuple[McOutcome, ...]
     seed: int
     jobs: int
@@ -145,14 +148,17 @@ class McResult:
 
     @property
     def n(self) -> int:
+        """Number of samples."""
         return len(self.outcomes)
 
     @property
     def fraction_stable(self) -> float:
+        """Fraction of samples whose sampled loop is stable."""
         return sum(o.stable for o in self.outcomes) / self.n
 
     @property
     def fraction_tracking(self) -> float:
+        """Fraction of samples that meet :data:`TRACKING_RULE`."""
         return sum(o.tracking for o in self.outcomes) / self.n
 
     @property
@@ -170,6 +176,7 @@ class McResult:
         }
 
     def column(self, name: str, stable_only: bool = False) -> np.ndarray:
+        """One outcome field (or sample field ``m_L``, ``L``, ``d``) over the samples, as floats."""
         rows = [o for o in self.outcomes if o.stable or not stable_only]
         if name in ("m_L", "L", "d"):
             return np.array([getattr(o.sample, name) for o in rows], float)

@@ -39,6 +39,7 @@ RESIDUAL_AFTER = (3.0, 5.0)
 
 @dataclass(frozen=True)
 class ShapedPulse:
+    """Swing, rise, overshoot and residual swing of one shaped reference pulse on one axis."""
     axis: str
     peak_swing_deg: float
     rise_s: float

@@ -152,6 +152,7 @@ class Q31Program:
 
     @property
     def state_frac(self) -> tuple[int, ...]:
+        """Fraction bits of each state word (its view's plus :data:`VIEW_SHIFT`)."""
         return tuple(VIEW_SHIFT + g for g in self.view_frac)
 
 
@@ -352,11 +353,12 @@ def saturation_bounds(reach: np.ndarray, F: np.ndarray, B: np.ndarray, C: np.nda
     return reach
 
 
+# Long: not one job (formats, sums, set_output, proof); its split waits for the q31 MISRA edits in flight.
 def q31_program(r: Realisation, safety: Safety) -> Q31Program:
     """Formats, mantissas and the overflow argument for the integer step of ``r``."""
     if r.kind != "modal":
         raise BuildError(f"q31 arithmetic needs realisation 'modal', got {r.kind!r}")
-    if getattr(safety, "unstable", False):
+    if safety.unstable:
         raise BuildError("q31 arithmetic needs a stable controller: an unstable or marginal mode has no bounded range")
     if not (np.all(np.isfinite(safety.u_min)) and np.all(np.isfinite(safety.u_max))):
         raise BuildError("q31 arithmetic needs finite output limits: the output format comes from them")

@@ -95,10 +95,12 @@ class LoopMargins:
 
     @property
     def worst_delay_margin(self) -> float:
+        """Smallest delay margin over the axes, s."""
         return min(a.delay_margin for a in self.axes)
 
     @property
     def worst_disk_phase_margin_deg(self) -> float:
+        """Smallest disk phase margin over the axes, deg."""
         return min(a.disk_phase_margin_deg for a in self.axes)
 
 
