@@ -1,6 +1,6 @@
 """Host references for the generated step: float32 twin and float64 design.
 
-:class:`Float32Reference` executes the same :class:`pygen.codegen.realise.StepProgram`
+:class:`Float32Reference` executes the same :class:`pygen.codegen.program.StepProgram`
 (and its safety sums) that the templates render: each sum starts with its first
 product and adds the others left to right, every product and sum rounded to
 float32 (numpy float32 scalars; no ``@``, ``dot`` or ``sum``, whose summation
