@@ -10,6 +10,10 @@ from pathlib import Path
 
 import pytest
 
+from pygen.codegen.manifest import read_manifest
+from pygen.core.errors import BuildError
+from pygen.toolchain.build import BuildRequest, build
+
 REPO = Path(__file__).resolve().parents[1]
 
 
@@ -184,3 +188,28 @@ def test_wheel_installs_and_builds_outside_the_repo(tmp_path):
     r = subprocess.run([str(env_dir / "bin" / "pygen"), "build", "--out", "b"], cwd=outside, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert (outside / "b" / "lpc2148" / "hinf_lpc2148.elf").is_file()
+
+
+# ---- the build as a function (pygen.toolchain.build): what the command calls ----------------
+
+
+def test_toolchain_build_returns_the_manifest_it_writes(tmp_path, built):
+    out = tmp_path / "host-only"
+    manifest = build(BuildRequest(out=out, target="host"))
+    assert sorted(manifest.targets) == ["host"] and (out / "host" / "hinf.o").is_file()
+    assert (out / "hinf.json").read_text() == manifest.to_json()
+    assert read_manifest(out / "hinf.json") == manifest
+    # the same C as the full build of the command, whose fixture designed the same default config
+    assert (out / "hinf.c").read_bytes() == (built[0] / "hinf.c").read_bytes()
+
+
+@pytest.mark.parametrize("request_args, message", [
+    ({"target": "avr"}, "unknown target 'avr'; choose one of"),
+    ({"target": "cortex-m4f", "arithmetic": "q31"}, "cortex-m4f has an FPU"),
+    ({"arithmetic": "q31", "style": "loops"}, "q31 arithmetic needs --style straight"),
+    ({"config": "a.toml", "controller": "k.json"}, "--config and --controller exclude each other"),
+])
+def test_toolchain_build_refuses_before_touching_the_output(tmp_path, request_args, message):
+    with pytest.raises(BuildError, match=message.replace("(", r"\(")):
+        build(BuildRequest(out=tmp_path / "out", **request_args))
+    assert not (tmp_path / "out").exists()

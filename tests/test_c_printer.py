@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from pygen.codegen.c_printer import (
-    assign, bit_pattern, bits_literal, element, float_literal, order_key_literal, signed_sum, sum_expr,
+    assign, bit_pattern, bits_literal, element, float_literal, horner, order_key_literal, signed_sum, sum_expr,
 )
 from pygen.codegen.float32 import parse_c_literal
 from pygen.codegen.realise import Term
@@ -18,6 +18,21 @@ from pygen.codegen.realise import Term
 ])
 def test_signed_sum(parts, text):
     assert signed_sum(parts) == text
+
+
+def test_horner_nests_from_the_constant_term():
+    assert horner("z", (2.0,)) == "2.0f"
+    assert horner("z", (1.0, -0.5, 0.25)) == "(1.0f + (z * (-0.5f + (z * 0.25f))))"
+    # every coefficient is the float32 literal: 0.1 prints as the float32 nearest to it
+    assert horner("w", (0.1, 3.0)) == f"({float_literal(0.1)} + (w * 3.0f))"
+
+
+def test_horner_evaluates_like_numpy_polyval_in_float32():
+    coefs = (0.75, -0.125, 0.03125, -1.0e-3)
+    text = horner("z", coefs)
+    for z in (-1.5, 0.0, 0.3, 2.0):
+        value = eval(text.replace("f", "").replace("z", repr(z)))  # the C text as arithmetic
+        assert value == pytest.approx(np.polyval(coefs[::-1], z), rel=1e-12)
 
 
 def test_sum_expr_prints_coefficients_and_variables_in_order():
