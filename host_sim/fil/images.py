@@ -26,7 +26,7 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
-from pygen.core.errors import ConfigError
+from pygen.core.errors import ConfigError, choice
 from pygen.toolchain.firmware import FirmwareImage, build_firmware
 from pygen.toolchain.targets import BoardSpec, load_target
 
@@ -81,8 +81,7 @@ def fil_spec(target: str, transport: str) -> tuple[BoardSpec, str]:
     ConfigError
         If `transport` is unknown.
     """
-    if transport not in TRANSPORTS:
-        raise ConfigError(f"unknown transport {transport!r}; choose one of {', '.join(TRANSPORTS)}")
+    choice(transport, TRANSPORTS, "transport")
     spec = load_target(target)
     changes = []
     uart = "uart.c"

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from pygen.core.errors import ConfigError
+from pygen.core.errors import ConfigError, choice
 from pygen.toolchain.firmware import TARGETS
 
 from host_sim.plant_fast import nonlinear_plant
@@ -139,10 +139,9 @@ def run_fil(target: str, code: Any, design: Any, workdir: Path, *, transport: st
     -------
     FilResult
     """
-    if target not in TARGETS:
+    if target not in TARGETS:  # "all" is expanded by the caller (pygen fil), one target per run here
         raise ConfigError(f"unknown target {target!r}; choose one of {', '.join(TARGETS)}, all")
-    if transport not in TRANSPORTS:
-        raise ConfigError(f"unknown transport {transport!r}; choose one of {', '.join(TRANSPORTS)}")
+    choice(transport, TRANSPORTS, "transport")
     workdir = Path(workdir)
     name = code.manifest.name
     dt = float(code.manifest.dt)

@@ -246,26 +246,16 @@ def step_sums(r: Realisation, keep_zeros: bool = False) -> tuple[tuple[Assignmen
 
     n, ne = r.B.shape
     nu = r.C.shape[0]
-    outputs = tuple(
-        Assignment(
-            "u",
-            i,
-            terms(
-                [("C", i, j, "x", r.C[i, j]) for j in range(n)]
-                + [("D", i, k, "e", r.D[i, k]) for k in range(ne)]
-            ),
+
+    def rows(target: str, on_x: str, on_e: str, count: int) -> tuple[Assignment, ...]:
+        """``target[i] = on_x[i] x + on_e[i] e`` for ``i < count``."""
+        mx, me = getattr(r, on_x), getattr(r, on_e)
+        return tuple(
+            Assignment(target, i, terms([(on_x, i, j, "x", mx[i, j]) for j in range(n)]
+                                        + [(on_e, i, k, "e", me[i, k]) for k in range(ne)]))
+            for i in range(count)
         )
-        for i in range(nu)
-    )
-    states = tuple(
-        Assignment(
-            "x",
-            i,
-            terms(
-                [("F", i, j, "x", r.F[i, j]) for j in range(n)]
-                + [("B", i, k, "e", r.B[i, k]) for k in range(ne)]
-            ),
-        )
-        for i in range(n)
-    )
+
+    outputs = rows("u", "C", "D", nu)
+    states = rows("x", "F", "B", n)
     return outputs, states

@@ -28,7 +28,7 @@ from pygen.codegen.safety import FLOAT32_MAX, FLOAT32_TINY, Safety, safety_for, 
 from pygen.codegen.spec import (STYLES, ControllerSpec, spec_from_design, spec_from_json, spec_from_matrices,
                                 spec_from_statespace)
 from pygen.codegen.statuses import STATUSES
-from pygen.core.errors import BuildError
+from pygen.core.errors import BuildError, choice
 from pygen.codegen.setpoint import setpoint_context, setpoint_for, setpoint_manifest
 from pygen.core.resources import data_root
 from pygen.core.stages import numerical_stage
@@ -184,8 +184,7 @@ def generate(spec: ControllerSpec) -> GeneratedCode:
         ctx.update(setpoint_context(setpoint if spec.arithmetic == "float32" else None))
     env = _environment()
     qprog = None
-    if spec.arithmetic not in ARITHMETICS:
-        raise BuildError(f"unknown arithmetic {spec.arithmetic!r}; choose one of {', '.join(ARITHMETICS)}")
+    choice(spec.arithmetic, ARITHMETICS, "arithmetic", error=BuildError)
     if spec.arithmetic == "q31":
         if spec.style != "straight":
             raise BuildError("q31 arithmetic is generated as straight-line code only (style 'straight')")

@@ -18,7 +18,7 @@ from pygen.codegen.controller_json import read_controller_json
 from pygen.codegen.realise import REALISATIONS
 from pygen.codegen.safety import FLOAT32_MAX, FLOAT32_TINY
 from pygen.core.config import DesignConfig, LimitsSpec, config_from_dict, config_hash
-from pygen.core.errors import BuildError, ConfigError, shown
+from pygen.core.errors import BuildError, ConfigError, choice, shown
 from pygen.core.limits import force_limits
 from pygen.core.names import name_problem
 from pygen.design.pipeline import Design
@@ -221,10 +221,8 @@ def spec_from_matrices(
     trim_arr = np.zeros(C.shape[0]) if trim is None else _float32_matrix("controller trim", trim).ravel()
     if trim_arr.shape != (C.shape[0],):
         raise BuildError(f"controller trim: expected {C.shape[0]} finite numbers, got shape {trim_arr.shape}")
-    if realisation not in REALISATIONS:
-        raise BuildError(f"unknown realisation {realisation!r}; choose one of {', '.join(REALISATIONS)}")
-    if style not in STYLES:
-        raise BuildError(f"unknown code style {style!r}; choose one of {', '.join(STYLES)}")
+    choice(realisation, REALISATIONS, "realisation", error=BuildError)
+    choice(style, STYLES, "code style", error=BuildError)
     lower, upper = _output_bounds(u_min, u_max, C.shape[0])
     return ControllerSpec(
         name=name, A=A, B=B, C=C, D=D, dt=float(dt), trim=trim_arr,

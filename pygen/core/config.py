@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from pygen.core.errors import ConfigError, PygenError, one_line, shown
+from pygen.core.errors import ConfigError, PygenError, choice, one_line, shown
 from pygen.core.model import PlantParams
 from pygen.core.names import name_problem
 from pygen.core.targets import BUILD_TARGETS
@@ -328,8 +328,7 @@ def _positive(key: str, value: float) -> None:
 
 
 def _choice(key: str, value: str, choices: tuple[str, ...]) -> None:
-    if value not in choices:
-        raise ConfigError(f"{key}: unknown value {shown(value)}; choose one of {', '.join(choices)}")
+    choice(value, choices, flag=key)
 
 
 def _coerce(key: str, value: Any, default: Any) -> Any:

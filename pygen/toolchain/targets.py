@@ -22,7 +22,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-from pygen.core.errors import BuildError, ConfigError
+from pygen.core.errors import BuildError, ConfigError, choice
 from pygen.core.jsonfile import read_json_object
 from pygen.core.resources import data_root
 from pygen.core.targets import FIRMWARE_TARGETS
@@ -216,8 +216,7 @@ def load_target(name: str) -> BoardSpec:
     BuildError
         If ``target.json`` is missing or malformed.
     """
-    if name not in TARGETS:
-        raise ConfigError(f"unknown firmware target {name!r}; choose one of {', '.join(TARGETS)}")
+    choice(name, TARGETS, "firmware target", error=ConfigError)
     directory = firmware_root() / name
     path = directory / "target.json"
     data = read_json_object(path, MAX_TARGET_BYTES, "firmware target description",
