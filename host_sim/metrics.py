@@ -14,12 +14,12 @@ Definitions (all on the controller-period samples of :class:`SimResult`):
 """
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
 
+from pygen.core.jsonfile import json_finite
 from pygen.core.model import PlantParams, hover_force
 
 from host_sim.scenarios import AXES
@@ -223,19 +223,9 @@ def deviation(result: SimResult, other: SimResult) -> Deviation:
     return Deviation(against=other.controller, max_dv=dv, max_dangle_deg=da)
 
 
-def _clean(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_clean(v) for v in value]
-    return value
-
-
 def metrics_to_dict(m: Metrics) -> dict[str, Any]:
     """``m`` as plain JSON-able data (a dict; non-finite numbers become ``None``)."""
-    return _clean(asdict(m))
+    return json_finite(asdict(m))
 
 
 def _fmt(v: float | None, spec: str) -> str:

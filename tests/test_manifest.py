@@ -12,6 +12,7 @@ from pygen.codegen.manifest import (
     MANIFEST_VERSION, SCHEMA, Manifest, ManifestError, check_schema, manifest_from_dict, read_manifest,
 )
 from pygen.codegen.realise import REALISATIONS
+from pygen.core.jsonfile import json_finite
 from pygen.codegen.render import STYLES, generate
 from pygen.core.errors import BuildError, ConfigError
 from pygen.core.jsonfile import read_json_object
@@ -171,3 +172,12 @@ def test_the_core_json_reader_raises_the_callers_error(tmp_path):
     path.write_text("[" * 100_000 + "]" * 100_000)
     with pytest.raises(BuildError, match="nested too deeply"):
         read_json_object(path, 1 << 20, "thing", "1 MB", BuildError)
+
+
+def test_json_finite_replaces_every_non_finite_float_and_keeps_the_rest():
+    """The one helper the design summary and the metrics use to make JSON of infinities and NaN."""
+    value = {"a": float("inf"), "b": [1.5, float("nan"), (-float("inf"), 2)], "c": {"d": np.float64("nan")},
+             "e": "inf", "f": True, "g": None}
+    out = json_finite(value)
+    assert out == {"a": None, "b": [1.5, None, [None, 2]], "c": {"d": None}, "e": "inf", "f": True, "g": None}
+    json.dumps(out, allow_nan=False)  # would raise on any infinity or NaN left

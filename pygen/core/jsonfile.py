@@ -7,13 +7,14 @@ refuses a bad file with the same one line naming the file.
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
 from pygen.core.config import read_text_limited
 from pygen.core.errors import ConfigError, PygenError
 
-__all__ = ["read_json_object"]
+__all__ = ["read_json_object", "json_finite"]
 
 
 def read_json_object(path: str | Path, limit: int, what: str, limit_text: str,
@@ -54,3 +55,25 @@ def read_json_object(path: str | Path, limit: int, what: str, limit_text: str,
     if not isinstance(data, dict):
         raise error(f"{path}: expected a JSON object, got {type(data).__name__}")
     return data
+
+
+def json_finite(value: Any) -> Any:
+    """``value`` with every non-finite float replaced by ``None`` (JSON has no infinity or NaN).
+
+    Parameters
+    ----------
+    value : Any
+        A float, or dicts, lists and tuples of them (nested); anything else is kept.
+
+    Returns
+    -------
+    Any
+        The same structure (tuples become lists), ``inf`` and ``nan`` as ``None``.
+    """
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: json_finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_finite(v) for v in value]
+    return value

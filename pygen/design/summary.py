@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from pygen.core.config import config_hash, config_to_dict
+from pygen.core.jsonfile import json_finite
 from pygen.core.ss import SS
 from pygen.design.pipeline import Design
 
@@ -32,23 +33,14 @@ def _poles(p: np.ndarray) -> list[list[float]]:
     return [[float(v.real), float(v.imag)] for v in p[order]]
 
 
-def _finite(v: Any) -> Any:
-    """JSON has no infinity or NaN: those become null (no crossover, not measured)."""
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    if isinstance(v, (list, tuple)):
-        return [_finite(x) for x in v]
-    return v
-
-
 def margins_to_json(d: Design) -> dict[str, Any]:
     """The sampled-loop margins and the bandwidth search as plain data."""
     loops = []
     for m in d.margins:
-        axes = [{k: _finite(v) for k, v in dataclasses.asdict(a).items()} for a in m.axes]
+        axes = [{k: json_finite(v) for k, v in dataclasses.asdict(a).items()} for a in m.axes]
         loops.append({"label": m.label, "inner_loop": m.inner_loop, "delay": m.delay, "stable": m.stable,
                       "spectral_radius": m.spectral_radius, "axes": axes})
-    search = {k: _finite(v) for k, v in dataclasses.asdict(d.bandwidth).items()}
+    search = {k: json_finite(v) for k, v in dataclasses.asdict(d.bandwidth).items()}
     return {"loops": loops, "attitude_bandwidth_search": search}
 
 
