@@ -51,16 +51,13 @@ numbers), so their distributions compare sample by sample.
 """
 from __future__ import annotations
 
-import contextlib
 import dataclasses
-import logging
 import math
 import os
-import signal
 import threading
 import time
 import uuid
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -68,6 +65,7 @@ import distributed
 import numpy as np
 
 from host_sim.plant_fast import nonlinear_plant
+from pygen.analysis.cluster import connect_scheduler, local_or_remote_client
 from host_sim.scenarios import get_scenario
 from host_sim.simulate import CController, SimulationError, default_substeps, simulate
 from pygen.codegen.manifest import Manifest
@@ -107,7 +105,6 @@ RANGES = {"m_L": (0.1, 0.4), "L": (1.5, 2.5), "d_factor": (0.5, 1.5)}
 #: measurement delay [s]. Flown by a quadrotor campaign, recorded only by an ideal one.
 VEHICLE_RANGES = {"attitude_bandwidth": (4.0, 10.0), "motor_tau": (0.01, 0.04), "delay": (0.0, 0.04)}
 #: Seconds to wait for an existing scheduler before ``--scheduler`` is refused.
-CONNECT_TIMEOUT = 5.0
 FINAL_WINDOW = 5.0  # s
 ERROR_BOUND = 0.1  # m/s
 MAX_ANGLE_DEG = 80.0
@@ -338,42 +335,6 @@ def _run_batch(key: str, setup: dict[str, Any], campaign: _Campaign,
     return [(name, s.index, _run_guarded(name, s)) for name, s in batch]
 
 
-def connect_scheduler(address: str, timeout: float = CONNECT_TIMEOUT) -> distributed.Client:
-    """A client of the dask scheduler at ``address``; one ``ConfigError`` line if there is none."""
-    try:
-        return distributed.Client(address, timeout=timeout, set_as_default=False)
-    except (OSError, TimeoutError, ValueError, TypeError) as exc:
-        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise ConfigError(f"--scheduler: cannot connect to a dask scheduler at {address!r}: {reason}") from None
-
-
-@contextlib.contextmanager
-def _client(jobs: int, scheduler: str | None) -> Iterator[tuple[distributed.Client, int]]:
-    """``(client, workers)``: the given scheduler's, or a LocalCluster of ``jobs`` processes on 127.0.0.1."""
-    if scheduler is not None:
-        client = connect_scheduler(scheduler)
-        try:
-            yield client, max(1, len(client.scheduler_info().get("workers", {})))
-        finally:
-            client.close()
-        return
-    # Workers inherit an ignored SIGINT (Ctrl-C reaches this process alone and ends the run with
-    # one line) and one BLAS thread each (the matrices are tiny).
-    with _single_threaded_blas(), _sigint_ignored():
-        cluster = distributed.LocalCluster(
-            n_workers=jobs, threads_per_worker=1, processes=True, host="127.0.0.1", protocol="tcp",
-            dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
-        )
-    try:
-        client = distributed.Client(cluster, set_as_default=False)
-        try:
-            yield client, jobs
-        finally:
-            client.close()
-    finally:
-        cluster.close()
-
-
 def _batch_result(fut: distributed.Future, batch: list[tuple[str, McSample]]) -> list[tuple[str, int, McOutcome]]:
     """The batch's outcomes; if the task itself failed (say its worker died in the C), each of its
     samples is reported failed with that reason."""
@@ -463,7 +424,7 @@ def run_monte_carlo(
     total, done = len(tasks), 0
     if progress:
         progress(0, total)
-    with _client(jobs, scheduler) as (client, workers):
+    with local_or_remote_client(jobs, scheduler) as (client, workers):
         [shared] = client.scatter([setup], broadcast=True, hash=False)
         key = uuid.uuid4().hex
         futures = {client.submit(_run_batch, key, shared, campaign, batch, pure=False): batch
@@ -480,35 +441,6 @@ def run_monte_carlo(
                        nominal=nominal, seconds=seconds, vehicle="ideal" if vehicle is None else vehicle.model)
         for name, outs in outcomes.items()
     }
-
-
-@contextlib.contextmanager
-def _sigint_ignored():
-    """SIGINT ignored while worker processes are started (an ignored signal survives exec)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield  # only the main thread may change signal handlers (and it alone gets SIGINT)
-        return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-
-
-@contextlib.contextmanager
-def _single_threaded_blas():
-    """Spawned workers inherit the environment: one BLAS thread each (the matrices are tiny)."""
-    keys = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-    saved = {k: os.environ.get(k) for k in keys}
-    os.environ.update({k: "1" for k in keys})
-    try:
-        yield
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
 
 
 def percentiles(values: np.ndarray, q: tuple[float, ...] = (5, 50, 95, 100)) -> tuple[float, ...]:

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import TextIO
 
 from pygen.analysis.report import FIGURES, build_report, write_report
-from pygen.analysis.robustness import connect_scheduler
+from pygen.analysis.cluster import connect_scheduler
 from pygen.cli.arguments import add_config, add_out, seed, whole
 from pygen.core.config import load_config
 from pygen.core.output_dir import prepare_output_dir, write_output_dir
