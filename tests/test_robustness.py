@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import pygen.analysis.robustness as rb
+from pygen.analysis.cluster import local_or_remote_client
 from pygen.analysis.robustness import VEHICLE_RANGES, McSample, draw_samples, run_monte_carlo
 from pygen.cli.main import main
 from pygen.cli.report import ProgressBar
@@ -76,7 +77,7 @@ def test_samples_record_the_inner_loop_without_changing_the_plant_draws():
 
 
 def test_local_cluster_binds_to_localhost_only():
-    with rb._client(2, None) as (client, workers):
+    with local_or_remote_client(2, None) as (client, workers):
         assert workers == 2
         info = client.scheduler_info()
         addresses = [client.scheduler.address, *info["workers"]]

@@ -35,7 +35,8 @@ from pygen.analysis.robustness import (
 )
 from pygen.codegen.render import generate, spec_from_design
 from pygen.core.config import DesignConfig, VehicleSpec
-from pygen.design.pipeline import Design, margins_to_json, run_design
+from pygen.design.pipeline import Design, run_design
+from pygen.design.summary import margins_to_json
 
 __all__ = ["INNER_LOOP_W_BS_XY", "TARGET_STABLE", "VehicleData", "inner_loop_config", "quadrotor", "vehicle_data",
            "vehicle_prose"]
