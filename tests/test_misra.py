@@ -106,3 +106,106 @@ def test_generated_c_has_no_required_misra_violation(tmp_path, paper_design, sou
     findings = misra_findings(tmp_path, ["hinf.c", "hinf.h"])
     bad = blocking(findings, rule_categories())
     assert not bad, bad
+
+
+# ---------------------------------------------------------------- the q31 (fixed-point) step
+#
+# The q31 C is the same for lpc2148, cortex-m3 and host (`pygen build --arithmetic q31 --target
+# all` writes one NAME.c; the target only changes the compiler flags), so each case is checked
+# once; test_q31_c_is_the_same_for_every_target makes sure that stays true.
+
+Q31_TARGETS = ("lpc2148", "cortex-m3", "host")
+
+
+def _q31_code(source, dt=0.01):
+    """The q31 C of the default design at ``dt`` (integral action, frozen modes), of that design
+    with limits derived from its coefficients, or of a small user controller without anti-windup."""
+    import dataclasses
+    import warnings
+
+    from pygen.core.config import config_from_dict
+    from pygen.design.pipeline import run_design
+
+    if source == "user":
+        spec = spec_from_matrices("hinf", [[0.5, 0.1], [0.0, 0.9]], [[1.0], [0.5]], [[1.0, 0.0]], [[0.1]], dt,
+                                  u_min=[-1.0], u_max=[1.0])
+        return generate(dataclasses.replace(spec, arithmetic="q31"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        design = run_design(config_from_dict({"discretisation": {"dt": dt}}))
+    spec = spec_from_design(design)
+    if source == "derived-limits":
+        spec = dataclasses.replace(spec, u_min=None, u_max=None)
+    return generate(dataclasses.replace(spec, arithmetic="q31"))
+
+
+def _write(code, directory):
+    for name, text in code.files.items():
+        if not name.endswith(".cdef.h"):
+            (directory / name).write_text(text)
+
+
+@pytest.fixture(scope="module", params=[("design", 0.01), ("design", 0.001), ("derived-limits", 0.01), ("user", 0.01)],
+                ids=["design-10ms", "design-1ms", "derived-limits", "user"])
+def q31_code(request):
+    return _q31_code(*request.param)
+
+
+def test_q31_c_has_no_required_misra_violation(tmp_path, q31_code):
+    """The q31 step: integer entry, float API with its bit-level conversions, set_output."""
+    _write(q31_code, tmp_path)
+    findings = misra_findings(tmp_path, ["hinf.c", "hinf.h"])
+    assert findings, "cppcheck reported nothing at all: the advisory rules of docs/misra.md are expected"
+    bad = blocking(findings, rule_categories())
+    assert not bad, bad
+
+
+def signed_shifts(directory: Path, source: str) -> list[str]:
+    """Every ``<<``/``>>`` (and ``<<=``/``>>=``) in the function bodies of ``source`` whose left
+    operand has a signed type, from clang's AST: rule 10.1 for the int64_t shifts that
+    cppcheck's essential-type tracking does not see."""
+    clang = shutil.which("clang")
+    if clang is None:
+        pytest.fail("clang missing: scripts/setup installs it")
+    proc = subprocess.run([clang, "-std=c99", "-fsyntax-only", "-Xclang", "-ast-dump=json", source],
+                          cwd=directory, capture_output=True, text=True, check=True)
+    unit = json.loads(proc.stdout)
+    signed = {"char", "signed char", "short", "int", "long", "long long", "__int128"}
+    found = []
+
+    def walk(node, function):
+        if node.get("kind") in ("BinaryOperator", "CompoundAssignOperator") and node.get("opcode") in ("<<", ">>", "<<=", ">>="):
+            t = node["inner"][0]["type"]
+            if t.get("desugaredQualType", t["qualType"]).replace("const ", "") in signed:
+                found.append(f"{function}: {node['opcode']} of {t['qualType']} at offset {node['range']['begin'].get('offset')}")
+        for child in node.get("inner", []):
+            walk(child, function)
+
+    for decl in unit["inner"]:
+        if decl.get("kind") == "FunctionDecl" and any(c.get("kind") == "CompoundStmt" for c in decl.get("inner", [])):
+            walk(decl, decl["name"])
+    return found
+
+
+def test_q31_c_shifts_no_signed_value(tmp_path, q31_code):
+    _write(q31_code, tmp_path)
+    assert signed_shifts(tmp_path, "hinf.c") == []
+
+
+def test_signed_shift_check_can_fail(tmp_path):
+    (tmp_path / "bad.c").write_text(
+        "#include <stdint.h>\nint64_t f(int64_t a);\nint64_t f(int64_t a)\n{\n    uint32_t u = 3u;\n"
+        "    u <<= 2;\n    a >>= 3;\n    return (a >> 1) + (int64_t)(u >> 1);\n}\n")
+    assert len(signed_shifts(tmp_path, "bad.c")) == 2
+
+
+def test_q31_c_is_the_same_for_every_target(tmp_path):
+    """`pygen build --arithmetic q31` writes the same NAME.c and NAME.h for each target it builds."""
+    from pygen.cli.main import main
+
+    texts = []
+    for target in Q31_TARGETS:
+        out = tmp_path / target
+        assert main(["build", "--arithmetic", "q31", "--target", target, "--out", str(out)]) == 0
+        texts.append(((out / "hinf.c").read_text(), (out / "hinf.h").read_text()))
+    assert texts[0] == texts[1] == texts[2]

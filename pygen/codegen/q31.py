@@ -95,6 +95,7 @@ STATE_HEADROOM = 1.0 + 2.0**-8  # x_bound = this x the exact-arithmetic reach (c
 _TAIL_TERMS = 20000
 LOW_SHIFT = 16  # low-word term: w = floor(rho / 2^15) + 2^15, coefficient round(m / 2^16)
 LOW_MAX = 2**16 - 1  # 0 <= w <= LOW_MAX
+MAX_IO_FRAC = 100  # e and u formats: NAME_q_from_bits / NAME_f32_from_q need 0 <= frac and a normal float
 
 
 @dataclass(frozen=True)
@@ -372,6 +373,10 @@ def q31_program(r: Realisation, safety: Safety) -> Q31Program:
     max_error_bits = f32_bits(E)
     u_abs = float(max(np.max(np.abs(safety.u_min)), np.max(np.abs(safety.u_max))))
     u_frac = _frac_for(u_abs, INT32_MAX)
+    for what, frac, value in (("input guard |e| <=", e_frac, E), ("force limit |u| <=", u_frac, u_abs)):
+        if not 0 <= frac <= MAX_IO_FRAC:  # the C's bit-level conversions take 0 .. MAX_IO_FRAC
+            raise BuildError(f"q31 arithmetic: {what} {value:g} leaves {frac} fraction bits in an int32 "
+                             f"(0 to {MAX_IO_FRAC} supported); use arithmetic float32")
     u_min_q = tuple(int(math.ceil(math.ldexp(v, u_frac))) for v in safety.u_min)
     u_max_q = tuple(int(math.floor(math.ldexp(v, u_frac))) for v in safety.u_max)
     u_safe_q = tuple(min(max(_mantissa(v, u_frac), lo), hi) for v, lo, hi in zip(safety.u_safe, u_min_q, u_max_q))

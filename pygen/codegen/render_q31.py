@@ -16,7 +16,7 @@ from pygen.codegen.q31 import Q31Program, QSum, q31_program
 from pygen.codegen.realise import Realisation
 from pygen.codegen.safety import Safety
 
-__all__ = ["ARITHMETICS", "Q31_TARGETS", "render_q31", "q31_manifest", "sum_expression", "shifted_expression"]
+__all__ = ["ARITHMETICS", "Q31_TARGETS", "render_q31", "q31_manifest", "sum_expression", "shifted_expression", "output_expression"]
 
 _C_VARS = {"v": "v", "e": "e", "u": "uq", "d": "d"}
 
@@ -25,14 +25,14 @@ def _int64(value: int) -> str:
     return f"INT64_C({value})"
 
 
-def sum_expression(s: QSum) -> str:
-    """``m0 * var0 + ...`` in int64, products 32 x 32 -> 64, then the constant."""
+def sum_expression(s: QSum, name: str) -> str:
+    """``m0 * var0 + ...`` in int64, products 32 x 32 -> 64, then the constant (``name``: the C prefix)."""
     parts = []
     for t in s.terms:
         # the variable first: GCC then makes it the ARM7 multiplier operand Rs, whose
         # magnitude sets the early termination (small signals multiply faster)
         if t.var == "w":  # the low-word term of a view (pygen.codegen.q31.refine_terms)
-            prod = f"(int64_t)(int32_t)((((uint32_t)x[{t.index}] + 0x40000000u) << 1) >> 16) * {abs(t.mantissa)}"
+            prod = f"(int64_t){name}_s32((((uint32_t)x[{t.index}] + 0x40000000u) << 1) >> 16) * {abs(t.mantissa)}"
         else:
             prod = f"(int64_t){_C_VARS[t.var]}[{t.index}] * {abs(t.mantissa)}"
         if not parts:
@@ -48,16 +48,28 @@ def sum_expression(s: QSum) -> str:
     return " ".join(parts) or _int64(0)
 
 
-def shifted_expression(s: QSum, var: str = "acc") -> str:
-    """``var`` moved from the accumulator scale to the destination format (rounding half up)."""
+def shifted_expression(s: QSum, name: str, var: str = "acc") -> str:
+    """``var`` moved from the accumulator scale to the destination format (rounding half up):
+    an arithmetic shift through ``NAME_asr64``, which shifts no signed value (MISRA C:2012 10.1)."""
     if s.shift > 0:
-        return f"(({var} + {_int64(1 << (s.shift - 1))}) >> {s.shift})"
+        return f"{name}_asr64({var} + {_int64(1 << (s.shift - 1))}, {s.shift}u)"
     if s.shift < 0:
         return f"({var} * {_int64(1 << -s.shift)})"
     return var
 
 
-def core_order(prog: Q31Program) -> list[dict[str, Any]]:
+def output_expression(shift: int, name: str, var: str = "acc") -> str:
+    """The int32 ``var >> shift`` of a clamped output (the value fits int32). Up to 32 bits the
+    low word of a logical shift of the two's-complement bits is the arithmetic shift's, and it
+    costs the same; beyond, ``NAME_asr64``."""
+    if shift == 0:
+        return f"(int32_t){var}"
+    if shift <= 32:
+        return f"{name}_s32((uint32_t)((uint64_t){var} >> {shift}))"
+    return f"(int32_t){name}_asr64({var}, {shift}u)"
+
+
+def core_order(prog: Q31Program, name: str) -> list[dict[str, Any]]:
     """The step's statements in order: each output, then the free states whose views are
     all formed, the frozen (integrator-like) states last; a view just before its first use.
     Short live ranges keep the 64-bit sums in registers on ARM7."""
@@ -72,12 +84,13 @@ def core_order(prog: Q31Program) -> list[dict[str, Any]]:
                 items.append({"kind": "view", "index": j})
 
     def block(kind: str, s: QSum) -> dict[str, Any]:
-        item = {"kind": kind, "index": s.index, "scale": s.scale, "expr": sum_expression(s),
-                "shifted": shifted_expression(s), "bound_hi": bound_hi[s.index], "shift": s.shift}
+        item = {"kind": kind, "index": s.index, "scale": s.scale, "expr": sum_expression(s, name),
+                "shifted": shifted_expression(s, name), "bound_hi": bound_hi[s.index], "shift": s.shift}
         if kind == "output":  # outputs shift right (their scale is at least u_frac)
             item["rounding"] = f" + {_int64(1 << (s.shift - 1))}" if s.shift > 0 else ""
             item["above"] = _int64((prog.u_max_q[s.index] + 1) << s.shift)
             item["below"] = _int64(prog.u_min_q[s.index] << s.shift)
+            item["narrowed"] = output_expression(s.shift, name)
         return item
 
     free = [s for s in prog.states if s.index not in prog.freeze]
@@ -103,8 +116,8 @@ def core_order(prog: Q31Program) -> list[dict[str, Any]]:
     return items
 
 
-def _blocks(sums, bound_hi=None) -> list[dict[str, Any]]:
-    return [{"index": s.index, "expr": sum_expression(s), "shifted": shifted_expression(s),
+def _blocks(sums, name: str, bound_hi=None) -> list[dict[str, Any]]:
+    return [{"index": s.index, "expr": sum_expression(s, name), "shifted": shifted_expression(s, name),
              "bound_hi": bound_hi[s.index] if bound_hi else None} for s in sums]
 
 
@@ -132,9 +145,9 @@ def render_q31(env: jinja2.Environment, ctx: dict[str, Any], r: Realisation, saf
             {"index": i, "frac": f, "view": g, "bound": f"{b:.6g}", "reach": f"{rch:.6g}"}
             for i, (f, g, b, rch) in enumerate(zip(prog.state_frac, prog.view_frac, prog.x_bound, prog.reach))
         ],
-        "core_items": core_order(prog),
-        "feed_blocks": _blocks(prog.feedthrough),
-        "set_blocks": _blocks(prog.set_state),
+        "core_items": core_order(prog, name),
+        "feed_blocks": _blocks(prog.feedthrough, name),
+        "set_blocks": _blocks(prog.set_state, name),
     })
     files = {
         f"{name}.h": env.get_template("controller_q31.h.j2").render(q),
