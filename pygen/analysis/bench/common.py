@@ -70,7 +70,7 @@ def host_outputs(code: Any, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     host = build_host_module(code.files, name, dims.nx, dims.ne, dims.nu)
     e = np.ascontiguousarray(e, dtype=np.float32)
     n = len(e)
-    u = np.empty((n, dims["nu"]), dtype=np.float32)
+    u = np.empty((n, dims.nu), dtype=np.float32)
     st = np.empty(n, dtype=np.intc)
     ffi = host.ffi
     getattr(host.lib, f"{name}_run_batch")(
