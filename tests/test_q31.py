@@ -522,7 +522,7 @@ def test_lpc2148_float_api_at_most_0_35_of_float32(cycles):
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="issue 15 asks for 0.2x; the integer entry of the default (integral-action) "
-                                       "design measures 0.227x (GCC -O2 spills the 64-bit states on ARM7; the "
+                                       "design measures 0.229x (GCC -O2 spills the 64-bit states on ARM7; the "
                                        "low-word terms cost about 40 cycles): an open item, see docs/q31.md")
 def test_lpc2148_integer_entry_at_most_0_2_of_float32(cycles):
     assert _x_default(cycles, "step_q31", "lpc2148") <= 0.2
@@ -530,7 +530,7 @@ def test_lpc2148_integer_entry_at_most_0_2_of_float32(cycles):
 
 @pytest.mark.slow
 def test_lpc2148_integer_entry_at_most_0_235_of_float32(cycles):
-    """What it achieves today, 0.223-0.227x (guards against regressions while 0.2x is open)."""
+    """What it achieves today, 0.225-0.229x (guards against regressions while 0.2x is open)."""
     assert _x_default(cycles, "step_q31", "lpc2148") <= 0.235
 
 
