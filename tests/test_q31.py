@@ -726,3 +726,20 @@ def test_libfuzzer_q31_integer_entry_no_sanitizer_report(tmp_path, code10):
         20000, "pygen-fuzz-q31 vectors ")
     print(f"libFuzzer q31 integer entry: {vectors} vectors ({accepted} accepted), no sanitizer report")
     assert vectors >= 1_000_000 and accepted >= vectors // 4, (vectors, accepted)
+
+
+def test_q31_refuses_io_formats_the_conversions_cannot_take(tmp_path, capsys):
+    """Limits derived from huge coefficients (about 1e34 N) leave no fraction bit in an int32
+    output: one line naming the force limit, exit 2, nothing written (was a ValueError)."""
+    import json
+
+    from pygen.cli.main import main
+    from user_controllers import large_coefficients
+
+    (tmp_path / "k.json").write_text(json.dumps(large_coefficients()))
+    out = tmp_path / "out"
+    assert main(["build", "--controller", str(tmp_path / "k.json"), "--arithmetic", "q31", "--target", "host",
+                 "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "force limit" in err[0] and "fraction bits" in err[0], err
+    assert not out.exists()
