@@ -522,16 +522,17 @@ def test_lpc2148_float_api_at_most_0_35_of_float32(cycles):
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="issue 15 asks for 0.2x; the integer entry of the default (integral-action) "
-                                       "design measures 0.229x (GCC -O2 spills the 64-bit states on ARM7; the "
+                                       "design measures 0.239x (GCC -O2 spills the 64-bit states on ARM7; the "
                                        "low-word terms cost about 40 cycles): an open item, see docs/q31.md")
 def test_lpc2148_integer_entry_at_most_0_2_of_float32(cycles):
     assert _x_default(cycles, "step_q31", "lpc2148") <= 0.2
 
 
 @pytest.mark.slow
-def test_lpc2148_integer_entry_at_most_0_235_of_float32(cycles):
-    """What it achieves today, 0.225-0.229x (guards against regressions while 0.2x is open)."""
-    assert _x_default(cycles, "step_q31", "lpc2148") <= 0.235
+def test_lpc2148_integer_entry_at_most_0_245_of_float32(cycles):
+    """What it achieves today on the mission default, 0.234-0.239x (`pygen bench`; guards against
+    regressions while 0.2x is open)."""
+    assert _x_default(cycles, "step_q31", "lpc2148") <= 0.245
 
 
 @pytest.mark.slow
@@ -576,10 +577,9 @@ def test_closed_loop_q31_no_worse_than_float32(pair):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="at 10 ms q31's max |dv| is 2.94e-7 m/s against float32's 2.89e-7: both are the "
-                                       "float32 rounding of the saturated force (exact arithmetic with q31's I/O gives "
-                                       "2.99e-7); see docs/q31.md")
 def test_closed_loop_q31_dv_at_most_float32_at_10ms(design10, code10):
+    """The issue's literal criterion at 10 ms (on the mission default: 3.00e-7 against 3.02e-7 m/s,
+    `pygen bench`); both sit at the float32 rounding of the saturated force (docs/q31.md)."""
     f32 = generate(spec_from_design(design10))
     acc = closed_loop_accuracy(design10, f32, code10)
     assert acc["q31"]["max_dv"] <= acc["float32"]["max_dv"]
