@@ -34,7 +34,9 @@ def edge_phrase(t: float, scenario: Scenario) -> str:
 
 
 def _other(study: Study) -> str | None:
-    return study.presets[1] if len(study.presets) > 1 else None
+    """The preset the paper's simulated shape is compared with: the authors' code's weights."""
+    others = study.presets[1:]
+    return "authors-code" if "authors-code" in others else (others[0] if others else None)
 
 
 def _block_text(study: Study) -> str:
@@ -119,7 +121,7 @@ def _overshoot_item(study: Study, other: str, runs: Runs, facts: dict[str, Any])
     edges = [p.start for p in sorted(get_scenario("paper").pulses, key=lambda p: p.axis)]
     paper_after = [q - e for q, e in zip(PAPER["linear"]["settling"], edges)]
     return (
-        f"**Overshoot and settling**: with the printed weights our loop is far faster than the paper's "
+        f"**Overshoot and settling**: with the '{key0}' weights our loop is far faster than the paper's "
         f"(limits off, linear: vz rises 10-90 % in {facts['rise_vz_off']:.2f} s and settles in "
         f"{facts['settle_vz_off']:.2f} s, peak force {nl_off.peak_force:.0f} N = "
         f"{nl_off.peak_force / ((cfg.plant.m_c + cfg.plant.m_L) * cfg.plant.g):.1f} x hover weight) and "
