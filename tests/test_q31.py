@@ -22,6 +22,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from libfuzzer import float_list, run_harness
+
 import unicorn  # noqa: F401  (installed by scripts/setup: missing is a failure)
 
 from host_sim.cffi_build import build_host_module
@@ -673,31 +675,13 @@ def test_sim_arithmetic_q31_prints_its_deviation(capsys, tmp_path):
 
 
 def _libfuzzer(tmp_path, code, harness, defines, runs, marker):
-    """Build ``harness`` against the q31 build with ASan and UBSan, run it, return the vector count."""
-    clang = shutil.which("clang")
-    if clang is None:
-        pytest.fail("clang missing: scripts/setup installs clang and libclang-rt-14-dev for this test")
-    for fname, text in code.files.items():
-        (tmp_path / fname).write_text(text)
-    shutil.copy(ROOT / "tests" / "fuzz" / harness, tmp_path / harness)
-    exe = tmp_path / "fuzz"
-    subprocess.run(
-        [clang, "-g", "-O1", "-ffp-contract=off", "-fsanitize=fuzzer,address,undefined,integer",
-         "-fno-sanitize=unsigned-integer-overflow,unsigned-shift-base", "-fno-sanitize-recover=all",
-         f"-I{tmp_path}", '-DPYGEN_HEADER="hinf.h"', "-DPYGEN_STATE=hinf_state_t", "-DPYGEN_INIT=hinf_init",
-         "-DPYGEN_INVALID_INPUT=HINF_INVALID_INPUT", "-DPYGEN_STATE_RESET=HINF_STATE_RESET", "-DPYGEN_FAULT=HINF_FAULT",
-         *defines, str(tmp_path / harness), str(tmp_path / "hinf.c"), "-o", str(exe)],
-        check=True, capture_output=True,
-    )
-    corpus = tmp_path / "corpus"
-    corpus.mkdir()
-    r = subprocess.run([str(exe), "-seed=15", f"-runs={runs}", "-max_len=4801", "-len_control=0",
-                        "-max_total_time=300", "-print_final_stats=1", str(corpus)],
-                       capture_output=True, text=True, timeout=600)
-    log = r.stdout + r.stderr
-    assert r.returncode == 0, log[-3000:]
-    assert "AddressSanitizer" not in log and "runtime error" not in log
-    return [int(w) for w in log.split(marker)[-1].split()[:3:2]]
+    """Build ``harness`` against the q31 build with ASan and UBSan (including signed-integer
+    checks), run it, return the two counts it prints."""
+    return run_harness(tmp_path, harness, code.files, [
+        "-DPYGEN_STATE=hinf_state_t", "-DPYGEN_INIT=hinf_init", "-DPYGEN_INVALID_INPUT=HINF_INVALID_INPUT",
+        "-DPYGEN_STATE_RESET=HINF_STATE_RESET", "-DPYGEN_FAULT=HINF_FAULT", *defines],
+        runs=runs, marker=marker, seed=15, sanitizers="fuzzer,address,undefined,integer",
+        extra_flags=("-fno-sanitize=unsigned-integer-overflow,unsigned-shift-base",))
 
 
 @pytest.mark.slow
@@ -706,10 +690,9 @@ def test_libfuzzer_q31_float_api_no_sanitizer_report(tmp_path, code10):
     libFuzzer with ASan and UBSan (signed overflow, shifts, implicit conversions that change
     a signed value): no report, every output inside the limits, no state reset on valid
     inputs alone, at least 1,000,000 vectors."""
-    lo = ", ".join(f"{v!r}f" for v in np.float32(code10.safety.u_min).tolist())
-    hi = ", ".join(f"{v!r}f" for v in np.float32(code10.safety.u_max).tolist())
     vectors, _resets = _libfuzzer(tmp_path, code10, "fuzz_step.c", [
-        "-DPYGEN_STEP=hinf_step", "-DPYGEN_SET_OUTPUT=hinf_set_output", f"-DPYGEN_U_MIN={lo}", f"-DPYGEN_U_MAX={hi}",
+        "-DPYGEN_STEP=hinf_step", "-DPYGEN_SET_OUTPUT=hinf_set_output",
+        f"-DPYGEN_U_MIN={float_list(code10.safety.u_min)}", f"-DPYGEN_U_MAX={float_list(code10.safety.u_max)}",
         "-DPYGEN_EXPECT_NO_RESET"], 20000, "pygen-fuzz vectors ")
     print(f"libFuzzer q31 float API: {vectors} vectors, no sanitizer report")
     assert vectors >= 1_000_000, vectors

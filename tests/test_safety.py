@@ -1,13 +1,13 @@
 """Flight safety of the generated step: guards, saturation, anti-windup, bumpless transfer, fuzzing."""
 import json
 import shutil
-import subprocess
-from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+
+from libfuzzer import float_list, run_harness
 
 from host_sim.cffi_build import build_host_module
 from host_sim.reference import STATUS, Float32Reference, Float64Controller
@@ -260,35 +260,14 @@ def test_libfuzzer_one_million_vectors_no_sanitizer_report(tmp_path, design, kin
     """libFuzzer with ASan+UBSan: every output finite and within the limits for 1,000,000
     or more vectors, for every realisation and style of the design and of controllers
     given with --controller; stable controllers never reset on valid inputs alone."""
-    clang = shutil.which("clang")
-    if clang is None:
-        pytest.fail("clang missing: scripts/setup installs clang and libclang-rt-14-dev for this test")
     manifest = _emit(tmp_path, kind, realisation, style, design)
     lim = manifest.safety
-    lo = ", ".join(f"{v!r}f" for v in np.float32(lim.u_min).tolist())
-    hi = ", ".join(f"{v!r}f" for v in np.float32(lim.u_max).tolist())
-    harness = tmp_path / "fuzz_step.c"
-    shutil.copy(Path(__file__).parent / "fuzz" / "fuzz_step.c", harness)
-    exe = tmp_path / "fuzz"
     stable = kind != "unstable"
-    subprocess.run(
-        [clang, "-g", "-O1", "-ffp-contract=off", "-fsanitize=fuzzer,address,undefined", "-fno-sanitize-recover=all",
-         f"-I{tmp_path}", '-DPYGEN_HEADER="hinf.h"', "-DPYGEN_STATE=hinf_state_t", "-DPYGEN_INIT=hinf_init",
-         "-DPYGEN_STEP=hinf_step", "-DPYGEN_SET_OUTPUT=hinf_set_output", f"-DPYGEN_U_MIN={lo}", f"-DPYGEN_U_MAX={hi}",
-         "-DPYGEN_INVALID_INPUT=HINF_INVALID_INPUT", "-DPYGEN_STATE_RESET=HINF_STATE_RESET",
-         *(["-DPYGEN_EXPECT_NO_RESET"] if stable else []),
-         str(harness), str(tmp_path / "hinf.c"), "-o", str(exe)],
-        check=True, capture_output=True,
-    )
-    corpus = tmp_path / "corpus"
-    corpus.mkdir()
-    r = subprocess.run([str(exe), "-seed=1", f"-runs={FUZZ_RUNS}", "-max_len=4801", "-len_control=0",
-                        "-max_total_time=300", "-print_final_stats=1", str(corpus)],
-                       capture_output=True, text=True, timeout=600)
-    log = r.stdout + r.stderr
-    assert r.returncode == 0, log[-3000:]
-    assert "AddressSanitizer" not in log and "runtime error" not in log
-    counts = log.split("pygen-fuzz vectors ")[-1].split()
-    vectors, resets = int(counts[0]), int(counts[2])
+    vectors, resets = run_harness(tmp_path, "fuzz_step.c", {}, [
+        "-DPYGEN_STATE=hinf_state_t", "-DPYGEN_INIT=hinf_init", "-DPYGEN_STEP=hinf_step",
+        "-DPYGEN_SET_OUTPUT=hinf_set_output", f"-DPYGEN_U_MIN={float_list(lim.u_min)}",
+        f"-DPYGEN_U_MAX={float_list(lim.u_max)}", "-DPYGEN_INVALID_INPUT=HINF_INVALID_INPUT",
+        "-DPYGEN_STATE_RESET=HINF_STATE_RESET", *(["-DPYGEN_EXPECT_NO_RESET"] if stable else [])],
+        runs=FUZZ_RUNS, marker="pygen-fuzz vectors ")
     print(f"libFuzzer {kind} {realisation}/{style}: {vectors} vectors, {resets} state resets, no sanitizer report")
     assert vectors >= 1_000_000, vectors

@@ -4,10 +4,11 @@ reproducible and strict-flag clean; the libFuzzer run with sanitizers."""
 import math
 import shutil
 import subprocess
-from pathlib import Path
 
 import numpy as np
 import pytest
+
+from libfuzzer import run_harness
 
 from host_sim.cffi_build import build_host_module
 from host_sim.setpoint import constants_from_manifest, force_to_setpoint, rebuild_force
@@ -244,35 +245,15 @@ FUZZ_RUNS = 20_000
 def test_libfuzzer_setpoint_no_sanitizer_report(tmp_path, design):
     """libFuzzer with ASan+UBSan on force_to_setpoint (forces and yaws from raw bytes mixed with
     special values): every output finite, thrust in range, tilt within the limit."""
-    clang = shutil.which("clang")
-    if clang is None:
-        pytest.fail("clang missing: scripts/setup installs clang and libclang-rt-14-dev for this test")
     code = generate(spec_from_design(design))
-    for name, text in code.files.items():
-        (tmp_path / name).write_text(text)
     k = constants_from_manifest(code.manifest)
-    harness = tmp_path / "fuzz_setpoint.c"
-    shutil.copy(Path(__file__).parent / "fuzz" / "fuzz_setpoint.c", harness)
-    exe = tmp_path / "fuzz"
     cos_tilt = math.cos(math.radians(k.max_tilt_deg)) * (1 - 1e-6)
-    subprocess.run(
-        [clang, "-g", "-O1", "-ffp-contract=off", "-fsanitize=fuzzer,address,undefined", "-fno-sanitize-recover=all",
-         f"-I{tmp_path}", '-DPYGEN_HEADER="hinf.h"', "-DPYGEN_FORCE_TO_SETPOINT=hinf_force_to_setpoint",
-         f"-DPYGEN_THRUST_MIN={float(F32(k.thrust_min))!r}f", f"-DPYGEN_THRUST_MAX={float(F32(k.thrust_max))!r}f",
-         f"-DPYGEN_THRUST_HOVER={float(F32(k.thrust_hover))!r}f", f"-DPYGEN_COS_TILT={cos_tilt!r}",
-         "-DPYGEN_INVALID_INPUT=HINF_INVALID_INPUT", str(harness), str(tmp_path / "hinf.c"), "-o", str(exe), "-lm"],
-        check=True, capture_output=True,
-    )
-    corpus = tmp_path / "corpus"
-    corpus.mkdir()
-    r = subprocess.run([str(exe), "-seed=1", f"-runs={FUZZ_RUNS}", "-max_len=4801", "-len_control=0",
-                        "-max_total_time=300", "-print_final_stats=1", str(corpus)],
-                       capture_output=True, text=True, timeout=600)
-    log = r.stdout + r.stderr
-    assert r.returncode == 0, log[-3000:]
-    assert "AddressSanitizer" not in log and "runtime error" not in log
-    counts = log.split("pygen-fuzz-setpoint calls ")[-1].split()
-    calls, invalid = int(counts[0]), int(counts[2])
+    calls, invalid = run_harness(tmp_path, "fuzz_setpoint.c", code.files, [
+        "-DPYGEN_FORCE_TO_SETPOINT=hinf_force_to_setpoint",
+        f"-DPYGEN_THRUST_MIN={float(F32(k.thrust_min))!r}f", f"-DPYGEN_THRUST_MAX={float(F32(k.thrust_max))!r}f",
+        f"-DPYGEN_THRUST_HOVER={float(F32(k.thrust_hover))!r}f", f"-DPYGEN_COS_TILT={cos_tilt!r}",
+        "-DPYGEN_INVALID_INPUT=HINF_INVALID_INPUT"], runs=FUZZ_RUNS, marker="pygen-fuzz-setpoint calls ",
+        libs=("-lm",))
     print(f"libFuzzer force_to_setpoint: {calls} calls, {invalid} invalid inputs, no sanitizer report")
     assert calls >= 1_000_000 and invalid > 0, (calls, invalid)
 

@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from libfuzzer import float_list, run_harness
+
 from host_sim.plant_fast import linear_plant
 from host_sim.reference import STATUS
 from host_sim.track import CTrack, Float32Track, TrackAdapter
@@ -246,32 +248,12 @@ def test_designed_shaper_keeps_its_design_figures(shaped):
 @pytest.mark.parametrize("realisation, style", [("modal", "straight"), ("dense", "loops")])
 def test_libfuzzer_track_one_million_samples_no_sanitizer_report(tmp_path, design, realisation, style):
     """libFuzzer with ASan+UBSan over NAME_track: every output finite and within the limits."""
-    clang = shutil.which("clang")
-    if clang is None:
-        pytest.fail("clang missing: scripts/setup installs clang and libclang-rt-14-dev for this test")
     code = _code(design, synthetic_shaper(8), realisation, style)
-    for name in ("hinf.h", "hinf.c"):
-        (tmp_path / name).write_text(code.files[name])
-    lo = ", ".join(f"{v!r}f" for v in np.float32(code.safety.u_min).tolist())
-    hi = ", ".join(f"{v!r}f" for v in np.float32(code.safety.u_max).tolist())
-    harness = tmp_path / "fuzz_track.c"
-    shutil.copy(Path(__file__).parent / "fuzz" / "fuzz_track.c", harness)
-    exe = tmp_path / "fuzz"
-    subprocess.run(
-        [clang, "-g", "-O1", "-ffp-contract=off", "-fsanitize=fuzzer,address,undefined", "-fno-sanitize-recover=all",
-         f"-I{tmp_path}", '-DPYGEN_HEADER="hinf.h"', "-DPYGEN_TRACK_STATE=hinf_track_t",
-         "-DPYGEN_TRACK_INIT=hinf_track_init", "-DPYGEN_TRACK=hinf_track", f"-DPYGEN_U_MIN={lo}",
-         f"-DPYGEN_U_MAX={hi}", str(harness), str(tmp_path / "hinf.c"), "-o", str(exe)],
-        check=True, capture_output=True,
-    )
-    corpus = tmp_path / "corpus"
-    corpus.mkdir()
-    r = subprocess.run([str(exe), "-seed=1", "-runs=20000", "-max_len=4801", "-len_control=0",
-                        "-max_total_time=300", str(corpus)], capture_output=True, text=True, timeout=600)
-    log = r.stdout + r.stderr
-    assert r.returncode == 0, log[-3000:]
-    assert "AddressSanitizer" not in log and "runtime error" not in log
-    vectors = int(log.split("pygen-fuzz-track vectors ")[-1].split()[0])
+    files = {name: code.files[name] for name in ("hinf.h", "hinf.c")}
+    (vectors, *_) = run_harness(tmp_path, "fuzz_track.c", files, [
+        "-DPYGEN_TRACK_STATE=hinf_track_t", "-DPYGEN_TRACK_INIT=hinf_track_init", "-DPYGEN_TRACK=hinf_track",
+        f"-DPYGEN_U_MIN={float_list(code.safety.u_min)}", f"-DPYGEN_U_MAX={float_list(code.safety.u_max)}"],
+        runs=20000, marker="pygen-fuzz-track vectors ", counts=1)
     assert vectors >= 1_000_000, vectors
 
 

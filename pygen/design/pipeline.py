@@ -7,6 +7,7 @@ read and the text ``pygen design`` prints.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time
 from dataclasses import dataclass
@@ -93,9 +94,21 @@ class Design:
     loop: LoopMetrics
     seconds: float
     synthesis_plant: LinearPlant  # the plant the problem was solved for (= plant unless synthesis.inner_loop)
-    margins: tuple[LoopMargins, ...]  # sampled loop: ideal plant, then through the [vehicle] inner loop
-    bandwidth: BandwidthSearch  # smallest attitude bandwidth keeping synthesis.margin_phase_deg
     shaper: Shaper | None = None  # the [reference] shaper (feed-forward + prefilter) when reference.enabled
+
+    # The margins and the bandwidth search are analysis, not inputs of the controller: only
+    # `pygen design` and the reports read them, so they are computed on first use (the search
+    # alone costs about 40 % of a design, paid by every Monte Carlo and test design otherwise).
+    @functools.cached_property
+    def margins(self) -> tuple[LoopMargins, ...]:
+        """Sampled-loop margins: the ideal plant, then through the [vehicle] inner loop with its delay."""
+        return _margins(self.config, self.plant, self.discrete)
+
+    @functools.cached_property
+    def bandwidth(self) -> BandwidthSearch:
+        """Smallest attitude bandwidth keeping ``synthesis.margin_phase_deg`` on every axis."""
+        return smallest_bandwidth(self.plant, self.config.vehicle, self.discrete.sys, self.discrete.dt,
+                                  self.config.synthesis.margin_phase_deg)
 
 
 def loop_metrics(plant: LinearPlant, K: SS, w: np.ndarray = _W_LOOP) -> LoopMetrics:
@@ -238,21 +251,29 @@ def _design_plants(cfg: DesignConfig, plant: LinearPlant) -> tuple[LinearPlant, 
     return synth, with_inner_loop(plant, cfg.vehicle), point_mass_input(plant, synth)
 
 
-def _margins(cfg: DesignConfig, plant: LinearPlant, disc: DiscreteController) -> tuple[tuple[LoopMargins, ...], BandwidthSearch]:
-    """Sampled-loop margins without and with the [vehicle] inner loop and delay, and the bandwidth search."""
-    v = cfg.vehicle
+def _vehicle_label(v) -> str:
     order = "first-order" if v.attitude_order == 1 else f"second-order zeta {v.attitude_damping:g}"
-    vehicle_label = (f"inner loop ({order}, {v.attitude_bandwidth:g} rad/s; motor {v.motor_tau * 1e3:g} ms), "
-                     f"delay {v.delay * 1e3:g} ms")
+    return (f"inner loop ({order}, {v.attitude_bandwidth:g} rad/s; motor {v.motor_tau * 1e3:g} ms), "
+            f"delay {v.delay * 1e3:g} ms")
+
+
+def _margins(cfg: DesignConfig, plant: LinearPlant, disc: DiscreteController) -> tuple[LoopMargins, ...]:
+    """Sampled-loop margins without and with the [vehicle] inner loop and delay."""
+    v = cfg.vehicle
     ideal = loop_margins(plant, disc.sys, disc.dt, 0.0, "ideal plant, no delay", False)
-    vehicle = loop_margins(with_inner_loop(plant, v), disc.sys, disc.dt, v.delay, vehicle_label, True)
-    search = smallest_bandwidth(plant, v, disc.sys, disc.dt, cfg.synthesis.margin_phase_deg)
-    if cfg.synthesis.inner_loop and not vehicle.stable:
+    vehicle = loop_margins(with_inner_loop(plant, v), disc.sys, disc.dt, v.delay, _vehicle_label(v), True)
+    return ideal, vehicle
+
+
+def _check_inner_loop(cfg: DesignConfig, plant: LinearPlant, disc: DiscreteController) -> None:
+    """A design for the inner loop must be stable through it, with the delay taken exactly."""
+    v = cfg.vehicle
+    vehicle = loop_margins(with_inner_loop(plant, v), disc.sys, disc.dt, v.delay, _vehicle_label(v), True)
+    if not vehicle.stable:
         bad = ", ".join(a.axis for a in vehicle.axes if not a.stable)
         raise DesignError(f"synthesis.inner_loop: the sampled loop through the vehicle's inner loop with its "
                           f"{v.delay:g} s delay is unstable on {bad} (|z| = {vehicle.spectral_radius:.6g}); "
                           "try synthesis.delay_pade_order = 2 or a lower weights.w_bs")
-    return (ideal, vehicle), search
 
 
 def run_design(cfg: DesignConfig) -> Design:
@@ -307,8 +328,9 @@ def run_design(cfg: DesignConfig) -> Design:
         loop = loop_metrics(synth_plant, red.controller)
     with numerical_stage("discretisation", describe("discretisation", cfg.discretisation)):
         disc = discretise(red.controller, sampled_check, cfg.discretisation)
-    with numerical_stage("margins", describe("vehicle", cfg.vehicle)):
-        margins, search = _margins(cfg, plant, disc)
+    if cfg.synthesis.inner_loop:
+        with numerical_stage("margins", describe("vehicle", cfg.vehicle)):
+            _check_inner_loop(cfg, plant, disc)
     shaper = None
     if cfg.reference.enabled:
         with numerical_stage("reference shaper", describe("reference", cfg.reference)):
@@ -327,7 +349,5 @@ def run_design(cfg: DesignConfig) -> Design:
         loop=loop,
         seconds=time.perf_counter() - start,
         synthesis_plant=synth_plant,
-        margins=margins,
-        bandwidth=search,
         shaper=shaper,
     )
