@@ -50,7 +50,7 @@ MC, SEED, JOBS = 6, 5, 2
 def report(tmp_path_factory):
     out = tmp_path_factory.mktemp("rep") / "report"
     proc = subprocess.run(
-        [sys.executable, "-m", "pygen.cli", "report", "--out", str(out), "--mc", str(MC),
+        [sys.executable, "-m", "pygen.cli", "report", "--out", str(out), "--mc", str(MC), "--vehicle-mc", str(MC),
          "--seed", str(SEED), "--jobs", str(JOBS)],
         cwd=ROOT, capture_output=True, text=True, timeout=600,  # a hang guard: sections 7 and 8 add ~70 s of LPs and a third campaign
         env={**os.environ, "PYTHONPATH": str(ROOT)},
@@ -449,7 +449,30 @@ def test_shaping_section_numbers_match_fresh_runs_and_lie_above_the_bound(report
             assert b["swing_deg"] <= q["peak_swing_deg"] + 1e-6, (q, b["swing_deg"])
     assert sd["monte_carlo"]["runs"] == MC and 0.0 <= sd["monte_carlo"]["fraction_within_budget"] <= 1.0
     header, rows = _table(report["md"], "loop")
-    assert len(rows) == 5 and float(rows[0][1]) == pytest.approx(x.peak_swing_deg, abs=0.006)
+    assert len(rows) == 6 and float(rows[0][1]) == pytest.approx(x.peak_swing_deg, abs=0.006)
+
+
+def test_shaping_section_robust_rows_and_bound(report):
+    """The robust-setting shaper and the robust bound: the table shows the data, the robust setting
+    keeps the swing over the ranges lower than the default shaper, and the bound is a fresh LP's."""
+    from pygen.analysis.swing_bound import corner_plants_of, robust_transfer_bound
+
+    sd = report["data"]["shaping"]
+    _, rows = _table(report["md"], "shaper")
+    assert [r[0].split(" (")[0] for r in rows] == ["default", "robust setting"]
+    for row, key, mc in zip(rows, ("hinf_shaped", "hinf_robust_shaped"), ("monte_carlo", "robust_monte_carlo")):
+        assert float(row[1]) == pytest.approx(sd["points"][key]["peak_swing_deg"], abs=0.006)
+        assert float(row[4]) == pytest.approx(sd[mc]["swing_p95_deg"], abs=0.006)
+        assert sd[mc]["runs"] == MC
+    assert sd["robust_monte_carlo"]["swing_max_deg"] < sd["monte_carlo"]["swing_max_deg"]
+    assert sd["points"]["hinf_robust_shaped"]["rise_s"] > sd["points"]["hinf_shaped"]["rise_s"]
+    b16, b15, creep = sd["robust_bound"]
+    cfg = DesignConfig()
+    r = cfg.reference
+    corners = corner_plants_of(cfg.plant, r.m_L_range, r.L_range, r.d_factor_range)
+    fresh = robust_transfer_bound(cfg.plant, corners, sd["lateral_limit"], b16["dt"], 15.0, 16.5, pre_s=b16["pre_s"])
+    assert fresh["rise_s"] == b16["rise_s"] and b15["rise_s"] > b16["rise_s"] > creep["rise_s"]
+    assert f"needs a nominal rise of at least {b16['rise_s']:.2f} s" in report["md"]
 
 
 # ----------------------------------------------------------------------------- section 8: the quadrotor

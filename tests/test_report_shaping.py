@@ -11,6 +11,7 @@ from scipy.signal import cont2discrete
 
 from pygen.analysis.lqr import rise_time, step_response, tune_lqr
 from pygen.analysis.report.shaping import bound_rise_at, transfer_bound
+from pygen.analysis.swing_bound import corner_plants_of, robust_transfer_bound
 from pygen.core.config import DesignConfig
 from pygen.core.linearise import hover_linearisation, reduce_to_velocity_model
 from pygen.design.pipeline import run_design
@@ -106,3 +107,59 @@ def test_shaper_designed_on_the_lqr_loop_holds_its_budgets():
     # the same taps on the H-infinity loop are not what the LQR loop was shaped for
     other = shaped_step(loop_responses(cfg.plant, d.discrete.sys, DT, 0, 1200), sh.taps[0], sh.ff_taps[0])
     assert not np.allclose(other["v"], st["v"], atol=1e-3)
+
+
+# ------------------------------------------------ the bound of a payload-blind loop over the ranges
+
+ROBUST_DT = 0.05  # coarse periods keep the LPs small; the report runs them at 40 ms
+
+
+@functools.lru_cache(maxsize=None)
+def _robust(others_budget, with_corners=True):
+    cfg = DesignConfig()
+    r = cfg.reference
+    corners = corner_plants_of(cfg.plant, r.m_L_range, r.L_range, r.d_factor_range) if with_corners else []
+    return corners, robust_transfer_bound(cfg.plant, corners, _limit(cfg), ROBUST_DT, 15.0, others_budget)
+
+
+def test_robust_bound_profiles_move_every_vehicle_alike_within_the_budgets():
+    """Replayed on the continuous models (not the LP's matrices), each plant's force gives the
+    nominal velocity, every swing stays within its budget, and the nominal transfer ends at rest."""
+    cfg = DesignConfig()
+    corners, b = _robust(16.5)
+    assert len(corners) == 8 and b["plants"] == 9 and math.isfinite(b["rise_s"])
+    sub = 20
+    t, x_nom = _replay(cfg.plant, b["forces"][0], ROBUST_DT, sub=sub)
+    n = len(b["forces"][0])
+    for p, force, budget in zip([cfg.plant, *corners], b["forces"], [15.0] + [16.5] * 8):
+        assert np.abs(force).max() <= _limit(cfg) * (1 + 1e-9)
+        _, x = _replay(p, force, ROBUST_DT, sub=sub)
+        samples = x[:, : n * sub + 1: sub]
+        assert np.abs(samples[2] - x_nom[2, : n * sub + 1: sub]).max() < 1e-6
+        assert np.degrees(np.abs(samples[1])).max() <= budget * (1 + 1e-6)
+        assert np.degrees(np.abs(x[1])).max() <= budget * 1.02  # between samples, a hair above at most
+    v = x_nom[2, ::sub]
+    pre, rise = round(b["pre_s"] / ROBUST_DT), round(b["rise_s"] / ROBUST_DT)
+    assert v[:pre].max() <= 0.5 + 1e-9 and v[pre + rise: n + 1].min() >= 4.5 - 1e-9
+    assert abs(v[n] - 5.0) < 1e-6 and abs(np.degrees(x_nom[1, n * sub])) < 1e-6
+
+
+def test_robust_bound_is_the_least_rise_and_orders_with_the_budgets():
+    """One period less is infeasible; the nominal plant alone is the nominal bound; tighter corner
+    budgets need more time; with the nominal bound's 0.2 s of creep below 10 % the bound for the
+    whole ranges lies above the issue's 1.55 s, and a longer creep lowers the 10-90 % figure
+    but not the time to 90 % from the edge."""
+    cfg = DesignConfig()
+    corners, b16 = _robust(16.5)
+    _, b15 = _robust(15.0)
+    _, alone = _robust(15.0, with_corners=False)
+    assert alone["rise_s"] < b16["rise_s"] < b15["rise_s"]
+    same_roll = round(alone["pre_s"] / ROBUST_DT)  # transfer_bound's pre-roll is in samples
+    nominal = [transfer_bound(cfg.plant, _limit(cfg), ROBUST_DT, r, pre=same_roll, settle=2.5) for r in (1.2, 1.4, 1.6)]
+    assert abs(alone["rise_s"] - bound_rise_at(nominal, 15.0)) <= ROBUST_DT
+    shorter = robust_transfer_bound(cfg.plant, corners, _limit(cfg), ROBUST_DT, 15.0, 16.5,
+                                    rise_range=(1.0, b16["rise_s"] - ROBUST_DT))
+    assert shorter["rise_s"] == math.inf and shorter["forces"] == []
+    assert b16["pre_s"] == pytest.approx(0.2) and b16["rise_s"] > 1.55
+    creep = robust_transfer_bound(cfg.plant, corners, _limit(cfg), ROBUST_DT, 15.0, 16.5, pre_s=1.0)
+    assert creep["rise_s"] < b16["rise_s"] and creep["pre_s"] + creep["rise_s"] > b16["pre_s"] + b16["rise_s"]

@@ -7,7 +7,7 @@ succeeded (:mod:`pygen.core.output_dir`), so a failed run never leaves a
 half-written report, and only files pygen wrote are ever replaced. The Monte Carlo runs on dask.distributed
 (a LocalCluster of ``--jobs`` worker processes on 127.0.0.1, or the cluster of ``--scheduler ADDRESS``) and
 prints a progress bar when stderr is a terminal; the elapsed time is printed at the end. ``--vehicle-mc N``
-sets the samples of section 7's quadrotor Monte Carlo (default: ``--mc``).
+sets the samples of section 8's quadrotor Monte Carlo (default 10,000, the size issue 13 asks for).
 """
 from __future__ import annotations
 
@@ -24,9 +24,11 @@ from pygen.cli.arguments import add_config, add_out, seed, whole
 from pygen.core.config import load_config
 from pygen.core.output_dir import prepare_output_dir, write_output_dir
 
-__all__ = ["add_arguments", "run", "ProgressBar", "DEFAULT_MC"]
+__all__ = ["add_arguments", "run", "ProgressBar", "DEFAULT_MC", "DEFAULT_VEHICLE_MC"]
 
 DEFAULT_MC = 200
+#: The quadrotor campaign of section 8 at the size issue 13 asks for (about 70 s on two idle cores).
+DEFAULT_VEHICLE_MC = 10_000
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -35,8 +37,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_out(p, "report")
     p.add_argument("--mc", default=str(DEFAULT_MC), metavar="N",
                    help=f"Monte Carlo samples per controller (default: {DEFAULT_MC})")
-    p.add_argument("--vehicle-mc", default=None, metavar="N",
-                   help="samples of the quadrotor Monte Carlo (section 7; default: the --mc value)")
+    p.add_argument("--vehicle-mc", default=str(DEFAULT_VEHICLE_MC), metavar="N",
+                   help=f"samples of the quadrotor Monte Carlo (section 8; default: {DEFAULT_VEHICLE_MC})")
     p.add_argument("--seed", default="0", metavar="S", help="Monte Carlo seed (default: 0)")
     p.add_argument("--jobs", default=None, metavar="J",
                    help="Monte Carlo worker processes of the local dask cluster (default: the machine's cores)")
@@ -75,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
     """Check the arguments and the output directory, build and write the report, list the files."""
     start = time.perf_counter()
     mc = whole("--mc", args.mc, 1, _MAX_MC)
-    vehicle_mc = whole("--vehicle-mc", args.vehicle_mc, 1, _MAX_MC) if args.vehicle_mc is not None else mc
+    vehicle_mc = whole("--vehicle-mc", args.vehicle_mc, 1, _MAX_MC)
     mc_seed = seed("--seed", args.seed)
     jobs = whole("--jobs", args.jobs, 1, _MAX_JOBS) if args.jobs is not None else min(os.cpu_count() or 1, _MAX_JOBS)
     if args.scheduler is not None:

@@ -9,8 +9,11 @@ default reference shaper (``NAME_track`` of the C, nonlinear) and with shapers
 designed for the nominal plant at several budgets (linear model), the LQR
 baseline tuned to the 1-DOF rise (nonlinear) and the LQR with the same shaper
 LP designed against its loop (linear model), and the paper's quoted swing
-(it quotes no rise time). :func:`shaping_prose` and :func:`shaping_figure`
-write and draw it.
+(it quotes no rise time). Over the Monte Carlo ranges it flies the default
+shaper and the robust setting (:data:`ROBUST_SETTING`), and places them against
+:func:`pygen.analysis.swing_bound.robust_transfer_bound`, the least nominal rise
+any velocity-only loop can have with the swing bounded on the corners of the
+ranges. :func:`shaping_prose` and :func:`shaping_figure` write and draw it.
 """
 from __future__ import annotations
 
@@ -32,6 +35,7 @@ from pygen.analysis.report.document import Doc, fmt
 from pygen.analysis.report.paper import PAPER
 from pygen.analysis.report.study import Study
 from pygen.analysis.shaped import run_shaped, shaped_metrics, shaped_monte_carlo, with_shaper
+from pygen.analysis.swing_bound import corner_plants_of, robust_transfer_bound
 from pygen.codegen.render import generate, spec_from_design
 from pygen.core.errors import DesignError
 from pygen.core.linearise import hover_linearisation, reduce_to_velocity_model
@@ -46,6 +50,13 @@ BUDGETS = (10.0, 12.5, 15.0, 20.0)
 #: s: the rises the bound curve is computed at.
 BOUND_RISES = (0.9, 1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.7, 1.9, 2.1, 2.4)
 _STEP = 5.0  # m/s, the paper pulse
+#: The robust setting of ``[reference]``: the swing over the ranges bounded, the rise minimised.
+ROBUST_SETTING = {"max_rise": 0.0, "duration": 3.5, "max_swing_off_nominal_deg": 17.0}
+#: s: the period of the robust bound's LPs (16.5 deg on the corners: 1.70 s at 20 and 50 ms, 1.68 at 40 ms).
+ROBUST_BOUND_DT = 0.05
+#: s: how long the vehicle may creep below 10 % of the step before the rise, for the robust bound:
+#: the nominal bound's 0.2 s, and a long creep that the 10-90 % rise does not count.
+ROBUST_BOUND_CREEP = (0.2, 1.0)
 
 
 def _sampled_x(params: PlantParams, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -175,6 +186,15 @@ def shaping_data(study: Study, mc: int, seed: int) -> ShapingData:
     points["lqr_shaped_linear"] = _linear_point(lqr_loop(cfg.plant, 0, horizon), lqr_shaper, dt)
     bound = [transfer_bound(cfg.plant, limit, dt, r) for r in BOUND_RISES]
     robust = shaped_monte_carlo(code, cfg.plant, mc, seed)
+    corners = corner_plants_of(cfg.plant, spec.m_L_range, spec.L_range, spec.d_range)
+    robust_bound = [robust_transfer_bound(cfg.plant, corners, limit, ROBUST_BOUND_DT, spec.max_swing_deg, off,
+                                          pre_s=creep)
+                    for off, creep in ((spec.max_swing_off_nominal_deg, ROBUST_BOUND_CREEP[0]),
+                                       (spec.max_swing_deg, ROBUST_BOUND_CREEP[0]),
+                                       (spec.max_swing_off_nominal_deg, ROBUST_BOUND_CREEP[1]))]
+    robust_shaper = design_shaper(cfg.plant, Kd, dt, limit, dataclasses.replace(spec, **ROBUST_SETTING))
+    robust_code = generate(spec_from_design(dataclasses.replace(shaped, shaper=robust_shaper)))
+    points["hinf_robust_shaped"] = _flown_point(run_shaped(robust_code, cfg.plant))
     data = {
         "points": points, "curve": curve,
         "bound": [{"rise_s": b["rise_s"], "swing_deg": b["swing_deg"]} for b in bound],
@@ -183,6 +203,8 @@ def shaping_data(study: Study, mc: int, seed: int) -> ShapingData:
         "shaper_spec": dataclasses.asdict(spec), "shaper_predicted": shaper.predicted,
         "lqr_shaper_predicted": lqr_shaper.predicted, "lqr_v_max": lqr.v_max,
         "monte_carlo": robust, "lateral_limit": limit,
+        "robust_bound": robust_bound, "robust_setting": ROBUST_SETTING,
+        "robust_monte_carlo": shaped_monte_carlo(robust_code, cfg.plant, mc, seed),
         "paper_swing_deg": max(abs(PAPER["nonlinear"]["phi"][0]), abs(PAPER["nonlinear"]["theta"][0])),
     }
     return ShapingData(data=data)
@@ -190,6 +212,7 @@ def shaping_data(study: Study, mc: int, seed: int) -> ShapingData:
 
 _ROWS = (("hinf", "H-infinity 1-DOF (C, nonlinear)"),
          ("hinf_shaped", "H-infinity + shaper (C `NAME_track`, nonlinear)"),
+         ("hinf_robust_shaped", "H-infinity + robust-setting shaper (C `NAME_track`, nonlinear)"),
          ("hinf_shaped_linear", "H-infinity + shaper (linear model)"), ("lqr", "LQR, same rise (nonlinear)"),
          ("lqr_shaped_linear", "LQR + 15 deg nominal shaper LP on the LQR loop (linear model)"))
 
@@ -225,12 +248,42 @@ def shaping_prose(doc: Doc, sd: ShapingData) -> None:
                 fmt(d["bound_rise_at"][f"{c['budget_deg']:g}"], ".2f"),
                 "-" if c["residual_after"] is None else "{:g} / {:g}".format(*c["residual_after"]),
                 f"{c['residual_deg'][0]:.3f} / {c['residual_deg'][1]:.4f}"] for c in d["curve"]])
-    doc.p(f"Robustness of the default shaper (C, nonlinear plant, {mc['runs']} plants with m_L, L and d uniform over "
-          f"the Monte Carlo ranges, seed {mc['seed']}): {100 * mc['fraction_within_budget']:.0f} % of the runs stay "
-          f"within {mc['budget_deg']:g} deg (95th percentile {mc['swing_p95_deg']:.2f} deg, worst "
-          f"{mc['swing_max_deg']:.2f} deg); rise {mc['rise_min_s']:.3f}-{mc['rise_max_s']:.3f} s. "
-          "The feedback measures velocity only, so a payload the feed-forward was not designed for swings freely: "
-          "a fast nominal rise and a tight swing over the ranges pull apart.")
+    _robustness_prose(doc, d)
+
+
+def _robustness_prose(doc: Doc, d: dict[str, Any]) -> None:
+    """The two shapers over the Monte Carlo ranges, and the bound no payload-blind loop can pass."""
+    spec, setting = d["shaper_spec"], d["robust_setting"]
+    rows = []
+    for key, label, mc in (("hinf_shaped", f"default (max_rise_s {spec['max_rise']:g})", d["monte_carlo"]),
+                           ("hinf_robust_shaped", "robust setting (max_rise_s 0, duration "
+                            f"{setting['duration']:g}, max_swing_off_nominal_deg {setting['max_swing_off_nominal_deg']:g})",
+                            d["robust_monte_carlo"])):
+        q = d["points"][key]
+        rows.append([label, fmt(q["peak_swing_deg"], ".2f"), fmt(q["rise_s"], ".3f"),
+                     f"{100 * mc['fraction_within_budget']:.0f} %", f"{mc['swing_p95_deg']:.2f}",
+                     f"{mc['swing_max_deg']:.2f}", f"{mc['rise_min_s']:.3f}-{mc['rise_max_s']:.3f}"])
+    mc = d["monte_carlo"]
+    doc.p(f"Robustness of the shapers (C, nonlinear plant, {mc['runs']} plants with m_L, L and d uniform over "
+          f"the Monte Carlo ranges, seed {mc['seed']}, the paper pulses; the issue asks for at most "
+          f"{mc['budget_deg']:g} deg in 95 % of the runs, rise at most 1.8 s, and a nominal rise of at most 1.55 s):")
+    doc.table(["shaper", "nominal swing [deg]", "nominal rise [s]", f"runs within {mc['budget_deg']:g} deg",
+               "swing p95 [deg]", "worst [deg]", "rise over the runs [s]"], rows)
+    b16, b15, creep = d["robust_bound"]
+    doc.p("The feedback measures velocity only, so a payload the feed-forward was not designed for swings freely: "
+          "a fast nominal rise and a tight swing over the ranges pull apart. Part of that is physics: any such "
+          "loop moves the vehicle the same way whatever payload hangs below. With the vehicle's velocity "
+          "profile free (an ideal velocity loop; one LP per rise over the nominal plant and the "
+          f"{b16['plants'] - 1} corners of the ranges, {1e3 * b16['dt']:g} ms periods, no wrong-way motion) and, "
+          f"as for the nominal bound, at most {b16['pre_s']:g} s below 10 % of the step before the rise, keeping "
+          f"the nominal swing within {b16['nominal_budget_deg']:g} deg and every corner within "
+          f"{b16['others_budget_deg']:g} deg needs a nominal rise of at least {fmt(b16['rise_s'], '.2f')} s "
+          f"({fmt(b15['rise_s'], '.2f')} s with every corner within {b15['others_budget_deg']:g} deg), against "
+          f"{fmt(d['bound_rise_at']['15'], '.2f')} s for the nominal plant alone. Creeping longer below 10 % "
+          f"(pre-swinging the payload) lowers the 10-90 % figure, to {fmt(creep['rise_s'], '.2f')} s with "
+          f"{creep['pre_s']:g} s of creep, while 90 % is then reached {fmt(creep['pre_s'] + creep['rise_s'], '.2f')} s "
+          f"after the edge instead of {fmt(b16['pre_s'] + b16['rise_s'], '.2f')} s. The default shaper keeps the "
+          "nominal targets and the robust setting those over the ranges; neither meets both.")
 
 
 def shaping_figure(sd: ShapingData, out: Path) -> tuple[str, str]:
@@ -247,11 +300,16 @@ def shaping_figure(sd: ShapingData, out: Path) -> tuple[str, str]:
     ax.plot([c["rise_s"] for c in d["curve"]], [c["peak_swing_deg"] for c in d["curve"]], "o-", color="tab:blue",
             label="H-inf + nominal shaper, 10/12.5/15/20 deg (linear)")
     marks = {"hinf": ("s", "tab:red"), "hinf_shaped": ("*", "tab:blue"), "hinf_shaped_linear": ("x", "tab:blue"),
-             "lqr": ("D", "tab:green"), "lqr_shaped_linear": ("P", "tab:green")}
+             "hinf_robust_shaped": ("*", "tab:orange"), "lqr": ("D", "tab:green"),
+             "lqr_shaped_linear": ("P", "tab:green")}
     labels = dict(_ROWS)
     for key, (marker, color) in marks.items():
         q = d["points"][key]
         ax.plot(q["rise_s"], q["peak_swing_deg"], marker, color=color, ms=10, ls="none", label=labels[key])
+    b16 = d["robust_bound"][0]
+    if math.isfinite(b16["rise_s"]):
+        ax.plot(b16["rise_s"], b16["nominal_budget_deg"], "v", color="k", ms=10, ls="none",
+                label=f"robust bound: {b16['others_budget_deg']:g} deg on the corners (ideal velocity loop)")
     ax.axhline(d["paper_swing_deg"], color="tab:purple", ls=":", label="paper, nonlinear (no rise quoted)")
     ax.set_xlabel("vx 10-90 % rise [s]")
     ax.set_ylabel("peak payload swing [deg]")

@@ -167,7 +167,9 @@ def _monte_carlo_prose(doc: Doc, e: dict[str, Any], r: McResult, mc: int, seed: 
           f"({ranges}; rad/s and s), plant step dt / {e['substeps']} (the delay rounded to it; the linearised "
           f"check is the exact sampled loop through the linear inner loop with that delay). **Stable**: "
           f"{STABILITY_RULE}. **Tracking**: {TRACKING_RULE}. Fraction stable {r.fraction_stable:.3f}: {verdict} "
-          f"the target of {TARGET_STABLE:.0%}. {r.n} runs in {r.seconds:.1f} s with {r.jobs} worker process(es).")
+          f"the target of {TARGET_STABLE:.0%}. {r.n} runs in {r.seconds:.1f} s with {r.jobs} worker process(es) "
+          f"({r.n / max(r.seconds, 1e-9):.0f} samples/s, cluster start included; issue 13 asks for 10,000 "
+          "samples in at most 2 min on two cores).")
     if r.failed:
         doc.p(f"**{len(r.failed)} sample(s) failed**: "
               + "; ".join(f"sample {o.sample.index}: {o.reason}" for o in r.failed[:5]))

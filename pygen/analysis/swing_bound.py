@@ -1,0 +1,122 @@
+"""How fast a payload-blind velocity loop can be when the payload is not known.
+
+:func:`robust_transfer_bound` answers the question the nominal bound of
+:func:`pygen.analysis.report.shaping.transfer_bound` cannot: a controller that
+measures velocity only (the paper's, with any reference shaper in front) moves
+the vehicle the same way whatever payload hangs below it, so every plant of the
+ranges sees one vehicle velocity profile. Taking that profile as free (an ideal
+velocity loop: each plant gets whatever force makes its vehicle follow it) gives
+a lower bound for every such controller: the least nominal vx 10-90 % rise of a
+5 m/s transfer that keeps the nominal swing within one budget and every listed
+plant within another.
+
+One LP per candidate rise (``scipy.optimize.linprog``, HiGHS) on the sampled
+linear models: per plant ``p`` the force ``f_p[k]`` held per period with
+``|f_p| <= limit``; the velocity of every plant equal to the nominal one at every
+sample; the nominal velocity below 10 % for ``pre`` s, above 90 % from ``pre +
+rise`` on, and at rest (velocity at the step, no swing, no swing rate) ``settle``
+s later; ``|angle_p| <= budget_p`` at every sample. The least feasible rise is
+found by bisection to one period.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import control as ct
+import numpy as np
+from scipy import sparse
+from scipy.optimize import linprog
+
+from pygen.core.linearise import hover_linearisation, reduce_to_velocity_model
+from pygen.core.model import PlantParams
+
+__all__ = ["corner_plants_of", "robust_transfer_bound"]
+
+_V, _ANGLE = 2, 1  # x velocity and the swing it excites (theta_L) in the 7-state hover model
+_REST = (2, 1, 6, 0, 5)  # vx, theta_L, theta_L rate, phi_L, phi_L rate
+
+
+def corner_plants_of(nominal: PlantParams, m_L: tuple[float, float], L: tuple[float, float],
+                     d_factor: tuple[float, float]) -> list[PlantParams]:
+    """The 8 corners of the ``m_L`` x ``L`` x ``d`` box (``d`` as factors on ``nominal.d``)."""
+    return [dataclasses.replace(nominal, m_L=m, L=length, d=nominal.d * f)
+            for m in m_L for length in L for f in d_factor]
+
+
+def _responses(p: PlantParams, dt: float, n: int) -> np.ndarray:
+    """``X[k] @ f``: the state at sample ``k`` for the force sequence ``f`` (ZOH, hover model)."""
+    plant = reduce_to_velocity_model(*hover_linearisation(p), p)
+    G = ct.sample_system(ct.ss(plant.A, plant.B, plant.C, plant.D), dt, method="zoh")
+    A, b = np.asarray(G.A), np.asarray(G.B)[:, 0]
+    X = np.zeros((n + 1, A.shape[0], n))
+    for k in range(1, n + 1):
+        X[k] = A @ X[k - 1]
+        X[k][:, k - 1] += b
+    return X
+
+
+def _solve(responses: list[np.ndarray], budgets: Sequence[float], limit: float, pre: int, rise: int,
+           step: float) -> np.ndarray | None:
+    """The forces ``(plants, n)`` of a feasible transfer, or None."""
+    n = responses[0].shape[2]
+    count = len(responses)
+
+    def on(p: int, M: np.ndarray) -> sparse.csr_matrix:  # M acting on plant p's forces
+        return sparse.hstack([sparse.csr_matrix((M.shape[0], p * n)), sparse.csr_matrix(M),
+                              sparse.csr_matrix((M.shape[0], (count - p - 1) * n))]).tocsr()
+
+    idx = np.arange(n + 1)
+    v0 = responses[0][:, _V, :]
+    ub, ub_rhs = [on(0, v0[idx < pre]), on(0, -v0[idx >= pre + rise]), on(0, -v0)], [
+        np.full(int((idx < pre).sum()), 0.1 * step), np.full(int((idx >= pre + rise).sum()), -0.9 * step),
+        np.zeros(n + 1)]
+    eq, eq_rhs = [on(0, responses[0][n][list(_REST)])], [np.array([step, 0.0, 0.0, 0.0, 0.0])]
+    for p, (X, budget) in enumerate(zip(responses, budgets)):
+        ub += [on(p, X[:, _ANGLE, :]), on(p, -X[:, _ANGLE, :])]
+        ub_rhs += [np.full(n + 1, math.radians(budget))] * 2
+        if p:
+            eq.append(on(p, X[1:, _V, :]) - on(0, v0[1:]))
+            eq_rhs.append(np.zeros(n))
+    res = linprog(np.zeros(count * n), A_ub=sparse.vstack(ub).tocsr(), b_ub=np.concatenate(ub_rhs),
+                  A_eq=sparse.vstack(eq).tocsr(), b_eq=np.concatenate(eq_rhs),
+                  bounds=[(-limit, limit)] * (count * n), method="highs")
+    return res.x.reshape(count, n) if res.status == 0 else None
+
+
+def robust_transfer_bound(nominal: PlantParams, others: Sequence[PlantParams], limit: float, dt: float,
+                          nominal_budget_deg: float, others_budget_deg: float, step: float = 5.0,
+                          pre_s: float = 0.2, settle_s: float = 2.5,
+                          rise_range: tuple[float, float] = (1.0, 3.0)) -> dict[str, Any]:
+    """Least nominal vx 10-90 % rise with one vehicle velocity profile for every plant (see the module).
+
+    Returns
+    -------
+    dict
+        ``rise_s`` (``inf`` when even ``rise_range[1]`` is infeasible), ``dt``, the budgets, the
+        number of plants bounded, and ``forces``: per plant (nominal first) the force per
+        period of the transfer at that rise (an empty list when infeasible).
+    """
+    pre = int(round(pre_s / dt))
+    budgets = [nominal_budget_deg] + [others_budget_deg] * len(others)
+    solutions: dict[int, np.ndarray | None] = {}
+
+    def feasible(rise_steps: int) -> bool:
+        n = pre + rise_steps + int(round(settle_s / dt))
+        responses = [_responses(p, dt, n) for p in (nominal, *others)]
+        solutions[rise_steps] = _solve(responses, budgets, limit, pre, rise_steps, step)
+        return solutions[rise_steps] is not None
+
+    lo, hi = (int(round(r / dt)) for r in rise_range)
+    out = {"dt": dt, "nominal_budget_deg": nominal_budget_deg, "others_budget_deg": others_budget_deg,
+           "plants": 1 + len(others), "pre_s": pre * dt, "step": step}
+    if not feasible(hi):
+        return {**out, "rise_s": math.inf, "forces": []}
+    if feasible(lo):
+        hi = lo
+    while hi - lo > 1:  # lo infeasible, hi feasible
+        mid = (lo + hi) // 2
+        lo, hi = (lo, mid) if feasible(mid) else (mid, hi)
+    return {**out, "rise_s": hi * dt, "forces": solutions[hi].tolist()}
