@@ -220,7 +220,7 @@ _ROWS = (("hinf", "H-infinity 1-DOF (C, nonlinear)"),
 def shaping_prose(doc: Doc, sd: ShapingData) -> None:
     """Section 7's heading, text and tables."""
     d = sd.data
-    pts, mc, spec = d["points"], d["monte_carlo"], d["shaper_spec"]
+    pts, spec = d["points"], d["shaper_spec"]
     doc.h(2, "7. Trading speed for swing: the reference shaper")
     doc.p("Paper pulse (5 m/s in x), force limits on. The **physical bound** is the least peak swing any "
           f"open-loop force profile within +-{d['lateral_limit']:.2f} N per axis can keep on a transfer that "
