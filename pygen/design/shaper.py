@@ -65,6 +65,7 @@ from typing import Any
 
 import control as ct
 import numpy as np
+from scipy import sparse
 from scipy.optimize import linprog
 
 from pygen.core.config import DesignConfig, VehicleSpec
@@ -322,11 +323,14 @@ def _solve(nom: dict[str, np.ndarray], rows: _Rows, off: np.ndarray, n_z: int, d
     A = spec.step
     n_s = int(np.count_nonzero(t < spec.residual_after[1]))
     n_rows = sum(len(b) for b in rows.bounds)
-    A_ub = np.vstack([
-        np.hstack([np.vstack(rows.rows), np.zeros((n_rows, n_s + 1))]),
-        np.hstack([-nom["v"][:n_s], -np.eye(n_s), np.zeros((n_s, 1))]),
-        np.hstack([off, np.zeros((off.shape[0], n_s)), -np.ones((off.shape[0], 1))]),
-    ])
+    # Sparse blocks: half the columns (the slacks) are an identity or zero, and stacking them dense
+    # cost as much as the solve. HiGHS gets the same nonzeros (linprog passes it CSC either way).
+    n_off = off.shape[0]
+    A_ub = sparse.bmat([
+        [sparse.csr_matrix(np.vstack(rows.rows)), sparse.csr_matrix((n_rows, n_s)), sparse.csr_matrix((n_rows, 1))],
+        [sparse.csr_matrix(-nom["v"][:n_s]), -sparse.identity(n_s, format="csr"), sparse.csr_matrix((n_s, 1))],
+        [sparse.csr_matrix(off), sparse.csr_matrix((n_off, n_s)), sparse.csr_matrix(-np.ones((n_off, 1)))],
+    ], format="csr")
     b_ub = np.concatenate(rows.bounds + [np.full(n_s, -0.9), np.zeros(off.shape[0])])
     ends = np.zeros((2, 2 * n_z + n_s + 1))
     ends[0, n_z - 1] = ends[1, 2 * n_z - 1] = 1.0  # g ends at 1, w at 0
