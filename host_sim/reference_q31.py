@@ -118,14 +118,15 @@ class Q31Reference:
         return acc
 
     def _views(self) -> np.ndarray:
-        v = (self.x + _I64(2 ** (VIEW_SHIFT - 1))) >> _I64(VIEW_SHIFT)
+        """``X >> 32`` of every state: its high word."""
+        v = self.x >> _I64(VIEW_SHIFT)
         if self.check and np.any(np.abs(v) > VIEW_LIMIT):
-            self._fail("state view beyond 2^31 - 1")
+            self._fail("state view beyond 2^30 - 1")
         return v
 
     def _low_words(self) -> np.ndarray:
-        """``(((uint32_t)X + 2^30) << 1) >> 16`` of every state: the view's dropped bits, 0..2^16 - 1."""
-        return ((self.x + _I64(2 ** (VIEW_SHIFT - 1))) & _I64(2**31 - 1)) >> _I64(15)
+        """``(uint32_t)X >> 16`` of every state: the top of the bits the view drops, 0..2^16 - 1."""
+        return (self.x & _I64(2**32 - 1)) >> _I64(16)
 
     # -- steps -----------------------------------------------------------------
     def _reject(self, rows: np.ndarray, u: np.ndarray, status: np.ndarray) -> None:

@@ -38,7 +38,8 @@ from pygen.analysis.bench import closed_loop_accuracy, dc_gain_error_q31, measur
 from pygen.core.config import config_from_dict
 from pygen.design.pipeline import run_design
 from pygen.core.errors import BuildError, ConfigError
-from pygen.codegen.q31 import ACC_LIMIT, INT32_MAX, LOW_MAX, STATE_LIMIT, VIEW_LIMIT, VIEW_SHIFT, reach_bounds
+from pygen.codegen.q31 import (ACC_LIMIT, INT32_MAX, LOW_MAX, STATE_LIMIT, VIEW_LIMIT, VIEW_SHIFT, near_immediate,
+                               output_trim_q, reach_bounds)
 
 NAME = "hinf"
 ROOT = Path(__file__).resolve().parents[1]
@@ -228,8 +229,7 @@ def test_output_error_of_the_views_is_a_few_output_quanta(pair):
     u, st = twin.step_q31(e)
     x = X.astype(float) * 2.0**-frac
     exact = x @ q["C"].T + (e * 2.0**-p.e_frac) @ q["D"].T
-    exact += np.array([math.ldexp(s.constant + sum(t.mantissa << 15 for t in s.terms if t.var == "w"), -s.scale)
-                       for s in p.outputs])
+    exact += np.array([math.ldexp(output_trim_q(s), -s.scale) for s in p.outputs])
     inside = (u > np.array(p.u_min_q)) & (u < np.array(p.u_max_q))
     err = np.abs(u * 2.0**-p.u_frac - exact)[inside]
     assert inside.sum() > n

@@ -6,20 +6,25 @@ The integer step (``templates/controller_q31.c.j2``, twin
 * input ``e``: int32, value ``e_q 2^-e_frac``, ``e_frac`` the largest with
   ``max_error 2^e_frac < 2^31`` (the input guard makes ``|e| <= max_error``);
 * output ``u``: int32, value ``u_q 2^-u_frac``, from the largest force limit;
-* state ``x_i``: int64, value ``X_i 2^-(31 + g_i)``. Its top bits, rounded
-  (``v_i = (X_i + 2^30) >> 31``, value ``v_i 2^-g_i``), are the 32-bit *view*
-  that multiplies coefficients; the low bits keep the increments, so a
-  near-integrator mode (pole 1 - 2.4e-7 at 1 ms) still integrates an input
-  of one ``e`` quantum exactly.
+* state ``x_i``: int64, value ``X_i 2^-(32 + g_i)``. Its high word
+  (``v_i = X_i >> 32``, value ``v_i 2^-g_i``, ``|v_i| <= 2^30 - 1``) is the 32-bit
+  *view* that multiplies coefficients: a plain register on ARM, no shift. The
+  low word keeps the increments, so a near-integrator mode (pole 1 - 2.4e-7 at
+  1 ms) still integrates an input of one ``e`` quantum exactly. The view is the
+  floor of the state: its mean error (half a view quantum) needs no correction
+  for a free state, whose own update makes the same mean error (``X`` settles
+  half a quantum high, so ``C v`` is unbiased), and is taken out by a constant
+  in the update of a frozen state (:func:`view_bias`), whose low word also
+  reaches the outputs.
 
 The wide states (the frozen ones: their range is set by the force span over a
 small output gain) also enter the outputs through their low word
-(:func:`refine_terms`): 15 more bits of the state than the 32-bit view, so
+(:func:`refine_terms`): 16 more bits of the state than the 32-bit view, so
 that an integrator holding a large steady value does not put the view's
 quantum (1e-6 N) into the force.
 
 Every sum (an output, a state increment, the two sums of the bumpless
-``set_output``) is ``acc = sum m_j var_j + constant`` in int64 with one
+``set_output``; built by :mod:`pygen.codegen.q31_sums`) is ``acc = sum m_j var_j + constant`` in int64 with one
 accumulator scale ``2^-S``: each coefficient ``c_j`` becomes the int32
 mantissa ``m_j = round(c_j 2^(S - f_j))`` (``f_j`` the variable's format) and
 ``S`` is the largest scale at which every mantissa fits int32 and
@@ -69,11 +74,20 @@ from pygen.core.errors import BuildError
 from pygen.codegen.float32 import f32_bits
 from pygen.codegen.realise import Realisation
 from pygen.codegen.safety import Safety
+from pygen.codegen.q31_sums import (ACC_LIMIT, INT32_MAX, LOW_MAX, LOW_SHIFT, QSum, QTerm, low_offset, make_sum,
+                                    mantissa, near_immediate, output_trim_q, refine_terms, round_shift, view_bias)
 
 __all__ = [
     "ACC_LIMIT",
     "LOW_MAX",
     "LOW_SHIFT",
+    "STATE_LIMIT",
+    "VIEW_SHIFT",
+    "low_offset",
+    "near_immediate",
+    "refine_terms",
+    "output_trim_q",
+    "view_bias",
     "VIEW_LIMIT",
     "INT32_MAX",
     "QTerm",
@@ -86,40 +100,12 @@ __all__ = [
     "quantised_realisation",
 ]
 
-INT32_MAX = 2**31 - 1
-ACC_LIMIT = 2**62  # every int64 accumulator and state magnitude stays at or below this
-VIEW_SHIFT = 31  # view v_i = (X_i + 2^30) >> 31
-VIEW_LIMIT = 2**31 - 1  # every 32-bit state view stays at or below this
-STATE_LIMIT = VIEW_LIMIT * 2**VIEW_SHIFT - 2**(VIEW_SHIFT - 1) - 1  # |X_i| <= this keeps the view in int32
+VIEW_SHIFT = 32  # view v_i = X_i >> 32, the high word
+VIEW_LIMIT = 2**30 - 1  # every 32-bit state view stays at or below this (so |X_i| < 2^62)
+STATE_LIMIT = VIEW_LIMIT * 2**VIEW_SHIFT  # |X_i| <= this keeps |view| <= VIEW_LIMIT
 STATE_HEADROOM = 1.0 + 2.0**-8  # x_bound = this x the exact-arithmetic reach (covers quantisation and rounding)
 _TAIL_TERMS = 20000
-LOW_SHIFT = 16  # low-word term: w = floor(rho / 2^15) + 2^15, coefficient round(m / 2^16)
-LOW_MAX = 2**16 - 1  # 0 <= w <= LOW_MAX
 MAX_IO_FRAC = 100  # e and u formats: NAME_q_from_bits / NAME_f32_from_q need 0 <= frac and a normal float
-
-
-@dataclass(frozen=True)
-class QTerm:
-    """One product ``mantissa * var[index]`` of a sum."""
-
-    var: str  # "v" state view, "w" its low-word term, "e" input, "u" set_output target, "d" set_output residual
-    index: int
-    mantissa: int
-    value: float  # the float64 coefficient it stands for
-
-
-@dataclass(frozen=True)
-class QSum:
-    """``acc = sum(terms) + constant`` at scale ``2^-scale``; then ``acc`` shifted by ``shift``
-    (right with rounding when positive, left when negative) into the destination format."""
-
-    target: str  # "u", "x", "d" or "xset"
-    index: int
-    scale: int
-    terms: tuple[QTerm, ...]
-    constant: int
-    bound: int  # proven max |acc| (and of every partial sum)
-    shift: int
 
 
 @dataclass(frozen=True)
@@ -128,7 +114,7 @@ class Q31Program:
 
     e_frac: int
     u_frac: int
-    view_frac: tuple[int, ...]  # g_i: view v_i has value v_i 2^-g_i; state X_i is at 2^-(31 + g_i)
+    view_frac: tuple[int, ...]  # g_i: view v_i has value v_i 2^-g_i; state X_i is at 2^-(32 + g_i)
     d_frac: tuple[int, ...]  # set_output residual formats
     outputs: tuple[QSum, ...]
     states: tuple[QSum, ...]
@@ -190,79 +176,6 @@ def _seven_bits(n: int) -> int:
     """The smallest integer >= n with at most 7 significant bits."""
     drop = max(0, n.bit_length() - 7)
     return -(-n >> drop) << drop
-
-
-def _mantissa(c: float, exponent: int) -> int:
-    """``round(c 2^exponent)`` (half away from zero), exact for the float64 ``c``."""
-    scaled = math.ldexp(abs(c), exponent)
-    m = math.floor(scaled + 0.5)
-    return -m if c < 0 else m
-
-
-def _round_shift(value: int, shift: int) -> int:
-    """The C's ``(acc + 2^(k-1)) >> k`` for k > 0, ``acc * 2^-k`` for k < 0 (Python ints)."""
-    if shift > 0:
-        return (value + (1 << (shift - 1))) >> shift
-    return value << -shift
-
-
-def refine_terms(mants, live, refine) -> tuple[tuple[QTerm, ...], int]:
-    """Low-word terms for the state views of ``refine`` in one sum, and the constant they need.
-
-    A view ``v = (X + 2^30) >> 31`` drops ``rho = X - v 2^31`` (``-2^30 <= rho < 2^30``), which
-    multiplied by the view's mantissa ``m`` is ``m rho / 2^31``. The C forms
-    ``w = (((uint32_t)X + 2^30) << 1) >> 16 = floor(rho / 2^15) + 2^15`` (0..LOW_MAX, from the
-    low word alone) and adds ``a w`` with ``a = round(m / 2^16)``; the constant takes
-    ``-2^15 a``. What is left of ``m rho / 2^31`` is at most ``|a| + 2^14`` accumulator units,
-    against ``|m| / 2`` for the view alone: 15 more bits of the state reach the sum.
-    """
-    low = []
-    offset = 0
-    for m, (var, i, _v, _f, _b) in zip(mants, live):
-        if var == "v" and i in refine:
-            a = _mantissa(float(m), -LOW_SHIFT)
-            if a:
-                low.append(QTerm("w", i, a, 0.0))
-                offset -= a << (LOW_SHIFT - 1)
-    return tuple(low), offset
-
-
-def _make_sum(target: str, index: int, coefs, constant: float, dest_frac: int, name: str,
-              min_scale: int | None = None, exact_within: int = 0, refine: tuple[int, ...] = ()) -> QSum:
-    """Choose the accumulator scale of one sum (see the module docstring).
-
-    ``coefs`` is a list of (var, index, value, var_frac, var_bound) with var_bound
-    the largest |var| in its integer format. With ``exact_within`` > 0 the
-    destination's own scale is used (no shift, no rounding) when that costs at
-    most ``exact_within`` bits of coefficient precision. Each state of ``refine`` also gets
-    its low-word term (:func:`refine_terms`).
-    """
-    live = [c for c in coefs if c[2] != 0.0]
-    if live:
-        hi = min(math.floor(math.log2(INT32_MAX / abs(v))) + f for _var, _i, v, f, _b in live)
-    else:
-        hi = dest_frac
-    for scale in range(hi + 1, hi - 200, -1):
-        if exact_within and dest_frac < scale <= dest_frac + exact_within + 1:
-            continue
-        mants = [_mantissa(v, scale - f) for _var, _i, v, f, _b in live]
-        if any(abs(m) > INT32_MAX for m in mants):
-            continue
-        const_q = _mantissa(constant, scale) if constant else 0
-        low, offset = refine_terms(mants, live, refine)
-        const_q += offset
-        bound = sum(abs(m) * b for m, (_v, _i, _c, _f, b) in zip(mants, live)) + abs(const_q)
-        bound += sum(abs(t.mantissa) * LOW_MAX for t in low)
-        if bound > ACC_LIMIT:
-            continue
-        if min_scale is not None and scale < min_scale:
-            break
-        shift = scale - dest_frac
-        if shift < 0 and (bound << -shift) > ACC_LIMIT:
-            continue
-        terms = tuple(QTerm(var, i, m, float(v)) for m, (var, i, v, _f, _b) in zip(mants, live)) + low
-        return QSum(target, index, scale, terms, const_q, bound, shift)
-    raise BuildError(f"q31 arithmetic: no accumulator scale fits {name} in 64 bits")
 
 
 def quantised_realisation(prog: Q31Program, nx: int, ne: int, nu: int) -> dict[str, np.ndarray]:
@@ -371,7 +284,7 @@ def q31_program(r: Realisation, safety: Safety) -> Q31Program:
     freeze = tuple(safety.freeze)
     E = float(np.float32(safety.max_error))  # the largest |e| the float guard accepts
     e_frac = _frac_for(E, INT32_MAX - 1)
-    max_error_q = _mantissa(E, e_frac)  # what NAME_q_from_bits makes of it
+    max_error_q = mantissa(E, e_frac)  # what NAME_q_from_bits makes of it
     max_error_bits = f32_bits(E)
     u_abs = float(max(np.max(np.abs(safety.u_min)), np.max(np.abs(safety.u_max))))
     u_frac = _frac_for(u_abs, INT32_MAX)
@@ -381,7 +294,7 @@ def q31_program(r: Realisation, safety: Safety) -> Q31Program:
                              f"(0 to {MAX_IO_FRAC} supported); use arithmetic float32")
     u_min_q = tuple(int(math.ceil(math.ldexp(v, u_frac))) for v in safety.u_min)
     u_max_q = tuple(int(math.floor(math.ldexp(v, u_frac))) for v in safety.u_max)
-    u_safe_q = tuple(min(max(_mantissa(v, u_frac), lo), hi) for v, lo, hi in zip(safety.u_safe, u_min_q, u_max_q))
+    u_safe_q = tuple(min(max(mantissa(v, u_frac), lo), hi) for v, lo, hi in zip(safety.u_safe, u_min_q, u_max_q))
     u_abs_f32 = np.float32(u_abs)
     if float(u_abs_f32) > u_abs:
         u_abs_f32 = np.nextafter(u_abs_f32, np.float32(0))
@@ -420,13 +333,14 @@ def q31_program(r: Realisation, safety: Safety) -> Q31Program:
     for i in range(nu):
         coefs = [("v", j, float(r.C[i, j]), *var("v", j)) for j in range(n)]
         coefs += [("e", k, float(r.D[i, k]), *var("e", k)) for k in range(ne)]
-        outputs.append(_make_sum("u", i, coefs, float(r.trim[i]), u_frac, f"output {i}", min_scale=u_frac,
+        outputs.append(make_sum("u", i, coefs, float(r.trim[i]), u_frac, f"output {i}", min_scale=u_frac,
                                  refine=freeze))
     states = []
     for i in range(n):
         coefs = [("v", j, float(r.F[i, j]), *var("v", j)) for j in range(n)]
         coefs += [("e", k, float(r.B[i, k]), *var("e", k)) for k in range(ne)]
-        states.append(_make_sum("x", i, coefs, 0.0, VIEW_SHIFT + view_frac[i], f"state {i}", exact_within=4))
+        states.append(make_sum("x", i, coefs, 0.0, VIEW_SHIFT + view_frac[i], f"state {i}", exact_within=4,
+                                unbias=i in freeze))
     # the residual's accumulator bound is d_range (looser than dmax); size d from it
     d_frac = tuple(_frac_for(float(b), 2.0**30) for b in d_range)
     feed = []
@@ -434,16 +348,16 @@ def q31_program(r: Realisation, safety: Safety) -> Q31Program:
     for i in range(nu):
         coefs = [("u", i, 1.0, u_frac, u_q_bound)]
         coefs += [("e", k, -float(r.D[i, k]), e_frac, max_error_q) for k in range(ne)]
-        s = _make_sum("d", i, coefs, -float(r.trim[i]), d_frac[i], f"set_output residual {i}")
+        s = make_sum("d", i, coefs, -float(r.trim[i]), d_frac[i], f"set_output residual {i}")
         feed.append(s)
-        d_bound_q.append(_round_shift(s.bound, s.shift) if s.shift > 0 else s.bound << -s.shift)
+        d_bound_q.append(round_shift(s.bound, s.shift) if s.shift > 0 else s.bound << -s.shift)
         if d_bound_q[-1] > INT32_MAX:
             raise BuildError(f"q31 arithmetic: set_output residual {i} does not fit int32")
     setx = []
     for j in range(n):
         coefs = [("d", i, float(safety.P[j, i]), d_frac[i], d_bound_q[i]) for i in range(nu)]
-        s = _make_sum("xset", j, coefs, 0.0, VIEW_SHIFT + view_frac[j], f"set_output state {j}")
-        reach_q = _round_shift(s.bound, s.shift) if s.shift > 0 else s.bound << -s.shift
+        s = make_sum("xset", j, coefs, 0.0, VIEW_SHIFT + view_frac[j], f"set_output state {j}")
+        reach_q = round_shift(s.bound, s.shift) if s.shift > 0 else s.bound << -s.shift
         if reach_q > x_bound_q[j]:
             raise BuildError(f"q31 arithmetic: set_output could leave the bound of state {j}")
         setx.append(s)
@@ -454,15 +368,15 @@ def q31_program(r: Realisation, safety: Safety) -> Q31Program:
                    max_error_q, max_error_bits, u_min_q, u_max_q, u_safe_q, u_abs_bits, x_bound_q, bound_hi, view_bound, tuple(d_bound_q),
                    (), (), (), blocks), n, ne, nu)
     half_view = np.array([math.ldexp(0.5, -g) for g in view_frac])
-    w = np.abs(nxq["F"]) @ half_view
+    # a floor view is up to one quantum below its state (half a quantum either way once unbiased)
+    w = np.abs(nxq["F"]) @ (2.0 * half_view)
     for s in states:  # final rounding shift: at most half a state quantum (or none for left shifts)
         if s.shift > 0:
             w[s.index] += math.ldexp(0.5, -(VIEW_SHIFT + view_frac[s.index]))
     e_max = math.ldexp(max_error_q, -e_frac)
     leak = reach_bounds(nxq["F"], nxq["B"], blocks, freeze, e_max, w)
     # the constant without the low-word offset; a refined view is within one quantum of its state
-    trim_q = np.array([math.ldexp(s.constant + sum(t.mantissa << (LOW_SHIFT - 1) for t in s.terms if t.var == "w"),
-                                  -s.scale) for s in outputs])
+    trim_q = np.array([math.ldexp(output_trim_q(s), -s.scale) for s in outputs])
     u_lo = np.array([math.ldexp(v, -u_frac) for v in u_min_q])
     u_hi = np.array([math.ldexp(v, -u_frac) for v in u_max_q])
     reach = saturation_bounds(leak, nxq["F"], nxq["B"], nxq["C"], nxq["D"], trim_q, u_lo, u_hi, blocks, freeze,
@@ -473,7 +387,7 @@ def q31_program(r: Realisation, safety: Safety) -> Q31Program:
         raise BuildError(f"q31 arithmetic: state {bad} can reach {reach[bad]:.6g} beyond its bound {x_bound_real[bad]:.6g}")
     proof = {
         "acc_limit": "2^62",
-        "view_limit": "2^31 - 1",
+        "view_limit": "2^30 - 1 (the high word of a state)",
         "state_headroom": STATE_HEADROOM,
         "input_bound": E,
         "rounding_per_step": [float(v) for v in w],
@@ -483,7 +397,7 @@ def q31_program(r: Realisation, safety: Safety) -> Q31Program:
                         else "2x2 block: l1 norm of the impulse response")
                        for i, (r, lk) in enumerate(zip(reach, leak))],
         "argument": "states stay within x_bound (checked before storing); every sum's bound is "
-                    "sum |mantissa| * max|var| + |constant| <= 2^62 with |view| <= 2^31 - 1 and |e_q| <= max_error_q",
+                    "sum |mantissa| * max|var| + |constant| <= 2^62 with |view| <= 2^30 - 1 and |e_q| <= max_error_q",
     }
     return Q31Program(
         e_frac=e_frac, u_frac=u_frac, view_frac=view_frac, d_frac=d_frac,

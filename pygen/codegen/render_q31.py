@@ -33,7 +33,8 @@ def sum_expression(s: QSum, name: str) -> str:
         # the variable first: GCC then makes it the ARM7 multiplier operand Rs, whose
         # magnitude sets the early termination (small signals multiply faster)
         if t.var == "w":  # the low-word term of a view (pygen.codegen.q31.refine_terms)
-            prod = f"(int64_t){name}_s32((((uint32_t)x[{t.index}] + 0x40000000u) << 1) >> 16) * {abs(t.mantissa)}"
+            # w <= LOW_MAX and |mantissa| <= 2^15: the product fits int32, one MUL
+            prod = f"(int64_t)({name}_s32((uint32_t)x[{t.index}] >> 16) * {abs(t.mantissa)})"
         else:
             prod = f"(int64_t){_C_VARS[t.var]}[{t.index}] * {abs(t.mantissa)}"
         parts.append((t.mantissa < 0, prod))
@@ -64,50 +65,62 @@ def output_expression(shift: int, name: str, var: str = "acc") -> str:
 
 
 def core_order(prog: Q31Program, name: str) -> list[dict[str, Any]]:
-    """The step's statements in order: each output, then the free states whose views are
-    all formed, the frozen (integrator-like) states last; a view just before its first use.
+    """The step's statements in order: each output, then every state whose views are all
+    formed (a view just before its first use), so that each state is loaded once and its
+    update follows its last use while its view is still in a register. The frozen
+    (integrator-like) states are advanced at once too and put back at the end when an output
+    saturated (anti-windup), so that no view or input has to live until the last output.
     Short live ranges keep the 64-bit sums in registers on ARM7."""
     items: list[dict[str, Any]] = []
     formed: set[int] = set()
     bound_hi = prog.bound_hi
+    slot = {i: k for k, i in enumerate(prog.freeze)}
 
     def views(s: QSum) -> None:
-        for j in sorted({t.index for t in s.terms if t.var == "v"} | ({s.index} if s.target == "x" else set())):
+        for j in sorted({t.index for t in s.terms if t.var in ("v", "w")} | ({s.index} if s.target == "x" else set())):
             if j not in formed:
                 formed.add(j)
-                items.append({"kind": "view", "index": j})
+                items.append({"kind": "view", "index": j, "slot": slot.get(j)})
 
     def block(kind: str, s: QSum) -> dict[str, Any]:
         item = {"kind": kind, "index": s.index, "scale": s.scale, "expr": sum_expression(s, name),
-                "shifted": shifted_expression(s, name), "bound_hi": bound_hi[s.index], "shift": s.shift}
+                "shifted": shifted_expression(s, name), "bound_hi": bound_hi[s.index], "shift": s.shift,
+                "slot": slot.get(s.index)}
         if kind == "output":  # outputs shift right (their scale is at least u_frac)
             item["rounding"] = f" + {_int64(1 << (s.shift - 1))}" if s.shift > 0 else ""
             item["above"] = _int64((prog.u_max_q[s.index] + 1) << s.shift)
             item["below"] = _int64(prog.u_min_q[s.index] << s.shift)
             item["narrowed"] = output_expression(s.shift, name)
+            # the common case on the high word alone: strictly between the bounds' high words
+            above_hi, below_hi = ((prog.u_max_q[s.index] + 1) << s.shift) >> 32, (prog.u_min_q[s.index] << s.shift) >> 32
+            item["inside_lo"] = (below_hi + 1) & 0xFFFFFFFF
+            item["inside_span"] = above_hi - below_hi - 1 if above_hi - below_hi - 1 > 0 else None
         return item
 
-    free = [s for s in prog.states if s.index not in prog.freeze]
     done: set[int] = set()
+
+    def ready_states() -> None:
+        # the free states first: the frozen one's view feeds no other update
+        for s in sorted(prog.states, key=lambda s: s.index in slot):
+            used = {t.index for t in s.terms if t.var == "v"} | {s.index}
+            if s.index not in done and used <= formed:
+                items.append(block("frozen" if s.index in slot else "state", s))
+                done.add(s.index)
+
     for o in prog.outputs:
         views(o)
         items.append(block("output", o))
-        for s in free:
-            used = {t.index for t in s.terms if t.var == "v"}
-            if s.index not in done and used <= formed:
-                views(s)
-                items.append(block("state", s))
-                done.add(s.index)
-    for s in free:
+        ready_states()
+    for s in prog.states:
         if s.index not in done:
             views(s)
-            items.append(block("state", s))
-    frozen = [s for s in prog.states if s.index in prog.freeze]
-    if frozen:
-        for s in frozen:
-            views(s)
-        items.append({"kind": "frozen", "states": [block("state", s) for s in frozen]})
+            ready_states()
     return items
+
+
+def frozen_states(prog: Q31Program) -> list[dict[str, Any]]:
+    """The frozen states with their save slot and bound, for the anti-windup's put-back."""
+    return [{"index": i, "slot": k, "bound_hi": prog.bound_hi[i]} for k, i in enumerate(prog.freeze)]
 
 
 def _blocks(sums, name: str, bound_hi=None) -> list[dict[str, Any]]:
@@ -140,6 +153,7 @@ def render_q31(env: jinja2.Environment, ctx: dict[str, Any], r: Realisation, saf
             for i, (f, g, b, rch) in enumerate(zip(prog.state_frac, prog.view_frac, prog.x_bound, prog.reach))
         ],
         "core_items": core_order(prog, name),
+        "frozen": frozen_states(prog),
         "feed_blocks": _blocks(prog.feedthrough, name),
         "set_blocks": _blocks(prog.set_state, name),
     })
