@@ -523,18 +523,16 @@ def test_lpc2148_float_api_at_most_0_35_of_float32(cycles):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="issue 15 asks for 0.2x; the integer entry of the default (integral-action) "
-                                       "design measures 0.239x (GCC -O2 spills the 64-bit states on ARM7; the "
-                                       "low-word terms cost about 40 cycles): an open item, see docs/q31.md")
 def test_lpc2148_integer_entry_at_most_0_2_of_float32(cycles):
+    """Issue 15's target for the integer entry."""
     assert _x_default(cycles, "step_q31", "lpc2148") <= 0.2
 
 
 @pytest.mark.slow
-def test_lpc2148_integer_entry_at_most_0_245_of_float32(cycles):
-    """What it achieves today on the mission default, 0.234-0.239x (`pygen bench`; guards against
-    regressions while 0.2x is open)."""
-    assert _x_default(cycles, "step_q31", "lpc2148") <= 0.245
+def test_lpc2148_integer_entry_at_most_0_195_of_float32(cycles):
+    """What it achieves on the mission default, 0.190x at 10 ms and 0.191x at 1 ms (`pygen bench`):
+    guards the high-word views, the early state updates and the one-compare clamp against regressions."""
+    assert _x_default(cycles, "step_q31", "lpc2148") <= 0.195
 
 
 @pytest.mark.slow
