@@ -77,22 +77,25 @@ class Q31Reference:
         self._umin = np.array(program.u_min_q, dtype=_I64)
         self._umax = np.array(program.u_max_q, dtype=_I64)
         self._usafe = np.array(program.u_safe_q, dtype=_I64)
+        # the stored word of a zero state (a free state is stored half a view quantum up)
+        self._rest = np.array(program.x_rest or (0,) * self.nx, dtype=_I64)
         self._max_error_bits = program.max_error_bits
         self.init()
 
     # -- state ---------------------------------------------------------------
     def init(self) -> None:
         """Zero the states and the fault count; the held output is the safe output."""
-        self.x = np.zeros((self.batch, self.nx), dtype=_I64)
+        self.x = np.tile(self._rest, (self.batch, 1))
         self.u_last = np.tile(self._usafe, (self.batch, 1))
         self.bad_count = np.zeros(self.batch, dtype=_I64)
 
     def reset(self, rows=None) -> None:
-        """Zero the states (of ``rows`` only when given), as ``NAME_reset_q31`` does."""
+        """Zero the states (of ``rows`` only when given), as ``NAME_reset`` does: each stored word
+        becomes its ``x_rest``."""
         if rows is None:
-            self.x[:] = 0
+            self.x[:] = self._rest
         else:
-            self.x[rows] = 0
+            self.x[rows] = self._rest
 
     # -- arithmetic ------------------------------------------------------------
     def _fail(self, what: str) -> None:
@@ -118,7 +121,8 @@ class Q31Reference:
         return acc
 
     def _views(self) -> np.ndarray:
-        """``X >> 32`` of every state: its high word."""
+        """The high word of every stored state word (round(X / 2^32) for a free state, stored
+        2^31 up; floor(X / 2^32) for a frozen one)."""
         v = self.x >> _I64(VIEW_SHIFT)
         if self.check and np.any(np.abs(v) > VIEW_LIMIT):
             self._fail("state view beyond 2^30 - 1")
@@ -133,7 +137,7 @@ class Q31Reference:
         bc = self.bad_count
         bc[rows] = np.minimum(bc[rows] + 1, self.fault_after)
         fault = rows & (bc >= self.fault_after)
-        self.x[fault] = 0
+        self.x[fault] = self._rest
         self.u_last[fault] = self._usafe
         u[rows] = self.u_last[rows]
         status[rows] = np.where(fault[rows], STATUS["FAULT"], STATUS["INVALID_INPUT"])
@@ -167,7 +171,7 @@ class Q31Reference:
         keep = ok & ~out_of_bound
         self.x[keep] = xn[keep]
         reset = ok & out_of_bound
-        self.x[reset] = 0
+        self.x[reset] = self._rest
         status[ok] = step_status_code(out_of_bound[ok], sat[ok])
 
     def step_q31(self, eq) -> tuple[np.ndarray, np.ndarray]:
@@ -227,7 +231,7 @@ class Q31Reference:
             x[:, s.index] = self._shift(self._sum(s, {"d": d}), s.shift)
         if self.check and np.any(np.abs(x) > self._xb):
             self._fail("set_output state beyond x_bound")
-        self.x = x
+        self.x = x + self._rest
         self.u_last = uq.copy()
         self.bad_count[:] = 0
         return STATUS["OK"]

@@ -145,7 +145,9 @@ def test_every_sum_and_view_fits_by_construction(pair):
         assert (((bh + 1) << 32) + (1 << (VIEW_SHIFT - 1))) >> VIEW_SHIFT <= VIEW_LIMIT
     # the reachable range (quantised step, worst rounding) is inside the reset bound
     assert all(r <= b for r, b in zip(p.reach, p.x_bound))
-    assert all(((bh + 1) << 32) >= xq for bh, xq in zip(p.bound_hi, p.x_bound_q))
+    assert all(((bh + 1) << 32) >= xq + rest for bh, xq, rest in zip(p.bound_hi, p.x_bound_q, p.x_rest))
+    # free states are stored half a view quantum up (rounded views), frozen ones as they are
+    assert p.x_rest == tuple(0 if i in p.freeze else 2**31 for i in range(7))
     assert p.max_error_q * 2.0**-p.e_frac == np.float32(code.safety.max_error)
 
 
@@ -224,16 +226,111 @@ def test_output_error_of_the_views_is_a_few_output_quanta(pair):
     frac = np.array(p.state_frac)
     X = (rng.uniform(-0.02, 0.02, (n, 7)) * np.array(p.x_bound_q, dtype=float)).astype(np.int64)
     X[:, [j for j in range(7) if j not in p.freeze]] = 0  # only the wide states, whose views are refined
+    X += np.array(p.x_rest, dtype=np.int64)  # stored words
     twin.x[:] = X
     e = rng.integers(-2**24, 2**24, size=(n, 3))
     u, st = twin.step_q31(e)
-    x = X.astype(float) * 2.0**-frac
+    x = (X - np.array(p.x_rest, dtype=np.int64)).astype(float) * 2.0**-frac
     exact = x @ q["C"].T + (e * 2.0**-p.e_frac) @ q["D"].T
     exact += np.array([math.ldexp(output_trim_q(s), -s.scale) for s in p.outputs])
     inside = (u > np.array(p.u_min_q)) & (u < np.array(p.u_max_q))
     err = np.abs(u * 2.0**-p.u_frac - exact)[inside]
     assert inside.sum() > n
     assert err.max() <= 4 * 2.0**-p.u_frac, err.max() * 2**p.u_frac
+
+
+def test_constants_snap_to_arm_immediates_only_within_tolerance():
+    """near_immediate: the nearest 8-bit-shifted-by-an-even-amount value within the tolerance,
+    the number itself otherwise (and always when it already is one)."""
+    assert near_immediate(8374696, 1 << 16) == 1 << 23
+    assert near_immediate(-5497289, 85899) == -(0x54 << 16)
+    assert near_immediate(1000, 0) == 1000 and near_immediate(1001, 0) == 1001
+    assert near_immediate(0x3FC000, 1 << 12) == 0x3FC000  # already one: kept
+    assert near_immediate(-29791311518262916, 1 << 17) == -29791311518262916  # none near: kept
+    rng = np.random.default_rng(5)
+    for n in rng.integers(-2**40, 2**40, 2000):
+        tol = int(abs(n) >> 6)
+        m = near_immediate(int(n), tol)
+        assert abs(m - int(n)) <= tol
+        if m != n:
+            mag = abs(m)
+            assert any(mag == (k << sh) for sh in range(0, 32, 2) for k in range(256) if (k << sh) == mag)
+
+
+def test_snapped_constants_are_within_their_tolerance(pair):
+    """An output's constant (with its rounding) moves by at most 1/256 of an output quantum, a
+    frozen update's by at most 1/64 of the bias it carries; the others are exact."""
+    from pygen.codegen.q31_sums import mantissa, view_bias
+
+    _d, _f, code = pair
+    p = code.q31
+    for s in p.outputs:  # the default's trim is inside the limits: u_safe is the trim
+        moved = abs(output_trim_q(s) - mantissa(float(code.safety.u_safe[s.index]), s.scale))
+        assert moved <= (1 << (s.shift - 8) if s.shift >= 8 else 0)
+    for s in p.states:
+        if s.index in p.freeze:
+            live = [(t.var, t.index, 0.0, 0, 0) for t in s.terms]
+            bias = view_bias([t.mantissa for t in s.terms], live)
+            assert abs(s.constant - bias) <= abs(bias) >> 6
+        else:
+            assert s.constant == 0
+
+
+def test_zero_state_outputs_the_trim(code10, host10):
+    """The stored zero state (free states 2^31 up) is the zero of the controller: with e = 0 the
+    first output is the hover trim to within an output quantum, as the twin says bit for bit."""
+    state = host10.new_state()
+    assert [state.x[i] for i in range(7)] == list(code10.q31.x_rest)
+    ffi = host10.ffi
+    u = ffi.new("int32_t[3]")
+    assert host10.lib.hinf_step_q31(state, ffi.new("int32_t[3]", [0, 0, 0]), u) == STATUS["OK"]
+    twin = Q31Reference(code10.q31, code10.safety.fault_after)
+    uq, _st = twin.step_q31(np.zeros((1, 3), dtype=np.int64))
+    assert list(u) == list(uq[0])
+    trim = code10.safety.u_safe  # the trim (inside the limits on the default design)
+    assert np.all(np.abs(np.array(list(u)) * 2.0**-code10.q31.u_frac - trim) <= 2.0**-code10.q31.u_frac)
+
+
+def test_clamp_fast_path_agrees_at_the_bounds(code10, host10):
+    """Each output's clamp first tests the accumulator's high word against the bounds' high
+    words; around u_min and u_max (both sides of that test, the words where the exact compare
+    decides) the host C and the twin agree bit for bit on outputs, statuses and states."""
+    p = code10.q31
+    ffi = host10.ffi
+    twin = Q31Reference(p, code10.safety.fault_after)
+    rng = np.random.default_rng(11)
+    eb, ub = ffi.new("int32_t[3]"), ffi.new("int32_t[3]")
+    rest = np.array(p.x_rest, dtype=np.int64)
+    checked = 0
+    for k, i in ((0, 0), (1, 3), (2, 6)):  # each output and its frozen (wide) state
+        for target in (p.u_min_q[k], p.u_max_q[k]):
+            lo, hi = -int(p.x_bound_q[i]), int(p.x_bound_q[i])
+            def out(xi):
+                twin.init()
+                twin.x[0, i] = xi
+                return twin.step_q31(np.zeros((1, 3), dtype=np.int64))[0][0, k]
+            sign = 1 if out(hi) > out(lo) else -1
+            a, b = lo, hi
+            while b - a > 1:  # the state word where the output crosses the bound
+                mid = (a + b) // 2
+                a, b = (mid, b) if sign * (out(mid) - target) < 0 else (a, mid)
+            for xi in a + rng.integers(-2**35, 2**35, 300):
+                x0 = rest.copy()
+                x0[i] = xi
+                e = rng.integers(-64, 65, 3)
+                twin.init()
+                twin.x[0] = x0
+                uq, st = twin.step_q31(e.reshape(1, 3))
+                state = host10.new_state()
+                for j in range(7):
+                    state.x[j] = int(x0[j])
+                for j in range(3):
+                    eb[j] = int(e[j])
+                assert host10.lib.hinf_step_q31(state, eb, ub) == st[0]
+                assert list(ub) == list(uq[0])
+                assert [state.x[j] for j in range(7)] == list(twin.x[0])
+                checked += int(uq[0, k] == target)
+    assert checked > 50  # the window holds saturated and unsaturated steps at the bound
 
 
 def test_twin_overflow_checks_fire_on_a_broken_bound(code10):
@@ -400,7 +497,7 @@ def test_hold_fault_and_recover(code10, host10):
     u, st = _step(host10, state, [0.0, 60.0, 0.0])
     assert st == STATUS["FAULT"]
     assert np.array_equal(u, np.float32(code10.safety.u_safe))
-    assert all(state.x[i] == 0 for i in range(7))
+    assert [state.x[i] for i in range(7)] == list(code10.q31.x_rest)  # the zero state
     _u, st = _step(host10, state, [0.0, 0.0, 0.0])
     assert st == STATUS["OK"]
 
@@ -468,7 +565,7 @@ def test_corrupted_state_is_reset(code10, host10):
     # a near-integrator state beyond its bound by more than one step of its leak moves
     state.x[0] = ((bh[0] + 1) << 32) + (1 << 45)
     u, st = _step(host10, state, [0.0, 0.0, 0.0])
-    assert st == STATUS["STATE_RESET"] and all(state.x[i] == 0 for i in range(7))
+    assert st == STATUS["STATE_RESET"] and [state.x[i] for i in range(7)] == list(code10.q31.x_rest)
     assert np.all(np.isfinite(u))
     state.x[2] = bh[2] << 32  # inside: kept
     _u, st = _step(host10, state, [0.0, 0.0, 0.0])

@@ -6,16 +6,15 @@ The integer step (``templates/controller_q31.c.j2``, twin
 * input ``e``: int32, value ``e_q 2^-e_frac``, ``e_frac`` the largest with
   ``max_error 2^e_frac < 2^31`` (the input guard makes ``|e| <= max_error``);
 * output ``u``: int32, value ``u_q 2^-u_frac``, from the largest force limit;
-* state ``x_i``: int64, value ``X_i 2^-(32 + g_i)``. Its high word
-  (``v_i = X_i >> 32``, value ``v_i 2^-g_i``, ``|v_i| <= 2^30 - 1``) is the 32-bit
-  *view* that multiplies coefficients: a plain register on ARM, no shift. The
-  low word keeps the increments, so a near-integrator mode (pole 1 - 2.4e-7 at
-  1 ms) still integrates an input of one ``e`` quantum exactly. The view is the
-  floor of the state: its mean error (half a view quantum) needs no correction
-  for a free state, whose own update makes the same mean error (``X`` settles
-  half a quantum high, so ``C v`` is unbiased), and is taken out by a constant
-  in the update of a frozen state (:func:`view_bias`), whose low word also
-  reaches the outputs.
+* state ``x_i``: int64, value ``X_i 2^-(32 + g_i)``. The high word of its stored
+  word (``v_i``, value ``v_i 2^-g_i``, ``|v_i| <= 2^30 - 1``) is the 32-bit *view*
+  that multiplies coefficients: a plain register on ARM, no shift. The low word
+  keeps the increments, so a near-integrator mode (pole 1 - 2.4e-7 at 1 ms)
+  still integrates an input of one ``e`` quantum exactly. A free state is stored
+  as ``X_i + 2^31`` (``x_rest``, what ``NAME_reset`` writes), so its view is
+  ``round(X_i / 2^32)``; a frozen state is stored as ``X_i`` and its view is the
+  floor, whose mean error (half a quantum) a constant takes out of its update
+  (:func:`view_bias`); its low word also reaches the outputs.
 
 The wide states (the frozen ones: their range is set by the force span over a
 small output gain) also enter the outputs through their low word
@@ -82,6 +81,7 @@ __all__ = [
     "LOW_MAX",
     "LOW_SHIFT",
     "STATE_LIMIT",
+    "FREE_STATE_REST",
     "VIEW_SHIFT",
     "low_offset",
     "near_immediate",
@@ -103,6 +103,7 @@ __all__ = [
 VIEW_SHIFT = 32  # view v_i = X_i >> 32, the high word
 VIEW_LIMIT = 2**30 - 1  # every 32-bit state view stays at or below this (so |X_i| < 2^62)
 STATE_LIMIT = VIEW_LIMIT * 2**VIEW_SHIFT  # |X_i| <= this keeps |view| <= VIEW_LIMIT
+FREE_STATE_REST = 2**31  # a free state's stored word is X + 2^31: its high word is round(X / 2^32)
 STATE_HEADROOM = 1.0 + 2.0**-8  # x_bound = this x the exact-arithmetic reach (covers quantisation and rounding)
 _TAIL_TERMS = 20000
 MAX_IO_FRAC = 100  # e and u formats: NAME_q_from_bits / NAME_f32_from_q need 0 <= frac and a normal float
@@ -136,6 +137,7 @@ class Q31Program:
     x_bound: tuple[float, ...]
     blocks: tuple[tuple[int, ...], ...]
     proof: dict[str, Any] = field(default_factory=dict)
+    x_rest: tuple[int, ...] = ()  # the stored word of a zero state (X_i is stored as X_i + x_rest_i)
 
     @property
     def state_frac(self) -> tuple[int, ...]:
@@ -316,7 +318,9 @@ def q31_program(r: Realisation, safety: Safety) -> Q31Program:
     view_frac = tuple(_frac_for(float(b), (VIEW_LIMIT - 3) * (1.0 - 2.0**-6)) for b in x_bound)
     x_bound_q = tuple(int(math.floor(math.ldexp(float(b), VIEW_SHIFT + g))) for b, g in zip(x_bound, view_frac))
     # C = B + 1 rounded up to 7 significant bits, so C and 2C are ARM / Thumb-2 immediates
-    bound_hi = tuple(_seven_bits(((xb + 1) >> 32) + 1) - 1 for xb in x_bound_q)
+    # a free state is stored half a view quantum up, so that its high word is its rounded view
+    x_rest = tuple(0 if i in freeze else FREE_STATE_REST for i in range(n))
+    bound_hi = tuple(_seven_bits(((xb + rest + 1) >> 32) + 1) - 1 for xb, rest in zip(x_bound_q, x_rest))
     stored_max = tuple((bh + 1) << 32 for bh in bound_hi)
     if any(m > STATE_LIMIT for m in stored_max):
         raise BuildError("q31 arithmetic: a state bound leaves no room for its view")
@@ -405,5 +409,5 @@ def q31_program(r: Realisation, safety: Safety) -> Q31Program:
         freeze=freeze, max_error_q=max_error_q, max_error_bits=max_error_bits, u_min_q=u_min_q, u_max_q=u_max_q, u_safe_q=u_safe_q, u_abs_bits=u_abs_bits,
         x_bound_q=x_bound_q, bound_hi=bound_hi, view_bound=view_bound, d_bound_q=tuple(d_bound_q),
         reach=tuple(float(v) for v in reach), set_reach=tuple(float(v) for v in set_reach),
-        x_bound=tuple(float(v) for v in x_bound_real), blocks=blocks, proof=proof,
+        x_bound=tuple(float(v) for v in x_bound_real), blocks=blocks, proof=proof, x_rest=x_rest,
     )

@@ -123,9 +123,9 @@ def frozen_states(prog: Q31Program) -> list[dict[str, Any]]:
     return [{"index": i, "slot": k, "bound_hi": prog.bound_hi[i]} for k, i in enumerate(prog.freeze)]
 
 
-def _blocks(sums, name: str, bound_hi=None) -> list[dict[str, Any]]:
+def _blocks(sums, name: str, rest=None) -> list[dict[str, Any]]:
     return [{"index": s.index, "expr": sum_expression(s, name), "shifted": shifted_expression(s, name),
-             "bound_hi": bound_hi[s.index] if bound_hi else None} for s in sums]
+             "rest": _int64(rest[s.index]) if rest and rest[s.index] else None} for s in sums]
 
 
 def render_q31(env: jinja2.Environment, ctx: dict[str, Any], r: Realisation, safety: Safety) -> tuple[dict[str, str], Q31Program]:
@@ -155,7 +155,8 @@ def render_q31(env: jinja2.Environment, ctx: dict[str, Any], r: Realisation, saf
         "core_items": core_order(prog, name),
         "frozen": frozen_states(prog),
         "feed_blocks": _blocks(prog.feedthrough, name),
-        "set_blocks": _blocks(prog.set_state, name),
+        "set_blocks": _blocks(prog.set_state, name, prog.x_rest),
+        "x_rest": [_int64(v) for v in prog.x_rest],
     })
     files = {
         f"{name}.h": env.get_template("controller_q31.h.j2").render(q),
@@ -186,11 +187,11 @@ def q31_manifest(prog: Q31Program) -> dict[str, Any]:
               "from": "force limits"},
         "states": [
             {"index": i, "frac_bits": f, "view_frac_bits": g, "x_bound": b, "x_bound_q": bq, "reset_above_high_word": bh,
-             "reach": rch, "set_output_reach": sr,
+             "reach": rch, "set_output_reach": sr, "stored_as_x_plus": rest,
              "from": src}
-            for i, (f, g, b, bq, bh, rch, sr, src) in enumerate(zip(
+            for i, (f, g, b, bq, bh, rch, sr, src, rest) in enumerate(zip(
                 prog.state_frac, prog.view_frac, prog.x_bound, prog.x_bound_q, prog.bound_hi, prog.reach, prog.set_reach,
-                prog.proof["reach_from"]))
+                prog.proof["reach_from"], prog.x_rest))
         ],
         "freeze": list(prog.freeze),
         "outputs": [_sum_record(s) for s in prog.outputs],

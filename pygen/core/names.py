@@ -50,7 +50,7 @@ FUNCTION_SUFFIXES = (
     "_set_output", "_state_t", "_status_str", "_status_t", "_step", "_trim", "_u_max",
     "_u_max_key", "_u_min", "_u_min_key", "_u_safe", "_valid", "_x_bound_bits",
     # the q31 step (templates/controller_q31.c.j2)
-    "_asr64", "_f32_from_q", "_float", "_q_from_bits", "_s32", "_s64", "_step_q31", "_view", "_u_max_q", "_u_min_q", "_u_safe_q",
+    "_asr64", "_f32_from_q", "_float", "_q_from_bits", "_s32", "_s64", "_step_q31", "_view", "_u_max_q", "_u_min_q", "_u_safe_q", "_x_rest",
 )
 MACRO_SUFFIXES = (
     "_DT", "_FAULT", "_FAULT_AFTER", "_H", "_INVALID_INPUT", "_MAX_ERROR_BITS",
