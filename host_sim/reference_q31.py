@@ -79,6 +79,8 @@ class Q31Reference:
         self._usafe = np.array(program.u_safe_q, dtype=_I64)
         # the stored word of a zero state (a free state is stored half a view quantum up)
         self._rest = np.array(program.x_rest or (0,) * self.nx, dtype=_I64)
+        self._vlim = np.array(program.view_limit or (VIEW_LIMIT,) * self.nx, dtype=_I64)
+        self._xlim = self._vlim << _I64(VIEW_SHIFT)  # the largest stored |word| the views allow
         self._max_error_bits = program.max_error_bits
         self.init()
 
@@ -124,8 +126,8 @@ class Q31Reference:
         """The high word of every stored state word (round(X / 2^32) for a free state, stored
         2^31 up; floor(X / 2^32) for a frozen one)."""
         v = self.x >> _I64(VIEW_SHIFT)
-        if self.check and np.any(np.abs(v) > VIEW_LIMIT):
-            self._fail("state view beyond 2^30 - 1")
+        if self.check and np.any(np.abs(v) > self._vlim):
+            self._fail("state view beyond its limit")
         return v
 
     def _low_words(self) -> np.ndarray:
@@ -164,8 +166,8 @@ class Q31Reference:
             xn[sat, i] = self.x[sat, i]
         hi = xn >> _I64(32)
         out_of_bound = np.any((hi > self._bh) | (hi < -self._bh - 1), axis=1)
-        if self.check and np.any(np.abs(xn) > ACC_LIMIT):
-            self._fail("state beyond 2^62")
+        if self.check and np.any(np.abs(xn) > self._xlim):
+            self._fail("state beyond the limit of its view")
         u[ok] = uq[ok]
         self.u_last[ok] = uq[ok]
         keep = ok & ~out_of_bound

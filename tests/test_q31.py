@@ -139,10 +139,15 @@ def test_every_sum_and_view_fits_by_construction(pair):
                      "u": [max(max(map(abs, p.u_min_q)), max(map(abs, p.u_max_q)))] * 3}
         bound = sum(abs(t.mantissa) * var_bound[t.var][t.index] for t in s.terms) + abs(s.constant)
         assert bound == s.bound <= ACC_LIMIT
-    assert all(v <= VIEW_LIMIT for v in p.view_bound)
-    for bh in p.bound_hi:
-        assert (bh + 1) << 32 <= STATE_LIMIT  # every state the bound check lets through has an int32 view
-        assert (((bh + 1) << 32) + (1 << (VIEW_SHIFT - 1))) >> VIEW_SHIFT <= VIEW_LIMIT
+    assert all(v <= lim <= INT32_MAX for v, lim in zip(p.view_bound, p.view_limit))
+    for bh, lim in zip(p.bound_hi, p.view_limit):
+        assert (bh + 1) << 32 <= lim << VIEW_SHIFT  # every state the bound check lets through has its view
+        assert (((bh + 1) << 32) + (1 << (VIEW_SHIFT - 1))) >> VIEW_SHIFT <= lim
+        assert 2 * bh + 2 < 2**32  # the check's constants are uint32
+    # a full 32-bit view only for the free 1x1 states; every other stored state below 2^62
+    single = {b[0] for b in p.blocks if len(b) == 1}
+    assert p.view_limit == tuple(INT32_MAX if (i in single and i not in p.freeze) else VIEW_LIMIT for i in range(7))
+    assert all(((bh + 1) << 32) <= STATE_LIMIT for bh, lim in zip(p.bound_hi, p.view_limit) if lim == VIEW_LIMIT)
     # the reachable range (quantised step, worst rounding) is inside the reset bound
     assert all(r <= b for r, b in zip(p.reach, p.x_bound))
     assert all(((bh + 1) << 32) >= xq + rest for bh, xq, rest in zip(p.bound_hi, p.x_bound_q, p.x_rest))
@@ -209,6 +214,38 @@ def test_frozen_states_are_bounded_by_the_anti_windup(pair):
         assert p.reach[i] <= p.x_bound[i]
     free = [j for j in range(7) if j not in p.freeze]
     assert all(p.reach[j] == pytest.approx(leak[j], rel=1e-6) for j in free)
+
+
+def test_free_states_with_full_views_cannot_leave_their_stored_bound(pair):
+    """A free 1x1 state's view may use all 32 bits (its stored word up to 2^63 - 2^32): its update
+    contracts, |x+| <= |1 + f| |x| + |b| E + w <= max(|x|, leak bound), and the leak bound is
+    inside the stored bound. Checked on the numbers, and by the twin (every state, view and sum
+    checked) from the stored bound itself under bang-bang inputs."""
+    from pygen.codegen.q31 import quantised_realisation
+
+    _d, _f, code = pair
+    p = code.q31
+    q = quantised_realisation(p, 7, 3, 3)
+    E = p.max_error_q * 2.0**-p.e_frac
+    w = np.array(p.proof["rounding_per_step"])
+    full = [i for i in range(7) if p.view_limit[i] == INT32_MAX]
+    assert full
+    for i in full:
+        stored = ((p.bound_hi[i] + 1) << 32) * 2.0**-p.state_frac[i]
+        a = abs(1.0 + q["F"][i, i])
+        assert a * stored + np.abs(q["B"][i]).sum() * E + w[i] <= stored
+    rng = np.random.default_rng(21)
+    twin = Q31Reference(p, code.safety.fault_after, batch=64, check=True)
+    top = np.array([((bh + 1) << 32) - 1 for bh in p.bound_hi], dtype=np.int64)
+    start = np.array(p.x_rest, dtype=np.int64) + np.zeros((64, 7), dtype=np.int64)
+    sign = rng.choice([-1, 1], size=(64, 1))
+    start[:, full] = np.where(sign > 0, top[full], -top[full] - 1)
+    twin.x[:] = start
+    bang = rng.choice([-p.max_error_q, p.max_error_q], size=(64, 3))
+    for _ in range(300):
+        bang = np.where(rng.random((64, 3)) < 0.05, -bang, bang)
+        _u, st = twin.step_q31(bang)
+        assert not np.any(st == STATUS["STATE_RESET"])
 
 
 def test_output_error_of_the_views_is_a_few_output_quanta(pair):
@@ -735,6 +772,22 @@ def test_q31_with_limits_derived_from_the_coefficients():
     uh, sh, xh = _host_run(host, e)
     ut, st, xt = _twin_run(code, e)
     assert first_difference(e, uh, ut) is None and np.array_equal(sh, st) and np.array_equal(xh, xt)
+    # set_output of states whose sums shift left into a full 32-bit view: every coefficient kept,
+    # host C and twin agree, and the next step outputs u0
+    assert all(t.mantissa != 0 for s in code.q31.set_state for t in s.terms)
+    assert any(s.shift < 0 and code.q31.view_limit[s.index] == INT32_MAX for s in code.q31.set_state)
+    ffi = host.ffi
+    twin = Q31Reference(code.q31, code.safety.fault_after)
+    rng = np.random.default_rng(13)
+    for _ in range(30):
+        u0 = np.float32(rng.uniform(code.safety.u_min, code.safety.u_max) * 0.5)
+        e0 = np.float32(rng.normal(scale=0.5, size=3))
+        state = host.new_state()
+        assert host.lib.hinf_set_output(state, ffi.new("float[3]", u0.tolist()), ffi.new("float[3]", e0.tolist())) == STATUS["OK"]
+        assert twin.set_output(u0, e0) == STATUS["OK"]
+        assert [state.x[i] for i in range(7)] == list(twin.x[0])
+        u, _st = _step(host, state, e0)
+        np.testing.assert_allclose(u, u0, rtol=1e-5, atol=1e-5 * float(np.max(np.abs(code.safety.u_max))))
 
 
 def test_q31_identifiers_are_in_the_name_lists():

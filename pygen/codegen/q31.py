@@ -82,6 +82,8 @@ __all__ = [
     "LOW_SHIFT",
     "STATE_LIMIT",
     "FREE_STATE_REST",
+    "FREE_VIEW_LIMIT",
+    "view_limits",
     "VIEW_SHIFT",
     "low_offset",
     "near_immediate",
@@ -101,7 +103,8 @@ __all__ = [
 ]
 
 VIEW_SHIFT = 32  # view v_i = X_i >> 32, the high word
-VIEW_LIMIT = 2**30 - 1  # every 32-bit state view stays at or below this (so |X_i| < 2^62)
+VIEW_LIMIT = 2**30 - 1  # a frozen or 2x2-block state's view stays at or below this (so |X_i| < 2^62)
+FREE_VIEW_LIMIT = 2**31 - 1  # a free 1x1 state's view: its update contracts, so |X_i| < 2^63 is enough
 STATE_LIMIT = VIEW_LIMIT * 2**VIEW_SHIFT  # |X_i| <= this keeps |view| <= VIEW_LIMIT
 FREE_STATE_REST = 2**31  # a free state's stored word is X + 2^31: its high word is round(X / 2^32)
 STATE_HEADROOM = 1.0 + 2.0**-8  # x_bound = this x the exact-arithmetic reach (covers quantisation and rounding)
@@ -138,11 +141,34 @@ class Q31Program:
     blocks: tuple[tuple[int, ...], ...]
     proof: dict[str, Any] = field(default_factory=dict)
     x_rest: tuple[int, ...] = ()  # the stored word of a zero state (X_i is stored as X_i + x_rest_i)
+    view_limit: tuple[int, ...] = ()  # max |view| per state (VIEW_LIMIT or FREE_VIEW_LIMIT)
 
     @property
     def state_frac(self) -> tuple[int, ...]:
         """Fraction bits of each state word (its view's plus :data:`VIEW_SHIFT`)."""
         return tuple(VIEW_SHIFT + g for g in self.view_frac)
+
+
+def view_limits(blocks, freeze, F: np.ndarray, B: np.ndarray, e_frac: int, max_error_q: int,
+                x_bound: np.ndarray) -> tuple[int, ...]:
+    """Each state's view limit: :data:`FREE_VIEW_LIMIT` for a free 1x1 state, whose update
+    ``x+ = (1 + f) x + b e + r`` keeps ``|x+| <= max(|x|, leak bound)`` (so it cannot leave the
+    stored bound, below 2^63, whatever its view), when its increment still fits one unshifted
+    accumulator with such a view (every mantissa int32, the sum's bound 2^62, estimated with
+    the bound check's 7-bit rounding); :data:`VIEW_LIMIT` for the others (a frozen state grows
+    by ``b e`` from anywhere under its bound; a 2x2 block can grow transiently)."""
+    lim = [VIEW_LIMIT] * len(F)
+    for blk in blocks:
+        i = blk[0]
+        if len(blk) != 1 or i in freeze:
+            continue
+        g = _frac_for(float(x_bound[i]), (FREE_VIEW_LIMIT - 3) * (1.0 - 2.0**-6))
+        view_bound = float(x_bound[i]) * 2.0**g * (1.0 + 2.0**-6) + 2.0
+        mants = [abs(F[i, i]) * 2.0**32] + [abs(b) * 2.0 ** (32 + g - e_frac) for b in B[i] if b != 0.0]
+        bound = mants[0] * view_bound + sum(mants[1:]) * max_error_q
+        if max(mants) <= INT32_MAX - 1 and bound <= ACC_LIMIT * (1.0 - 2.0**-10):
+            lim[i] = FREE_VIEW_LIMIT
+    return tuple(lim)
 
 
 def block_structure(F: np.ndarray) -> tuple[tuple[int, ...], ...]:
@@ -315,17 +341,18 @@ def q31_program(r: Realisation, safety: Safety) -> Q31Program:
     x_bound = STATE_HEADROOM * np.maximum(reach0, np.abs(safety.P) @ d_range)
     x_bound = np.where(x_bound > 0, x_bound, 1.0)
     # the step checks the high word of a state: |x| is kept inside [-(B+1) 2^32, (B+1) 2^32 - 1]
-    view_frac = tuple(_frac_for(float(b), (VIEW_LIMIT - 3) * (1.0 - 2.0**-6)) for b in x_bound)
+    view_limit = view_limits(blocks, freeze, r.F, r.B, e_frac, max_error_q, x_bound)
+    view_frac = tuple(_frac_for(float(b), (lim - 3) * (1.0 - 2.0**-6)) for b, lim in zip(x_bound, view_limit))
     x_bound_q = tuple(int(math.floor(math.ldexp(float(b), VIEW_SHIFT + g))) for b, g in zip(x_bound, view_frac))
     # C = B + 1 rounded up to 7 significant bits, so C and 2C are ARM / Thumb-2 immediates
     # a free state is stored half a view quantum up, so that its high word is its rounded view
     x_rest = tuple(0 if i in freeze else FREE_STATE_REST for i in range(n))
     bound_hi = tuple(_seven_bits(((xb + rest + 1) >> 32) + 1) - 1 for xb, rest in zip(x_bound_q, x_rest))
     stored_max = tuple((bh + 1) << 32 for bh in bound_hi)
-    if any(m > STATE_LIMIT for m in stored_max):
+    if any(m > lim * 2**VIEW_SHIFT for m, lim in zip(stored_max, view_limit)):
         raise BuildError("q31 arithmetic: a state bound leaves no room for its view")
     view_bound = tuple((m + 2 ** (VIEW_SHIFT - 1)) >> VIEW_SHIFT for m in stored_max)
-    if any(v > VIEW_LIMIT for v in view_bound):
+    if any(v > lim for v, lim in zip(view_bound, view_limit)):
         raise BuildError("q31 arithmetic: a state view exceeds its bound")
 
     def var(kind: str, i: int):
@@ -360,7 +387,8 @@ def q31_program(r: Realisation, safety: Safety) -> Q31Program:
     setx = []
     for j in range(n):
         coefs = [("d", i, float(safety.P[j, i]), d_frac[i], d_bound_q[i]) for i in range(nu)]
-        s = make_sum("xset", j, coefs, 0.0, VIEW_SHIFT + view_frac[j], f"set_output state {j}")
+        s = make_sum("xset", j, coefs, 0.0, VIEW_SHIFT + view_frac[j], f"set_output state {j}",
+                     result_limit=view_limit[j] << VIEW_SHIFT)
         reach_q = round_shift(s.bound, s.shift) if s.shift > 0 else s.bound << -s.shift
         if reach_q > x_bound_q[j]:
             raise BuildError(f"q31 arithmetic: set_output could leave the bound of state {j}")
@@ -391,7 +419,6 @@ def q31_program(r: Realisation, safety: Safety) -> Q31Program:
         raise BuildError(f"q31 arithmetic: state {bad} can reach {reach[bad]:.6g} beyond its bound {x_bound_real[bad]:.6g}")
     proof = {
         "acc_limit": "2^62",
-        "view_limit": "2^30 - 1 (the high word of a state)",
         "state_headroom": STATE_HEADROOM,
         "input_bound": E,
         "rounding_per_step": [float(v) for v in w],
@@ -401,7 +428,10 @@ def q31_program(r: Realisation, safety: Safety) -> Q31Program:
                         else "2x2 block: l1 norm of the impulse response")
                        for i, (r, lk) in enumerate(zip(reach, leak))],
         "argument": "states stay within x_bound (checked before storing); every sum's bound is "
-                    "sum |mantissa| * max|var| + |constant| <= 2^62 with |view| <= 2^30 - 1 and |e_q| <= max_error_q",
+                    "sum |mantissa| * max|var| + |constant| <= 2^62 with |view| <= view_limit and |e_q| <= max_error_q; "
+                    "a free 1x1 state (view up to 2^31 - 1) contracts: |x+| <= max(|x|, its leak bound <= x_bound), "
+                    "so x + increment stays inside its stored bound (< 2^63); every other stored state is below 2^62",
+        "view_limit": list(view_limit),
     }
     return Q31Program(
         e_frac=e_frac, u_frac=u_frac, view_frac=view_frac, d_frac=d_frac,
@@ -409,5 +439,5 @@ def q31_program(r: Realisation, safety: Safety) -> Q31Program:
         freeze=freeze, max_error_q=max_error_q, max_error_bits=max_error_bits, u_min_q=u_min_q, u_max_q=u_max_q, u_safe_q=u_safe_q, u_abs_bits=u_abs_bits,
         x_bound_q=x_bound_q, bound_hi=bound_hi, view_bound=view_bound, d_bound_q=tuple(d_bound_q),
         reach=tuple(float(v) for v in reach), set_reach=tuple(float(v) for v in set_reach),
-        x_bound=tuple(float(v) for v in x_bound_real), blocks=blocks, proof=proof, x_rest=x_rest,
+        x_bound=tuple(float(v) for v in x_bound_real), blocks=blocks, proof=proof, x_rest=x_rest, view_limit=view_limit,
     )

@@ -112,7 +112,7 @@ def view_bias(mants, live) -> int:
 
 def make_sum(target: str, index: int, coefs, constant: float, dest_frac: int, name: str,
               min_scale: int | None = None, exact_within: int = 0, refine: tuple[int, ...] = (),
-              unbias: bool = False) -> QSum:
+              unbias: bool = False, result_limit: int = ACC_LIMIT) -> QSum:
     """Choose the accumulator scale of one sum (see the module docstring).
 
     ``coefs`` is a list of (var, index, value, var_frac, var_bound) with var_bound
@@ -120,7 +120,8 @@ def make_sum(target: str, index: int, coefs, constant: float, dest_frac: int, na
     destination's own scale is used (no shift, no rounding) when that costs at
     most ``exact_within`` bits of coefficient precision. Each state of ``refine`` also gets
     its low-word term (:func:`refine_terms`); with ``unbias`` the constant also takes
-    :func:`view_bias` (the update of a frozen state).
+    :func:`view_bias` (the update of a frozen state). A left-shifted result stays within
+    ``result_limit`` (a state ``set_output`` writes may use its whole stored range).
     """
     live = [c for c in coefs if c[2] != 0.0]
     if live:
@@ -149,7 +150,7 @@ def make_sum(target: str, index: int, coefs, constant: float, dest_frac: int, na
         if min_scale is not None and scale < min_scale:
             break
         shift = scale - dest_frac
-        if shift < 0 and (bound << -shift) > ACC_LIMIT:
+        if shift < 0 and (bound << -shift) > result_limit:
             continue
         terms = tuple(QTerm(var, i, m, float(v)) for m, (var, i, v, _f, _b) in zip(mants, live)) + low
         return QSum(target, index, scale, terms, const_q, bound, shift)
