@@ -664,7 +664,7 @@ def test_lpc2148_integer_entry_at_most_0_2_of_float32(cycles):
 
 @pytest.mark.slow
 def test_lpc2148_integer_entry_at_most_0_195_of_float32(cycles):
-    """What it achieves on the mission default, 0.190x at 10 ms and 0.191x at 1 ms (`pygen bench`):
+    """What it achieves on the mission default, 0.189x at 10 ms and 0.191x at 1 ms (`pygen bench`):
     guards the high-word views, the early state updates and the one-compare clamp against regressions."""
     assert _x_default(cycles, "step_q31", "lpc2148") <= 0.195
 

@@ -7,7 +7,7 @@ The integer step (``templates/controller_q31.c.j2``, twin
   ``max_error 2^e_frac < 2^31`` (the input guard makes ``|e| <= max_error``);
 * output ``u``: int32, value ``u_q 2^-u_frac``, from the largest force limit;
 * state ``x_i``: int64, value ``X_i 2^-(32 + g_i)``. The high word of its stored
-  word (``v_i``, value ``v_i 2^-g_i``, ``|v_i| <= 2^30 - 1``) is the 32-bit *view*
+  word (``v_i``, value ``v_i 2^-g_i``, ``|v_i|`` at most :func:`view_limits`) is the 32-bit *view*
   that multiplies coefficients: a plain register on ARM, no shift. The low word
   keeps the increments, so a near-integrator mode (pole 1 - 2.4e-7 at 1 ms)
   still integrates an input of one ``e`` quantum exactly. A free state is stored
@@ -30,7 +30,8 @@ mantissa ``m_j = round(c_j 2^(S - f_j))`` (``f_j`` the variable's format) and
 ``sum |m_j| max|var_j| + |constant| <= 2^62``. Then ``acc`` is shifted (rounding
 half up) into the destination format. So: products are 32 x 32 -> 64
 (``SMULL``/``SMLAL``), no sum can exceed 2^62 (one bit of headroom below
-int64), no view leaves int32 and no stored state exceeds 2^62.
+int64), no view leaves int32 and no stored state exceeds 2^62 (2^63 - 2^32 for a free 1x1
+state with a full 32-bit view, whose update contracts).
 
 The bounds come from the realisation: every state of the modal form is in a
 1x1 real block or a 2x2 rotation block of ``A = I + F``. A state's reachable
