@@ -38,7 +38,8 @@ from pygen.analysis.bench import closed_loop_accuracy, dc_gain_error_q31, measur
 from pygen.core.config import config_from_dict
 from pygen.design.pipeline import run_design
 from pygen.core.errors import BuildError, ConfigError
-from pygen.codegen.q31 import ACC_LIMIT, INT32_MAX, LOW_MAX, STATE_LIMIT, VIEW_LIMIT, VIEW_SHIFT, reach_bounds
+from pygen.codegen.q31 import (ACC_LIMIT, INT32_MAX, LOW_MAX, STATE_LIMIT, VIEW_LIMIT, VIEW_SHIFT, near_immediate,
+                               output_trim_q, reach_bounds)
 
 NAME = "hinf"
 ROOT = Path(__file__).resolve().parents[1]
@@ -138,13 +139,20 @@ def test_every_sum_and_view_fits_by_construction(pair):
                      "u": [max(max(map(abs, p.u_min_q)), max(map(abs, p.u_max_q)))] * 3}
         bound = sum(abs(t.mantissa) * var_bound[t.var][t.index] for t in s.terms) + abs(s.constant)
         assert bound == s.bound <= ACC_LIMIT
-    assert all(v <= VIEW_LIMIT for v in p.view_bound)
-    for bh in p.bound_hi:
-        assert (bh + 1) << 32 <= STATE_LIMIT  # every state the bound check lets through has an int32 view
-        assert (((bh + 1) << 32) + (1 << (VIEW_SHIFT - 1))) >> VIEW_SHIFT <= VIEW_LIMIT
+    assert all(v <= lim <= INT32_MAX for v, lim in zip(p.view_bound, p.view_limit))
+    for bh, lim in zip(p.bound_hi, p.view_limit):
+        assert (bh + 1) << 32 <= lim << VIEW_SHIFT  # every state the bound check lets through has its view
+        assert (((bh + 1) << 32) + (1 << (VIEW_SHIFT - 1))) >> VIEW_SHIFT <= lim
+        assert 2 * bh + 2 < 2**32  # the check's constants are uint32
+    # a full 32-bit view only for the free 1x1 states; every other stored state below 2^62
+    single = {b[0] for b in p.blocks if len(b) == 1}
+    assert p.view_limit == tuple(INT32_MAX if (i in single and i not in p.freeze) else VIEW_LIMIT for i in range(7))
+    assert all(((bh + 1) << 32) <= STATE_LIMIT for bh, lim in zip(p.bound_hi, p.view_limit) if lim == VIEW_LIMIT)
     # the reachable range (quantised step, worst rounding) is inside the reset bound
     assert all(r <= b for r, b in zip(p.reach, p.x_bound))
-    assert all(((bh + 1) << 32) >= xq for bh, xq in zip(p.bound_hi, p.x_bound_q))
+    assert all(((bh + 1) << 32) >= xq + rest for bh, xq, rest in zip(p.bound_hi, p.x_bound_q, p.x_rest))
+    # free states are stored half a view quantum up (rounded views), frozen ones as they are
+    assert p.x_rest == tuple(0 if i in p.freeze else 2**31 for i in range(7))
     assert p.max_error_q * 2.0**-p.e_frac == np.float32(code.safety.max_error)
 
 
@@ -208,6 +216,38 @@ def test_frozen_states_are_bounded_by_the_anti_windup(pair):
     assert all(p.reach[j] == pytest.approx(leak[j], rel=1e-6) for j in free)
 
 
+def test_free_states_with_full_views_cannot_leave_their_stored_bound(pair):
+    """A free 1x1 state's view may use all 32 bits (its stored word up to 2^63 - 2^32): its update
+    contracts, |x+| <= |1 + f| |x| + |b| E + w <= max(|x|, leak bound), and the leak bound is
+    inside the stored bound. Checked on the numbers, and by the twin (every state, view and sum
+    checked) from the stored bound itself under bang-bang inputs."""
+    from pygen.codegen.q31 import quantised_realisation
+
+    _d, _f, code = pair
+    p = code.q31
+    q = quantised_realisation(p, 7, 3, 3)
+    E = p.max_error_q * 2.0**-p.e_frac
+    w = np.array(p.proof["rounding_per_step"])
+    full = [i for i in range(7) if p.view_limit[i] == INT32_MAX]
+    assert full
+    for i in full:
+        stored = ((p.bound_hi[i] + 1) << 32) * 2.0**-p.state_frac[i]
+        a = abs(1.0 + q["F"][i, i])
+        assert a * stored + np.abs(q["B"][i]).sum() * E + w[i] <= stored
+    rng = np.random.default_rng(21)
+    twin = Q31Reference(p, code.safety.fault_after, batch=64, check=True)
+    top = np.array([((bh + 1) << 32) - 1 for bh in p.bound_hi], dtype=np.int64)
+    start = np.array(p.x_rest, dtype=np.int64) + np.zeros((64, 7), dtype=np.int64)
+    sign = rng.choice([-1, 1], size=(64, 1))
+    start[:, full] = np.where(sign > 0, top[full], -top[full] - 1)
+    twin.x[:] = start
+    bang = rng.choice([-p.max_error_q, p.max_error_q], size=(64, 3))
+    for _ in range(300):
+        bang = np.where(rng.random((64, 3)) < 0.05, -bang, bang)
+        _u, st = twin.step_q31(bang)
+        assert not np.any(st == STATUS["STATE_RESET"])
+
+
 def test_output_error_of_the_views_is_a_few_output_quanta(pair):
     """With the low-word terms of the wide (integrator-like) states, an unsaturated output is
     within 4 quanta of the exact sum of the step's own coefficients over random values of those
@@ -223,17 +263,111 @@ def test_output_error_of_the_views_is_a_few_output_quanta(pair):
     frac = np.array(p.state_frac)
     X = (rng.uniform(-0.02, 0.02, (n, 7)) * np.array(p.x_bound_q, dtype=float)).astype(np.int64)
     X[:, [j for j in range(7) if j not in p.freeze]] = 0  # only the wide states, whose views are refined
+    X += np.array(p.x_rest, dtype=np.int64)  # stored words
     twin.x[:] = X
     e = rng.integers(-2**24, 2**24, size=(n, 3))
     u, st = twin.step_q31(e)
-    x = X.astype(float) * 2.0**-frac
+    x = (X - np.array(p.x_rest, dtype=np.int64)).astype(float) * 2.0**-frac
     exact = x @ q["C"].T + (e * 2.0**-p.e_frac) @ q["D"].T
-    exact += np.array([math.ldexp(s.constant + sum(t.mantissa << 15 for t in s.terms if t.var == "w"), -s.scale)
-                       for s in p.outputs])
+    exact += np.array([math.ldexp(output_trim_q(s), -s.scale) for s in p.outputs])
     inside = (u > np.array(p.u_min_q)) & (u < np.array(p.u_max_q))
     err = np.abs(u * 2.0**-p.u_frac - exact)[inside]
     assert inside.sum() > n
     assert err.max() <= 4 * 2.0**-p.u_frac, err.max() * 2**p.u_frac
+
+
+def test_constants_snap_to_arm_immediates_only_within_tolerance():
+    """near_immediate: the nearest 8-bit-shifted-by-an-even-amount value within the tolerance,
+    the number itself otherwise (and always when it already is one)."""
+    assert near_immediate(8374696, 1 << 16) == 1 << 23
+    assert near_immediate(-5497289, 85899) == -(0x54 << 16)
+    assert near_immediate(1000, 0) == 1000 and near_immediate(1001, 0) == 1001
+    assert near_immediate(0x3FC000, 1 << 12) == 0x3FC000  # already one: kept
+    assert near_immediate(-29791311518262916, 1 << 17) == -29791311518262916  # none near: kept
+    rng = np.random.default_rng(5)
+    for n in rng.integers(-2**40, 2**40, 2000):
+        tol = int(abs(n) >> 6)
+        m = near_immediate(int(n), tol)
+        assert abs(m - int(n)) <= tol
+        if m != n:
+            mag = abs(m)
+            assert any(mag == (k << sh) for sh in range(0, 32, 2) for k in range(256) if (k << sh) == mag)
+
+
+def test_snapped_constants_are_within_their_tolerance(pair):
+    """An output's constant (with its rounding) moves by at most 1/256 of an output quantum, a
+    frozen update's by at most 1/64 of the bias it carries; the others are exact."""
+    from pygen.codegen.q31_sums import mantissa, view_bias
+
+    _d, _f, code = pair
+    p = code.q31
+    for s in p.outputs:  # the default's trim is inside the limits: u_safe is the trim
+        moved = abs(output_trim_q(s) - mantissa(float(code.safety.u_safe[s.index]), s.scale))
+        assert moved <= (1 << (s.shift - 8) if s.shift >= 8 else 0)
+    for s in p.states:
+        if s.index in p.freeze:
+            live = [(t.var, t.index, 0.0, 0, 0) for t in s.terms]
+            bias = view_bias([t.mantissa for t in s.terms], live)
+            assert abs(s.constant - bias) <= abs(bias) >> 6
+        else:
+            assert s.constant == 0
+
+
+def test_zero_state_outputs_the_trim(code10, host10):
+    """The stored zero state (free states 2^31 up) is the zero of the controller: with e = 0 the
+    first output is the hover trim to within an output quantum, as the twin says bit for bit."""
+    state = host10.new_state()
+    assert [state.x[i] for i in range(7)] == list(code10.q31.x_rest)
+    ffi = host10.ffi
+    u = ffi.new("int32_t[3]")
+    assert host10.lib.hinf_step_q31(state, ffi.new("int32_t[3]", [0, 0, 0]), u) == STATUS["OK"]
+    twin = Q31Reference(code10.q31, code10.safety.fault_after)
+    uq, _st = twin.step_q31(np.zeros((1, 3), dtype=np.int64))
+    assert list(u) == list(uq[0])
+    trim = code10.safety.u_safe  # the trim (inside the limits on the default design)
+    assert np.all(np.abs(np.array(list(u)) * 2.0**-code10.q31.u_frac - trim) <= 2.0**-code10.q31.u_frac)
+
+
+def test_clamp_fast_path_agrees_at_the_bounds(code10, host10):
+    """Each output's clamp first tests the accumulator's high word against the bounds' high
+    words; around u_min and u_max (both sides of that test, the words where the exact compare
+    decides) the host C and the twin agree bit for bit on outputs, statuses and states."""
+    p = code10.q31
+    ffi = host10.ffi
+    twin = Q31Reference(p, code10.safety.fault_after)
+    rng = np.random.default_rng(11)
+    eb, ub = ffi.new("int32_t[3]"), ffi.new("int32_t[3]")
+    rest = np.array(p.x_rest, dtype=np.int64)
+    checked = 0
+    for k, i in ((0, 0), (1, 3), (2, 6)):  # each output and its frozen (wide) state
+        for target in (p.u_min_q[k], p.u_max_q[k]):
+            lo, hi = -int(p.x_bound_q[i]), int(p.x_bound_q[i])
+            def out(xi):
+                twin.init()
+                twin.x[0, i] = xi
+                return twin.step_q31(np.zeros((1, 3), dtype=np.int64))[0][0, k]
+            sign = 1 if out(hi) > out(lo) else -1
+            a, b = lo, hi
+            while b - a > 1:  # the state word where the output crosses the bound
+                mid = (a + b) // 2
+                a, b = (mid, b) if sign * (out(mid) - target) < 0 else (a, mid)
+            for xi in a + rng.integers(-2**35, 2**35, 300):
+                x0 = rest.copy()
+                x0[i] = xi
+                e = rng.integers(-64, 65, 3)
+                twin.init()
+                twin.x[0] = x0
+                uq, st = twin.step_q31(e.reshape(1, 3))
+                state = host10.new_state()
+                for j in range(7):
+                    state.x[j] = int(x0[j])
+                for j in range(3):
+                    eb[j] = int(e[j])
+                assert host10.lib.hinf_step_q31(state, eb, ub) == st[0]
+                assert list(ub) == list(uq[0])
+                assert [state.x[j] for j in range(7)] == list(twin.x[0])
+                checked += int(uq[0, k] == target)
+    assert checked > 50  # the window holds saturated and unsaturated steps at the bound
 
 
 def test_twin_overflow_checks_fire_on_a_broken_bound(code10):
@@ -400,7 +534,7 @@ def test_hold_fault_and_recover(code10, host10):
     u, st = _step(host10, state, [0.0, 60.0, 0.0])
     assert st == STATUS["FAULT"]
     assert np.array_equal(u, np.float32(code10.safety.u_safe))
-    assert all(state.x[i] == 0 for i in range(7))
+    assert [state.x[i] for i in range(7)] == list(code10.q31.x_rest)  # the zero state
     _u, st = _step(host10, state, [0.0, 0.0, 0.0])
     assert st == STATUS["OK"]
 
@@ -468,7 +602,7 @@ def test_corrupted_state_is_reset(code10, host10):
     # a near-integrator state beyond its bound by more than one step of its leak moves
     state.x[0] = ((bh[0] + 1) << 32) + (1 << 45)
     u, st = _step(host10, state, [0.0, 0.0, 0.0])
-    assert st == STATUS["STATE_RESET"] and all(state.x[i] == 0 for i in range(7))
+    assert st == STATUS["STATE_RESET"] and [state.x[i] for i in range(7)] == list(code10.q31.x_rest)
     assert np.all(np.isfinite(u))
     state.x[2] = bh[2] << 32  # inside: kept
     _u, st = _step(host10, state, [0.0, 0.0, 0.0])
@@ -523,18 +657,16 @@ def test_lpc2148_float_api_at_most_0_35_of_float32(cycles):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="issue 15 asks for 0.2x; the integer entry of the default (integral-action) "
-                                       "design measures 0.239x (GCC -O2 spills the 64-bit states on ARM7; the "
-                                       "low-word terms cost about 40 cycles): an open item, see docs/q31.md")
 def test_lpc2148_integer_entry_at_most_0_2_of_float32(cycles):
+    """Issue 15's target for the integer entry."""
     assert _x_default(cycles, "step_q31", "lpc2148") <= 0.2
 
 
 @pytest.mark.slow
-def test_lpc2148_integer_entry_at_most_0_245_of_float32(cycles):
-    """What it achieves today on the mission default, 0.234-0.239x (`pygen bench`; guards against
-    regressions while 0.2x is open)."""
-    assert _x_default(cycles, "step_q31", "lpc2148") <= 0.245
+def test_lpc2148_integer_entry_at_most_0_195_of_float32(cycles):
+    """What it achieves on the mission default, 0.189x at 10 ms and 0.191x at 1 ms (`pygen bench`):
+    guards the high-word views, the early state updates and the one-compare clamp against regressions."""
+    assert _x_default(cycles, "step_q31", "lpc2148") <= 0.195
 
 
 @pytest.mark.slow
@@ -640,6 +772,22 @@ def test_q31_with_limits_derived_from_the_coefficients():
     uh, sh, xh = _host_run(host, e)
     ut, st, xt = _twin_run(code, e)
     assert first_difference(e, uh, ut) is None and np.array_equal(sh, st) and np.array_equal(xh, xt)
+    # set_output of states whose sums shift left into a full 32-bit view: every coefficient kept,
+    # host C and twin agree, and the next step outputs u0
+    assert all(t.mantissa != 0 for s in code.q31.set_state for t in s.terms)
+    assert any(s.shift < 0 and code.q31.view_limit[s.index] == INT32_MAX for s in code.q31.set_state)
+    ffi = host.ffi
+    twin = Q31Reference(code.q31, code.safety.fault_after)
+    rng = np.random.default_rng(13)
+    for _ in range(30):
+        u0 = np.float32(rng.uniform(code.safety.u_min, code.safety.u_max) * 0.5)
+        e0 = np.float32(rng.normal(scale=0.5, size=3))
+        state = host.new_state()
+        assert host.lib.hinf_set_output(state, ffi.new("float[3]", u0.tolist()), ffi.new("float[3]", e0.tolist())) == STATUS["OK"]
+        assert twin.set_output(u0, e0) == STATUS["OK"]
+        assert [state.x[i] for i in range(7)] == list(twin.x[0])
+        u, _st = _step(host, state, e0)
+        np.testing.assert_allclose(u, u0, rtol=1e-5, atol=1e-5 * float(np.max(np.abs(code.safety.u_max))))
 
 
 def test_q31_identifiers_are_in_the_name_lists():
