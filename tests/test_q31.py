@@ -28,11 +28,7 @@ import unicorn  # noqa: F401  (installed by scripts/setup: missing is a failure)
 
 from host_sim.cffi_build import build_host_module
 from host_sim.pil import PilRunner, build_image, compile_controller, first_difference, paper_inputs
-from host_sim.metrics import deviation
-from host_sim.plant_fast import nonlinear_plant
 from host_sim.reference_q31 import STATUS, Q31OverflowError, Q31Reference, f32_from_q, q_from_f32
-from host_sim.scenarios import get_scenario
-from host_sim.simulate import CController, DoubleController, simulate
 from pygen.codegen.render import generate, spec_from_design
 from pygen.analysis.bench import closed_loop_accuracy, dc_gain_error_q31, measure_code, measure_q31
 from pygen.core.config import config_from_dict
@@ -675,28 +671,6 @@ def test_cortex_m3_at_most_0_5_of_float32(cycles):
     assert _x_default(cycles, "step_q31", "cortex-m3") <= 0.5
 
 
-class _ExactStepQuantisedIO(DoubleController):
-    """The float64 step fed what the q31 step sees (float32 e rounded to ``e_frac`` bits), its
-    force rounded to float32 as the float API returns it: exact arithmetic with q31's I/O."""
-
-    e_frac: int = 25
-
-    def step(self, e):
-        e = np.asarray(e, dtype=np.float32).astype(np.float64)
-        e = np.where(e < 0, -1.0, 1.0) * np.floor(np.abs(e) * 2.0**self.e_frac + 0.5) * 2.0**-self.e_frac
-        return np.asarray(super().step(e), dtype=np.float32).astype(np.float64)
-
-
-def _io_floor(d, f32, e_frac):
-    """max |dv| of :class:`_ExactStepQuantisedIO` against the float64 design (paper scenario)."""
-    plant = nonlinear_plant(d.config.plant)
-    ref = simulate(DoubleController.from_code(f32), plant, get_scenario("paper"))
-    base = DoubleController.from_code(f32)
-    io = _ExactStepQuantisedIO(inner=base.inner, dt=base.dt)
-    io.e_frac = e_frac
-    return deviation(simulate(io, plant, get_scenario("paper")), ref).max_dv
-
-
 @pytest.mark.slow
 def test_closed_loop_q31_no_worse_than_float32(pair):
     """The angle deviation is below float32's; the velocity deviation is below float32's or
@@ -707,7 +681,7 @@ def test_closed_loop_q31_no_worse_than_float32(pair):
     acc = closed_loop_accuracy(d, f32, code)
     assert acc["q31"]["max_dangle_deg"] <= acc["float32"]["max_dangle_deg"]
     if acc["q31"]["max_dv"] > acc["float32"]["max_dv"]:
-        assert acc["q31"]["max_dv"] <= _io_floor(d, f32, code.q31.e_frac)
+        assert acc["q31"]["max_dv"] <= acc["float64, q31 I/O"]["max_dv"]
 
 
 @pytest.mark.slow

@@ -5,6 +5,7 @@ the q31 measurement can change on its own.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +21,7 @@ from pygen.analysis.bench.common import BenchError, dc_gain_error, host_outputs,
 from pygen.codegen.q31 import quantised_realisation
 from pygen.codegen.render_q31 import Q31_TARGETS
 
-__all__ = ["Q31_ROWS", "dc_gain_error_q31", "measure_q31", "closed_loop_accuracy"]
+__all__ = ["Q31_ROWS", "dc_gain_error_q31", "measure_q31", "closed_loop_accuracy", "ExactStepQuantisedIO"]
 
 #: q31 rows (pygen.codegen.q31): the same default realisation through the float API and the integer entry.
 Q31_ROWS = (("step", "modal/q31"), ("step_q31", "modal/q31 int"))
@@ -110,6 +111,22 @@ def measure_q31(code: Any, e: np.ndarray, targets, work: Path) -> list[dict[str,
     return rows
 
 
+@dataclass
+class ExactStepQuantisedIO(DoubleController):
+    """The float64 step fed what the q31 step sees (float32 ``e`` rounded half away from zero
+    to ``e_frac`` fraction bits), its force rounded to float32 as the float API returns it:
+    exact arithmetic with q31's input and output quantisation, the floor any arithmetic
+    behind that API reaches."""
+
+    e_frac: int = 25
+
+    def step(self, e: np.ndarray) -> np.ndarray:
+        """One exact step on the quantised ``e``; the force rounded to float32 (as float64)."""
+        e = np.asarray(e, dtype=np.float32).astype(np.float64)
+        e = np.where(e < 0, -1.0, 1.0) * np.floor(np.abs(e) * 2.0**self.e_frac + 0.5) * 2.0**-self.e_frac
+        return np.asarray(super().step(e), dtype=np.float32).astype(np.float64)
+
+
 def closed_loop_accuracy(design: Any, default: Any, q31: Any, scenario: str = "paper") -> dict[str, Any]:
     """Float32 and q31 against the float64 design in closed loop with the nonlinear plant.
 
@@ -126,13 +143,19 @@ def closed_loop_accuracy(design: Any, default: Any, q31: Any, scenario: str = "p
     -------
     dict
         Per build (``float32``, ``q31``): max |dv|, max |d angle| against the
-        float64 design (same guards and limits) and the DC-gain error.
+        float64 design (same guards and limits) and the DC-gain error; and the same
+        for ``float64, q31 I/O`` (:class:`ExactStepQuantisedIO`, DC-gain error 0 by
+        construction), the floor of the q31 figures.
     """
     plant = nonlinear_plant(design.config.plant)
     sc = get_scenario(scenario)
     ref = simulate(DoubleController.from_code(default), plant, sc)
+    base = DoubleController.from_code(default)
+    runs = (("float32", CController.from_code(default), dc_gain_error(default)),
+            ("q31", CController.from_code(q31), dc_gain_error_q31(q31)),
+            ("float64, q31 I/O", ExactStepQuantisedIO(inner=base.inner, dt=base.dt, e_frac=q31.q31.e_frac), 0.0))
     out = {}
-    for label, code, dc in (("float32", default, dc_gain_error(default)), ("q31", q31, dc_gain_error_q31(q31))):
-        dev = deviation(simulate(CController.from_code(code), plant, sc), ref)
+    for label, controller, dc in runs:
+        dev = deviation(simulate(controller, plant, sc), ref)
         out[label] = {"max_dv": dev.max_dv, "max_dangle_deg": dev.max_dangle_deg, "dc_gain_error": dc}
     return out
