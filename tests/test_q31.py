@@ -29,8 +29,10 @@ import unicorn  # noqa: F401  (installed by scripts/setup: missing is a failure)
 from host_sim.cffi_build import build_host_module
 from host_sim.pil import PilRunner, build_image, compile_controller, first_difference, paper_inputs
 from host_sim.reference_q31 import STATUS, Q31OverflowError, Q31Reference, f32_from_q, q_from_f32
+from host_sim.simulate import DoubleController
 from pygen.codegen.render import generate, spec_from_design
 from pygen.analysis.bench import closed_loop_accuracy, dc_gain_error_q31, measure_code, measure_q31
+from pygen.analysis.bench.q31 import ExactStepQuantisedIO
 from pygen.core.config import config_from_dict
 from pygen.design.pipeline import run_design
 from pygen.core.errors import BuildError, ConfigError
@@ -669,6 +671,28 @@ def test_lpc2148_integer_entry_at_most_0_195_of_float32(cycles):
 def test_cortex_m3_at_most_0_5_of_float32(cycles):
     assert _x_default(cycles, "step", "cortex-m3") <= 0.5
     assert _x_default(cycles, "step_q31", "cortex-m3") <= 0.5
+
+
+def test_exact_io_floor_quantises_like_the_api(design10, code10):
+    """The floor's controller is the float64 step behind the float API's rounding: e at the
+    q31 input format (half away from zero), force rounded to float32; without e_frac, e is
+    only rounded to float32."""
+    f32 = generate(spec_from_design(design10))
+    frac = code10.q31.e_frac
+    quantum = 2.0 ** -frac
+    floor_q31 = ExactStepQuantisedIO(inner=DoubleController.from_code(f32).inner, dt=0.01, e_frac=frac)
+    floor_f32 = ExactStepQuantisedIO(inner=DoubleController.from_code(f32).inner, dt=0.01)
+    exact = DoubleController.from_code(f32)
+    exact_f32 = DoubleController.from_code(f32)
+    rng = np.random.default_rng(3)
+    for e in [np.array([0.4 * quantum, -0.6 * quantum, 2.5 * quantum]), *rng.normal(0, 0.3, (50, 3))]:
+        e32 = np.float32(e).astype(np.float64)
+        e_q = np.sign(e32) * np.floor(np.abs(e32) / quantum + 0.5) * quantum
+        assert np.array_equal(floor_q31.step(e), np.float32(exact.step(e_q)).astype(np.float64))
+        assert np.array_equal(floor_f32.step(e), np.float32(exact_f32.step(e32)).astype(np.float64))
+        # the states see exactly the quantised inputs (the float32 force alone might hide an e error)
+        assert np.array_equal(floor_q31.inner.x, exact.inner.x) and np.array_equal(floor_f32.inner.x, exact_f32.inner.x)
+    assert not np.array_equal(floor_q31.inner.x, floor_f32.inner.x)
 
 
 @pytest.mark.slow

@@ -113,17 +113,18 @@ def measure_q31(code: Any, e: np.ndarray, targets, work: Path) -> list[dict[str,
 
 @dataclass
 class ExactStepQuantisedIO(DoubleController):
-    """The float64 step fed what the q31 step sees (float32 ``e`` rounded half away from zero
-    to ``e_frac`` fraction bits), its force rounded to float32 as the float API returns it:
-    exact arithmetic with q31's input and output quantisation, the floor any arithmetic
-    behind that API reaches."""
+    """The float64 step fed float32 ``e`` (rounded half away from zero to ``e_frac`` fraction
+    bits when given, as the q31 step sees it), its force rounded to float32 as the float API
+    returns it: exact arithmetic behind the API's own input and output quantisation, a floor
+    no arithmetic behind that API is expected to beat."""
 
-    e_frac: int = 25
+    e_frac: int | None = None
 
     def step(self, e: np.ndarray) -> np.ndarray:
         """One exact step on the quantised ``e``; the force rounded to float32 (as float64)."""
         e = np.asarray(e, dtype=np.float32).astype(np.float64)
-        e = np.where(e < 0, -1.0, 1.0) * np.floor(np.abs(e) * 2.0**self.e_frac + 0.5) * 2.0**-self.e_frac
+        if self.e_frac is not None:
+            e = np.where(e < 0, -1.0, 1.0) * np.floor(np.abs(e) * 2.0**self.e_frac + 0.5) * 2.0**-self.e_frac
         return np.asarray(super().step(e), dtype=np.float32).astype(np.float64)
 
 
@@ -144,16 +145,21 @@ def closed_loop_accuracy(design: Any, default: Any, q31: Any, scenario: str = "p
     dict
         Per build (``float32``, ``q31``): max |dv|, max |d angle| against the
         float64 design (same guards and limits) and the DC-gain error; and the same
-        for ``float64, q31 I/O`` (:class:`ExactStepQuantisedIO`, DC-gain error 0 by
-        construction), the floor of the q31 figures.
+        for exact arithmetic behind each build's I/O (:class:`ExactStepQuantisedIO`,
+        DC-gain error 0 by construction): ``float64, float32 I/O`` and ``float64, q31
+        I/O`` (``e`` at the q31 input format too), the floors of the two builds' figures.
     """
     plant = nonlinear_plant(design.config.plant)
     sc = get_scenario(scenario)
     ref = simulate(DoubleController.from_code(default), plant, sc)
-    base = DoubleController.from_code(default)
+
+    def exact(e_frac: int | None) -> ExactStepQuantisedIO:
+        twin = DoubleController.from_code(default)  # its own state, not shared with the reference run
+        return ExactStepQuantisedIO(inner=twin.inner, dt=twin.dt, e_frac=e_frac)
+
     runs = (("float32", CController.from_code(default), dc_gain_error(default)),
             ("q31", CController.from_code(q31), dc_gain_error_q31(q31)),
-            ("float64, q31 I/O", ExactStepQuantisedIO(inner=base.inner, dt=base.dt, e_frac=q31.q31.e_frac), 0.0))
+            ("float64, float32 I/O", exact(None), 0.0), ("float64, q31 I/O", exact(q31.q31.e_frac), 0.0))
     out = {}
     for label, controller, dc in runs:
         dev = deviation(simulate(controller, plant, sc), ref)
