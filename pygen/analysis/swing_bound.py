@@ -33,7 +33,7 @@ from scipy.optimize import linprog
 from pygen.core.linearise import hover_linearisation, reduce_to_velocity_model
 from pygen.core.model import PlantParams
 
-__all__ = ["corner_plants_of", "robust_transfer_bound"]
+__all__ = ["corner_plants_of", "force_responses", "robust_transfer_bound"]
 
 _V, _ANGLE = 2, 1  # x velocity and the swing it excites (theta_L) in the 7-state hover model
 _REST = (2, 1, 6, 0, 5)  # vx, theta_L, theta_L rate, phi_L, phi_L rate
@@ -46,8 +46,9 @@ def corner_plants_of(nominal: PlantParams, m_L: tuple[float, float], L: tuple[fl
             for m in m_L for length in L for f in d_factor]
 
 
-def _responses(p: PlantParams, dt: float, n: int) -> np.ndarray:
-    """``X[k] @ f``: the state at sample ``k`` for the force sequence ``f`` (ZOH, hover model)."""
+def force_responses(p: PlantParams, dt: float, n: int) -> np.ndarray:
+    """``X[k] @ f``: the 7-state hover model's state at sample ``k`` for the x force ``f[0..n-1]``
+    held per period (ZOH at ``dt``); shape ``(n + 1, 7, n)``."""
     plant = reduce_to_velocity_model(*hover_linearisation(p), p)
     G = ct.sample_system(ct.ss(plant.A, plant.B, plant.C, plant.D), dt, method="zoh")
     A, b = np.asarray(G.A), np.asarray(G.B)[:, 0]
@@ -105,7 +106,7 @@ def robust_transfer_bound(nominal: PlantParams, others: Sequence[PlantParams], l
 
     def feasible(rise_steps: int) -> bool:
         n = pre + rise_steps + int(round(settle_s / dt))
-        responses = [_responses(p, dt, n) for p in (nominal, *others)]
+        responses = [force_responses(p, dt, n) for p in (nominal, *others)]
         solutions[rise_steps] = _solve(responses, budgets, limit, pre, rise_steps, step)
         return solutions[rise_steps] is not None
 

@@ -23,7 +23,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import control as ct
 import numpy as np
 from scipy.optimize import linprog
 
@@ -35,10 +34,9 @@ from pygen.analysis.report.document import Doc, fmt
 from pygen.analysis.report.paper import PAPER
 from pygen.analysis.report.study import Study
 from pygen.analysis.shaped import run_shaped, shaped_metrics, shaped_monte_carlo, with_shaper
-from pygen.analysis.swing_bound import corner_plants_of, robust_transfer_bound
+from pygen.analysis.swing_bound import corner_plants_of, force_responses, robust_transfer_bound
 from pygen.codegen.render import generate, spec_from_design
 from pygen.core.errors import DesignError
-from pygen.core.linearise import hover_linearisation, reduce_to_velocity_model
 from pygen.core.model import PlantParams
 from pygen.design.shaper import (ShaperSpec, design_shaper, lateral_force_limit, loop_responses, shaped_step,
                                  spec_from_config, state_feedback_responses)
@@ -59,12 +57,6 @@ ROBUST_BOUND_DT = 0.05
 ROBUST_BOUND_CREEP = (0.2, 1.0)
 
 
-def _sampled_x(params: PlantParams, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    plant = reduce_to_velocity_model(*hover_linearisation(params), params)
-    G = ct.sample_system(ct.ss(plant.A, plant.B, plant.C, plant.D), dt, method="zoh")
-    return np.asarray(G.A), np.asarray(G.B)[:, 0]
-
-
 def transfer_bound(params: PlantParams, lateral_limit: float, dt: float, rise_s: float, step: float = _STEP,
                    pre: int = 20, settle: float = 2.0) -> dict[str, Any]:
     """The least peak swing of an x transfer of ``step`` m/s with a 10-90 % rise of at most ``rise_s``.
@@ -80,13 +72,9 @@ def transfer_bound(params: PlantParams, lateral_limit: float, dt: float, rise_s:
     dict
         ``rise_s``, ``swing_deg`` (the bound) and ``force`` (the optimal profile, N).
     """
-    A, b = _sampled_x(params, dt)
     n_rise = int(round(rise_s / dt))
     N = pre + n_rise + int(round(settle / dt))
-    X = np.zeros((N + 1, A.shape[0], N))  # X[k] @ f: the state at sample k
-    for k in range(1, N + 1):
-        X[k] = A @ X[k - 1]
-        X[k][:, k - 1] += b
+    X = force_responses(params, dt, N)  # X[k] @ f: the state at sample k
     v, ang = X[:, 2, :], X[:, 1, :]
     idx = np.arange(N + 1)
     late = idx >= pre + n_rise
