@@ -198,3 +198,74 @@ def test_controller_of_the_wrong_shape_for_the_firmware_is_refused_before_compil
                     "--out", str(tmp_path / "o")], capsys)
     _assert_one_line_exit_2(rc, err)
     assert "main.c" not in err and "pygen_check" not in err, err
+
+
+# ----------------------------------------------------------------------------- q31 step (review of the q31 speed-up)
+
+# Accepted controllers whose q31 C did not compile under the strict flags: D = 0 (set_output
+# converted e0 for no residual), C = 0 (it formed residuals no state reads) and an output whose
+# derived bound puts (u_max_q + 1) 2^shift beyond int64 (the clamp's constant overflowed and the
+# high-word window was wider than its uint32 compare).
+_Q31_EDGE_CONTROLLERS = {
+    "1x1 D=0": {"A": [[0.5]], "B": [[1.0]], "C": [[1.0]], "D": [[0.0]], "dt": 0.01},
+    "C=0, derived bound": {"A": [[0.5, 0.0], [0.0, 0.3]], "B": [[1.0], [1.0]], "C": [[0.0, 0.0]], "D": [[1.0]],
+                           "dt": 0.01},
+    "3x3 C=0 D=0 rows": {"A": [[0.5, 0.0], [0.0, 0.9]], "B": [[1, 0, 0], [0, 1, 0]], "C": [[0, 0], [0, 0], [0, 0]],
+                         "D": [[1, 0, 0], [0, 0, 0], [0, 0, 1]], "dt": 0.01},
+    "gain only, derived bound": {"A": [[0.25]], "B": [[0.0]], "C": [[0.0]], "D": [[2.0]], "dt": 0.001},
+}
+
+
+@pytest.mark.parametrize("label", sorted(_Q31_EDGE_CONTROLLERS))
+def test_q31_edge_controllers_build_strict_clean_and_match_the_twin(tmp_path, capsys, label):
+    # expected: exit 0 and the host C equal to the twin bit for bit (before: gcc -Werror failures,
+    # "variable 'e'/'d' set but not used", "comparison is always true", an int64 constant overflow)
+    import dataclasses
+
+    import numpy as np
+
+    from host_sim.cffi_build import build_host_module
+    from host_sim.reference_q31 import Q31Reference
+    from pygen.codegen.render import generate
+    from pygen.codegen.spec import spec_from_json
+
+    k = _Q31_EDGE_CONTROLLERS[label]
+    (tmp_path / "k.json").write_text(json.dumps(k))
+    rc, err = _cli(["build", "--controller", str(tmp_path / "k.json"), "--arithmetic", "q31", "--target", "host",
+                    "--out", str(tmp_path / "o")], capsys)
+    assert rc == 0, err
+    code = generate(dataclasses.replace(spec_from_json(tmp_path / "k.json"), arithmetic="q31"))
+    ne, nu, nx = len(k["B"][0]), len(k["C"]), len(k["A"])
+    host = build_host_module(code.files, "hinf", nx, ne, nu)
+    twin = Q31Reference(code.q31, code.safety.fault_after, check=True)
+    rng = np.random.default_rng(3)
+    E = np.float32(code.safety.max_error)
+    e = (rng.uniform(-1, 1, (3000, ne)) * E).astype(np.float32)
+    e[rng.random((3000, ne)) < 0.3] = E
+    e[rng.random((3000, ne)) < 0.3] = -E
+    e[rng.random((3000, ne)) < 0.01] = np.nan
+    lo, hi = np.float32(code.safety.u_min), np.float32(code.safety.u_max)
+    state = host.new_state()
+    for k_, row in enumerate(e):
+        if k_ == 1500:  # bumpless transfer at an extreme output and input
+            u0 = np.where(rng.random(nu) < 0.5, lo, hi).astype(np.float32)
+            assert host.lib.hinf_set_output(state, host.ffi.new("float[]", [float(v) for v in u0]),
+                                            host.ffi.new("float[]", [float(v) for v in e[0]])) \
+                == twin.set_output(u0, e[0])
+        u, st = host.step(state, row)
+        ut, stt = twin.step_status(row)
+        assert st == stt and np.array_equal(np.float32(u).view(np.uint32), ut.view(np.uint32)), (k_, u, ut)
+        assert np.all(np.isfinite(u)) and np.all((np.float32(u) >= lo) & (np.float32(u) <= hi))
+        assert [state.x[i] for i in range(nx)] == list(twin.x[0])
+
+
+def test_q31_state_no_scale_fits_is_named_not_a_unit_pole(tmp_path, capsys):
+    # expected: one line naming the sum that does not fit (before: "state 1 has |pole| 1 >= 1", a pole
+    # the controller does not have: every mantissa of the state's sum had rounded to zero)
+    k = {"A": [[0.5, 0.0], [0.0, 0.2]], "B": [[1, 0, 0], [0, 1, 0]], "C": [[0, 0], [0, 0], [0, 0]],
+         "D": [[1, 0, 0], [0, 1, 0], [0, 0, 1]], "dt": 0.01}
+    (tmp_path / "k.json").write_text(json.dumps(k))
+    rc, err = _cli(["build", "--controller", str(tmp_path / "k.json"), "--arithmetic", "q31", "--target", "host",
+                    "--out", str(tmp_path / "o")], capsys)
+    _assert_one_line_exit_2(rc, err)
+    assert "no accumulator scale fits state 1" in err and "pole" not in err, err

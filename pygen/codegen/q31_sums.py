@@ -134,6 +134,8 @@ def make_sum(target: str, index: int, coefs, constant: float, dest_frac: int, na
         mants = [mantissa(v, scale - f) for _var, _i, v, f, _b in live]
         if any(abs(m) > INT32_MAX for m in mants):
             continue
+        if live and not any(mants):
+            break  # every coefficient rounds to zero: no scale below fits either
         const_q = mantissa(constant, scale) if constant else 0
         low, offset = refine_terms(mants, live, refine)
         bias = view_bias(mants, live) if unbias else 0

@@ -64,6 +64,18 @@ def output_expression(shift: int, name: str, var: str = "acc") -> str:
     return f"(int32_t){name}_asr64({var}, {shift}u)"
 
 
+def clamp_thresholds(s: QSum, u_min_q: int, u_max_q: int) -> tuple[int, int]:
+    """The clamp's ``above`` and ``below`` of an output sum: ``acc >= above`` exactly when
+    ``acc >> shift > u_max_q``, ``acc < below`` exactly when it is below ``u_min_q``, for every
+    ``acc`` the sum reaches (``[-bound, bound]`` plus the shift's rounding). A limit beyond that
+    reach is moved to its edge: the test is the same on every reachable ``acc``, the constant
+    stays an int64 (``(u_max_q + 1) 2^shift`` alone may not) and the high-word window between
+    the two lies inside the reach, under 2^31 wide, so its one unsigned compare is exact."""
+    rounding = 1 << (s.shift - 1) if s.shift > 0 else 0
+    lowest, highest = -s.bound + rounding, s.bound + rounding
+    return min((u_max_q + 1) << s.shift, highest + 1), max(u_min_q << s.shift, lowest)
+
+
 def core_order(prog: Q31Program, name: str) -> list[dict[str, Any]]:
     """The step's statements in order: each output, then every state whose views are all
     formed (a view just before its first use), so that each state is loaded once and its
@@ -84,15 +96,18 @@ def core_order(prog: Q31Program, name: str) -> list[dict[str, Any]]:
 
     def block(kind: str, s: QSum) -> dict[str, Any]:
         item = {"kind": kind, "index": s.index, "scale": s.scale, "expr": sum_expression(s, name),
-                "shifted": shifted_expression(s, name), "bound_hi": bound_hi[s.index], "shift": s.shift,
+                "shifted": shifted_expression(s, name), "shift": s.shift,
                 "slot": slot.get(s.index)}
+        if kind != "output":  # an output's index is not a state's (NU may exceed NX)
+            item["bound_hi"] = bound_hi[s.index]
         if kind == "output":  # outputs shift right (their scale is at least u_frac)
+            above, below = clamp_thresholds(s, prog.u_min_q[s.index], prog.u_max_q[s.index])
             item["rounding"] = f" + {_int64(1 << (s.shift - 1))}" if s.shift > 0 else ""
-            item["above"] = _int64((prog.u_max_q[s.index] + 1) << s.shift)
-            item["below"] = _int64(prog.u_min_q[s.index] << s.shift)
+            item["above"] = _int64(above)
+            item["below"] = _int64(below)
             item["narrowed"] = output_expression(s.shift, name)
             # the common case on the high word alone: strictly between the bounds' high words
-            above_hi, below_hi = ((prog.u_max_q[s.index] + 1) << s.shift) >> 32, (prog.u_min_q[s.index] << s.shift) >> 32
+            above_hi, below_hi = above >> 32, below >> 32
             item["inside_lo"] = (below_hi + 1) & 0xFFFFFFFF
             item["inside_span"] = above_hi - below_hi - 1 if above_hi - below_hi - 1 > 0 else None
         return item
@@ -133,6 +148,7 @@ def render_q31(env: jinja2.Environment, ctx: dict[str, Any], r: Realisation, saf
     context ``ctx`` (names, statuses, documentation) and the realisation."""
     prog = q31_program(r, safety)
     name = ctx["name"]
+    reads_d = any(t.var == "d" for s in prog.set_state for t in s.terms)
     q = dict(ctx)
     q.update({
         "template_h": "controller_q31.h.j2",
@@ -154,7 +170,10 @@ def render_q31(env: jinja2.Environment, ctx: dict[str, Any], r: Realisation, saf
         ],
         "core_items": core_order(prog, name),
         "frozen": frozen_states(prog),
-        "feed_blocks": _blocks(prog.feedthrough, name),
+        # only what the states read is computed: with C = 0 no state reads a residual d, with
+        # D = 0 no residual reads e0 (either would be a set-but-unused variable)
+        "feed_blocks": _blocks(prog.feedthrough, name) if reads_d else [],
+        "set_output_reads_e": reads_d and any(t.var == "e" for s in prog.feedthrough for t in s.terms),
         "set_blocks": _blocks(prog.set_state, name, prog.x_rest),
         "x_rest": [_int64(v) for v in prog.x_rest],
     })
