@@ -269,3 +269,26 @@ def test_q31_state_no_scale_fits_is_named_not_a_unit_pole(tmp_path, capsys):
                     "--out", str(tmp_path / "o")], capsys)
     _assert_one_line_exit_2(rc, err)
     assert "no accumulator scale fits state 1" in err and "pole" not in err, err
+
+
+# ----------------------------------------------------------------------------- lazily computed design analysis
+
+@pytest.mark.parametrize("attribute, function", [("margins", "loop_margins"), ("bandwidth", "smallest_bandwidth")])
+def test_lazy_margins_and_bandwidth_keep_the_numerical_guard(monkeypatch, attribute, function):
+    # expected: a numerical failure in the margins or the bandwidth search (now computed on first
+    # use, after run_design returned) is a one-line DesignError naming the stage, as it was inside
+    # run_design (before: the bare LinAlgError escaped to whoever read the attribute)
+    import numpy as np
+
+    import pygen.design.pipeline as pipeline
+    from pygen.core.config import config_from_dict
+    from pygen.core.errors import DesignError
+
+    design = pipeline.run_design(config_from_dict({}))
+
+    def broken(*_args, **_kwargs):
+        raise np.linalg.LinAlgError("singular matrix")
+
+    monkeypatch.setattr(pipeline, function, broken)
+    with pytest.raises(DesignError, match="failed for"):
+        getattr(design, attribute)

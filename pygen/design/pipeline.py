@@ -102,13 +102,17 @@ class Design:
     @functools.cached_property
     def margins(self) -> tuple[LoopMargins, ...]:
         """Sampled-loop margins: the ideal plant, then through the [vehicle] inner loop with its delay."""
-        return _margins(self.config, self.plant, self.discrete)
+        # computed late, but under the same guard as the design's other stages: a numerical
+        # failure is a DesignError naming [vehicle], not a traceback from whoever reads it first
+        with numerical_stage("margins", describe("vehicle", self.config.vehicle)):
+            return _margins(self.config, self.plant, self.discrete)
 
     @functools.cached_property
     def bandwidth(self) -> BandwidthSearch:
         """Smallest attitude bandwidth keeping ``synthesis.margin_phase_deg`` on every axis."""
-        return smallest_bandwidth(self.plant, self.config.vehicle, self.discrete.sys, self.discrete.dt,
-                                  self.config.synthesis.margin_phase_deg)
+        with numerical_stage("bandwidth search", describe("vehicle", self.config.vehicle)):
+            return smallest_bandwidth(self.plant, self.config.vehicle, self.discrete.sys, self.discrete.dt,
+                                      self.config.synthesis.margin_phase_deg)
 
 
 def loop_metrics(plant: LinearPlant, K: SS, w: np.ndarray = _W_LOOP) -> LoopMetrics:
