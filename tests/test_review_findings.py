@@ -213,6 +213,11 @@ _Q31_EDGE_CONTROLLERS = {
     "3x3 C=0 D=0 rows": {"A": [[0.5, 0.0], [0.0, 0.9]], "B": [[1, 0, 0], [0, 1, 0]], "C": [[0, 0], [0, 0], [0, 0]],
                          "D": [[1, 0, 0], [0, 0, 0], [0, 0, 1]], "dt": 0.01},
     "gain only, derived bound": {"A": [[0.25]], "B": [[0.0]], "C": [[0.0]], "D": [[2.0]], "dt": 0.001},
+    # an integrator-like state read by two outputs: the second read the low word of the state
+    # already advanced (before: host u[1] != twin u[1] from the first step)
+    "integrator shared by outputs": {"A": [[0.99999, 0.0], [0.0, 0.5]], "B": [[1.0, 0.2], [0.5, 1.0]],
+                                     "C": [[1.0, 2.0], [3.0, 0.0]], "D": [[0.0, 0.0], [0.0, 0.0]], "dt": 0.01,
+                                     "u_min": [-20.0, -30.0], "u_max": [20.0, 30.0]},
 }
 
 

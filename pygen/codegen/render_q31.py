@@ -118,13 +118,18 @@ def core_order(prog: Q31Program, name: str) -> list[dict[str, Any]]:
         # the free states first: the frozen one's view feeds no other update
         for s in sorted(prog.states, key=lambda s: s.index in slot):
             used = {t.index for t in s.terms if t.var == "v"} | {s.index}
-            if s.index not in done and used <= formed:
+            # an output still to come that reads this state's low word reads it from x itself
+            # (no copy, unlike the view): the state waits until that output is formed
+            low_read_later = any(t.var == "w" and t.index == s.index for o in pending for t in o.terms)
+            if s.index not in done and used <= formed and not low_read_later:
                 items.append(block("frozen" if s.index in slot else "state", s))
                 done.add(s.index)
 
+    pending = list(prog.outputs)
     for o in prog.outputs:
         views(o)
         items.append(block("output", o))
+        pending.remove(o)
         ready_states()
     for s in prog.states:
         if s.index not in done:
