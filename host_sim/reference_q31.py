@@ -114,13 +114,22 @@ class Q31Reference:
                 self._fail(f"{s.target}[{s.index}]: partial sum beyond 2^62 (scale {s.scale})")
         return acc
 
-    @staticmethod
-    def _shift(acc: np.ndarray, shift: int) -> np.ndarray:
+    def _shift(self, acc: np.ndarray, shift: int) -> np.ndarray:
         if shift > 0:
             return (acc + (_I64(1) << _I64(shift - 1))) >> _I64(shift)
         if shift < 0:
+            # numpy wraps silently: a left shift that leaves int64 must be caught before it happens
+            if self.check and np.any(np.abs(acc) > (np.iinfo(_I64).max >> -shift)):
+                self._fail(f"left shift by {-shift} leaves int64")
             return acc * (_I64(1) << _I64(-shift))
         return acc
+
+    def _advance(self, x: np.ndarray, inc: np.ndarray) -> np.ndarray:
+        """``x + inc``; with ``check``, a sum that wraps int64 (numpy does so silently) fails."""
+        xn = x + inc
+        if self.check and np.any(((x >= 0) == (inc >= 0)) & ((xn >= 0) != (x >= 0))):
+            self._fail("state update wraps int64")
+        return xn
 
     def _views(self) -> np.ndarray:
         """The high word of every stored state word (round(X / 2^32) for a free state, stored
@@ -161,7 +170,7 @@ class Q31Reference:
             uq[:, s.index] = np.where(hi, self._umax[s.index], np.where(lo, self._umin[s.index], uc))
         xn = np.empty_like(self.x)
         for s in p.states:
-            xn[:, s.index] = self.x[:, s.index] + self._shift(self._sum(s, vars_), s.shift)
+            xn[:, s.index] = self._advance(self.x[:, s.index], self._shift(self._sum(s, vars_), s.shift))
         for i in p.freeze:
             xn[sat, i] = self.x[sat, i]
         hi = xn >> _I64(32)

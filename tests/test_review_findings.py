@@ -297,3 +297,48 @@ def test_lazy_margins_and_bandwidth_keep_the_numerical_guard(monkeypatch, attrib
     monkeypatch.setattr(pipeline, function, broken)
     with pytest.raises(DesignError, match="failed for"):
         getattr(design, attribute)
+
+
+# ----------------------------------------------------------------------------- the overflow-checked q31 twin
+
+def _tiny_q31():
+    import dataclasses
+
+    from pygen.codegen.render import generate
+    from pygen.codegen.spec import spec_from_matrices
+
+    return generate(dataclasses.replace(spec_from_matrices("hinf", [[0.5]], [[1.0]], [[1.0]], [[0.0]], 0.01, None),
+                                        arithmetic="q31"))
+
+
+def test_q31_twin_catches_a_left_shift_that_wraps_int64():
+    # expected: Q31OverflowError (before: numpy wrapped 2^30 * 2^34 = 2^64 to 0 silently, the check passed)
+    import dataclasses
+
+    from host_sim.reference_q31 import Q31OverflowError, Q31Reference
+    from pygen.codegen.q31 import QSum, QTerm
+
+    code = _tiny_q31()
+    broken = QSum("x", 0, 0, (QTerm("e", 0, 2**30, 1.0),), 0, 2**30, -34)
+    p = dataclasses.replace(code.q31, states=(broken,))
+    with pytest.raises(Q31OverflowError, match="left shift"):
+        Q31Reference(p, 10, check=True).step_q31([[1]])
+
+
+def test_q31_twin_catches_a_state_update_that_wraps_int64():
+    # expected: Q31OverflowError (before: a full-view free state's (2^63 - 2) + 2 wrapped to -2^63,
+    # whose np.abs is -2^63 itself, under the check's limit, and passed)
+    import dataclasses
+
+    import numpy as np
+
+    from host_sim.reference_q31 import Q31OverflowError, Q31Reference
+    from pygen.codegen.q31 import FREE_VIEW_LIMIT, QSum, QTerm
+
+    code = _tiny_q31()
+    p = dataclasses.replace(code.q31, states=(QSum("x", 0, 0, (QTerm("e", 0, 1, 1.0),), 0, 2**31, 0),),
+                            view_limit=(FREE_VIEW_LIMIT,))
+    twin = Q31Reference(p, 10, check=True)
+    twin.x[:] = np.iinfo(np.int64).max - 1
+    with pytest.raises(Q31OverflowError, match="wraps"):
+        twin.step_q31([[2]])
