@@ -163,3 +163,18 @@ def test_robust_bound_is_the_least_rise_and_orders_with_the_budgets():
     assert b16["pre_s"] == pytest.approx(0.2) and b16["rise_s"] > 1.55
     creep = robust_transfer_bound(cfg.plant, corners, _limit(cfg), ROBUST_DT, 15.0, 16.5, pre_s=1.0)
     assert creep["rise_s"] < b16["rise_s"] and creep["pre_s"] + creep["rise_s"] > b16["pre_s"] + b16["rise_s"]
+
+
+def test_robust_bound_refuses_to_read_an_unfinished_lp_as_infeasible(monkeypatch):
+    """Only HiGHS's 'infeasible' means no; an iteration limit or numerical trouble is an error,
+    not a silently longer bound."""
+    import types
+
+    import pygen.analysis.swing_bound as sb
+    from pygen.core.errors import DesignError
+
+    cfg = DesignConfig()
+    monkeypatch.setattr(sb, "linprog", lambda *a, **k: types.SimpleNamespace(status=4, message="numerical difficulties",
+                                                                           x=None))
+    with pytest.raises(DesignError, match="did not finish"):
+        sb.robust_transfer_bound(cfg.plant, [], _limit(cfg), ROBUST_DT, 15.0, 15.0)

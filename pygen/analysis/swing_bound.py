@@ -16,7 +16,9 @@ linear models: per plant ``p`` the force ``f_p[k]`` held per period with
 sample; the nominal velocity below 10 % for ``pre`` s, above 90 % from ``pre +
 rise`` on, and at rest (velocity at the step, no swing, no swing rate) ``settle``
 s later; ``|angle_p| <= budget_p`` at every sample. The least feasible rise is
-found by bisection to one period.
+found by bisection to one period: feasibility is monotone in the rise, since a
+transfer that is at rest earlier stays at rest with no force (the hover model has
+no drag on the vehicle) and so also meets every later deadline.
 """
 from __future__ import annotations
 
@@ -30,6 +32,7 @@ import numpy as np
 from scipy import sparse
 from scipy.optimize import linprog
 
+from pygen.core.errors import DesignError
 from pygen.core.linearise import hover_linearisation, reduce_to_velocity_model
 from pygen.core.model import PlantParams
 
@@ -84,7 +87,11 @@ def _solve(responses: list[np.ndarray], budgets: Sequence[float], limit: float, 
     res = linprog(np.zeros(count * n), A_ub=sparse.vstack(ub).tocsr(), b_ub=np.concatenate(ub_rhs),
                   A_eq=sparse.vstack(eq).tocsr(), b_eq=np.concatenate(eq_rhs),
                   bounds=[(-limit, limit)] * (count * n), method="highs")
-    return res.x.reshape(count, n) if res.status == 0 else None
+    if res.status == 2:  # infeasible: the only answer that says "no"
+        return None
+    if res.status != 0:  # iteration limit or numerical trouble would pass for "no" and skew the bisection
+        raise DesignError(f"robust transfer bound: the LP at a {rise}-sample rise did not finish ({res.message})")
+    return res.x.reshape(count, n)
 
 
 def robust_transfer_bound(nominal: PlantParams, others: Sequence[PlantParams], limit: float, dt: float,
