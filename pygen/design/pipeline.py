@@ -95,6 +95,8 @@ class Design:
     seconds: float
     synthesis_plant: LinearPlant  # the plant the problem was solved for (= plant unless synthesis.inner_loop)
     shaper: Shaper | None = None  # the [reference] shaper (feed-forward + prefilter) when reference.enabled
+    # with synthesis.inner_loop: the margins through the inner loop, computed by the design's check
+    checked_inner_loop: LoopMargins | None = None
 
     # The margins and the bandwidth search are analysis, not inputs of the controller: only
     # `pygen design` and the reports read them, so they are computed on first use (the search
@@ -105,7 +107,7 @@ class Design:
         # computed late, but under the same guard as the design's other stages: a numerical
         # failure is a DesignError naming [vehicle], not a traceback from whoever reads it first
         with numerical_stage("margins", describe("vehicle", self.config.vehicle)):
-            return _margins(self.config, self.plant, self.discrete)
+            return _margins(self.config, self.plant, self.discrete, self.checked_inner_loop)
 
     @functools.cached_property
     def bandwidth(self) -> BandwidthSearch:
@@ -261,23 +263,30 @@ def _vehicle_label(v) -> str:
             f"delay {v.delay * 1e3:g} ms")
 
 
-def _margins(cfg: DesignConfig, plant: LinearPlant, disc: DiscreteController) -> tuple[LoopMargins, ...]:
-    """Sampled-loop margins without and with the [vehicle] inner loop and delay."""
+def _vehicle_margins(cfg: DesignConfig, plant: LinearPlant, disc: DiscreteController) -> LoopMargins:
     v = cfg.vehicle
+    return loop_margins(with_inner_loop(plant, v), disc.sys, disc.dt, v.delay, _vehicle_label(v), True)
+
+
+def _margins(cfg: DesignConfig, plant: LinearPlant, disc: DiscreteController,
+             vehicle: LoopMargins | None = None) -> tuple[LoopMargins, ...]:
+    """Sampled-loop margins without and with the [vehicle] inner loop and delay (``vehicle``:
+    the latter when already measured)."""
     ideal = loop_margins(plant, disc.sys, disc.dt, 0.0, "ideal plant, no delay", False)
-    vehicle = loop_margins(with_inner_loop(plant, v), disc.sys, disc.dt, v.delay, _vehicle_label(v), True)
-    return ideal, vehicle
+    return ideal, vehicle if vehicle is not None else _vehicle_margins(cfg, plant, disc)
 
 
-def _check_inner_loop(cfg: DesignConfig, plant: LinearPlant, disc: DiscreteController) -> None:
-    """A design for the inner loop must be stable through it, with the delay taken exactly."""
+def _check_inner_loop(cfg: DesignConfig, plant: LinearPlant, disc: DiscreteController) -> LoopMargins:
+    """A design for the inner loop must be stable through it, with the delay taken exactly;
+    returns those margins."""
     v = cfg.vehicle
-    vehicle = loop_margins(with_inner_loop(plant, v), disc.sys, disc.dt, v.delay, _vehicle_label(v), True)
+    vehicle = _vehicle_margins(cfg, plant, disc)
     if not vehicle.stable:
         bad = ", ".join(a.axis for a in vehicle.axes if not a.stable)
         raise DesignError(f"synthesis.inner_loop: the sampled loop through the vehicle's inner loop with its "
                           f"{v.delay:g} s delay is unstable on {bad} (|z| = {vehicle.spectral_radius:.6g}); "
                           "try synthesis.delay_pade_order = 2 or a lower weights.w_bs")
+    return vehicle
 
 
 def run_design(cfg: DesignConfig) -> Design:
@@ -332,9 +341,10 @@ def run_design(cfg: DesignConfig) -> Design:
         loop = loop_metrics(synth_plant, red.controller)
     with numerical_stage("discretisation", describe("discretisation", cfg.discretisation)):
         disc = discretise(red.controller, sampled_check, cfg.discretisation)
+    checked = None
     if cfg.synthesis.inner_loop:
         with numerical_stage("margins", describe("vehicle", cfg.vehicle)):
-            _check_inner_loop(cfg, plant, disc)
+            checked = _check_inner_loop(cfg, plant, disc)
     shaper = None
     if cfg.reference.enabled:
         with numerical_stage("reference shaper", describe("reference", cfg.reference)):
@@ -354,4 +364,5 @@ def run_design(cfg: DesignConfig) -> Design:
         seconds=time.perf_counter() - start,
         synthesis_plant=synth_plant,
         shaper=shaper,
+        checked_inner_loop=checked,
     )
