@@ -455,7 +455,8 @@ def test_shaping_section_numbers_match_fresh_runs_and_lie_above_the_bound(report
 def test_shaping_section_robust_rows_and_bound(report):
     """The robust-setting shaper and the robust bound: the table shows the data, the robust setting
     keeps the swing over the ranges lower than the default shaper, and the bound is a fresh LP's."""
-    from pygen.analysis.swing_bound import corner_plants_of, robust_transfer_bound
+    from pygen.analysis.swing_bound import robust_transfer_bound
+    from pygen.design.shaper import box_corners
 
     sd = report["data"]["shaping"]
     _, rows = _table(report["md"], "shaper")
@@ -469,7 +470,7 @@ def test_shaping_section_robust_rows_and_bound(report):
     b16, b15, creep = sd["robust_bound"]
     cfg = DesignConfig()
     r = cfg.reference
-    corners = corner_plants_of(cfg.plant, r.m_L_range, r.L_range, r.d_factor_range)
+    corners = box_corners(cfg.plant, r.m_L_range, r.L_range, r.d_factor_range)
     fresh = robust_transfer_bound(cfg.plant, corners, sd["lateral_limit"], b16["dt"], 15.0, 16.5, pre_s=b16["pre_s"])
     assert fresh["rise_s"] == b16["rise_s"] and b15["rise_s"] > b16["rise_s"] > creep["rise_s"]
     assert f"needs a nominal rise of at least {b16['rise_s']:.2f} s" in report["md"]

@@ -11,11 +11,11 @@ from scipy.signal import cont2discrete
 
 from pygen.analysis.lqr import rise_time, step_response, tune_lqr
 from pygen.analysis.report.shaping import bound_rise_at, transfer_bound
-from pygen.analysis.swing_bound import corner_plants_of, robust_transfer_bound
+from pygen.analysis.swing_bound import robust_transfer_bound
 from pygen.core.config import DesignConfig
 from pygen.core.linearise import hover_linearisation, reduce_to_velocity_model
 from pygen.design.pipeline import run_design
-from pygen.design.shaper import (ShaperSpec, design_shaper, lateral_force_limit, loop_responses, shaped_step,
+from pygen.design.shaper import (ShaperSpec, box_corners, design_shaper, lateral_force_limit, loop_responses, shaped_step,
                                  state_feedback_responses)
 
 DT = 0.01
@@ -118,7 +118,7 @@ ROBUST_DT = 0.05  # coarse periods keep the LPs small; the report runs them at 4
 def _robust(others_budget, with_corners=True):
     cfg = DesignConfig()
     r = cfg.reference
-    corners = corner_plants_of(cfg.plant, r.m_L_range, r.L_range, r.d_factor_range) if with_corners else []
+    corners = box_corners(cfg.plant, r.m_L_range, r.L_range, r.d_factor_range) if with_corners else []
     return corners, robust_transfer_bound(cfg.plant, corners, _limit(cfg), ROBUST_DT, 15.0, others_budget)
 
 

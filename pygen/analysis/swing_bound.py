@@ -22,7 +22,6 @@ no drag on the vehicle) and so also meets every later deadline.
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -36,17 +35,10 @@ from pygen.core.errors import DesignError
 from pygen.core.linearise import hover_linearisation, reduce_to_velocity_model
 from pygen.core.model import PlantParams
 
-__all__ = ["corner_plants_of", "force_responses", "robust_transfer_bound"]
+__all__ = ["force_responses", "robust_transfer_bound"]
 
 _V, _ANGLE = 2, 1  # x velocity and the swing it excites (theta_L) in the 7-state hover model
 _REST = (2, 1, 6, 0, 5)  # vx, theta_L, theta_L rate, phi_L, phi_L rate
-
-
-def corner_plants_of(nominal: PlantParams, m_L: tuple[float, float], L: tuple[float, float],
-                     d_factor: tuple[float, float]) -> list[PlantParams]:
-    """The 8 corners of the ``m_L`` x ``L`` x ``d`` box (``d`` as factors on ``nominal.d``)."""
-    return [dataclasses.replace(nominal, m_L=m, L=length, d=nominal.d * f)
-            for m in m_L for length in L for f in d_factor]
 
 
 def force_responses(p: PlantParams, dt: float, n: int) -> np.ndarray:

@@ -76,7 +76,7 @@ from pygen.core.ss import SS
 from pygen.design.inner_loop import with_inner_loop
 
 __all__ = ["ShaperSpec", "Shaper", "design_shaper", "loop_step_responses", "loop_responses",
-           "state_feedback_responses", "corner_plants", "identity_shaper", "shaped_step", "shaper_for",
+           "state_feedback_responses", "box_corners", "corner_plants", "identity_shaper", "shaped_step", "shaper_for",
            "spec_from_config", "lateral_force_limit"]
 
 _SWING_STATE = {0: 1, 1: 0}  # x motion swings theta_L (state 1), y motion phi_L (state 0)
@@ -226,14 +226,16 @@ def shaped_step(resp: dict[str, dict[str, np.ndarray]], h_r: np.ndarray, h_f: np
             for key in ("v", "angle", "force", "feedback")}
 
 
+def box_corners(nominal: PlantParams, m_L: tuple[float, float], L: tuple[float, float],
+                d_factor: tuple[float, float]) -> list[PlantParams]:
+    """The 8 corners of the ``m_L`` x ``L`` x ``d`` box (``d`` as factors on ``nominal.d``)."""
+    return [dataclasses.replace(nominal, m_L=m, L=length, d=nominal.d * f)
+            for m in m_L for length in L for f in d_factor]
+
+
 def corner_plants(nominal: PlantParams, spec: ShaperSpec) -> list[PlantParams]:
     """The corners of the m_L x L x d box and the middles of its edges through the nominal."""
-    out = []
-    ds = [nominal.d * f for f in spec.d_range]
-    for m in spec.m_L_range:
-        for L in spec.L_range:
-            for d in ds:
-                out.append(dataclasses.replace(nominal, m_L=m, L=L, d=d))
+    out = box_corners(nominal, spec.m_L_range, spec.L_range, spec.d_range)
     for m in spec.m_L_range:
         out.append(dataclasses.replace(nominal, m_L=m))
     for L in spec.L_range:

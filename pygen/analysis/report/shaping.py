@@ -34,11 +34,11 @@ from pygen.analysis.report.document import Doc, fmt
 from pygen.analysis.report.paper import PAPER
 from pygen.analysis.report.study import Study
 from pygen.analysis.shaped import run_shaped, shaped_metrics, shaped_monte_carlo, with_shaper
-from pygen.analysis.swing_bound import corner_plants_of, force_responses, robust_transfer_bound
+from pygen.analysis.swing_bound import force_responses, robust_transfer_bound
 from pygen.codegen.render import generate, spec_from_design
 from pygen.core.errors import DesignError
 from pygen.core.model import PlantParams
-from pygen.design.shaper import (ShaperSpec, design_shaper, lateral_force_limit, loop_responses, shaped_step,
+from pygen.design.shaper import (ShaperSpec, box_corners, design_shaper, lateral_force_limit, loop_responses, shaped_step,
                                  spec_from_config, state_feedback_responses)
 
 __all__ = ["transfer_bound", "ShapingData", "shaping_data", "shaping_prose", "shaping_figure", "BUDGETS"]
@@ -174,7 +174,7 @@ def shaping_data(study: Study, mc: int, seed: int) -> ShapingData:
     points["lqr_shaped_linear"] = _linear_point(lqr_loop(cfg.plant, 0, horizon), lqr_shaper, dt)
     bound = [transfer_bound(cfg.plant, limit, dt, r) for r in BOUND_RISES]
     robust = shaped_monte_carlo(code, cfg.plant, mc, seed)
-    corners = corner_plants_of(cfg.plant, spec.m_L_range, spec.L_range, spec.d_range)
+    corners = box_corners(cfg.plant, spec.m_L_range, spec.L_range, spec.d_range)
     robust_bound = [robust_transfer_bound(cfg.plant, corners, limit, ROBUST_BOUND_DT, spec.max_swing_deg, off,
                                           pre_s=creep)
                     for off, creep in ((spec.max_swing_off_nominal_deg, ROBUST_BOUND_CREEP[0]),
