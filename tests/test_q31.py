@@ -607,6 +607,17 @@ def test_corrupted_state_is_reset(code10, host10):
     assert st != STATUS["STATE_RESET"]
 
 
+def _set_output_then_step(host, twin, u0, e0):
+    """``NAME_set_output(u0, e0)`` on a fresh host state and on the twin: OK on both and the
+    same state words; then one host step on ``e0``, its ``(u, status)``."""
+    ffi = host.ffi
+    state = host.new_state()
+    assert host.lib.hinf_set_output(state, ffi.new("float[3]", u0.tolist()), ffi.new("float[3]", e0.tolist())) == STATUS["OK"]
+    assert twin.set_output(u0, e0) == STATUS["OK"]
+    assert [state.x[i] for i in range(7)] == list(twin.x[0])
+    return _step(host, state, e0)
+
+
 def test_bumpless_transfer(code10, host10):
     ffi = host10.ffi
     twin = Q31Reference(code10.q31, code10.safety.fault_after)
@@ -615,11 +626,7 @@ def test_bumpless_transfer(code10, host10):
     for _ in range(50):
         u0 = np.float32(rng.uniform(lo, hi))
         e0 = np.float32(rng.normal(scale=2.0, size=3))
-        state = host10.new_state()
-        assert host10.lib.hinf_set_output(state, ffi.new("float[3]", u0.tolist()), ffi.new("float[3]", e0.tolist())) == STATUS["OK"]
-        assert twin.set_output(u0, e0) == STATUS["OK"]
-        assert [state.x[i] for i in range(7)] == list(twin.x[0])
-        u, st = _step(host10, state, e0)
+        u, st = _set_output_then_step(host10, twin, u0, e0)
         assert st in (STATUS["OK"], STATUS["SATURATED"])
         np.testing.assert_allclose(u, u0, atol=1e-5)
     state = host10.new_state()
@@ -774,17 +781,12 @@ def test_q31_with_limits_derived_from_the_coefficients():
     # host C and twin agree, and the next step outputs u0
     assert all(t.mantissa != 0 for s in code.q31.set_state for t in s.terms)
     assert any(s.shift < 0 and code.q31.view_limit[s.index] == INT32_MAX for s in code.q31.set_state)
-    ffi = host.ffi
     twin = Q31Reference(code.q31, code.safety.fault_after)
     rng = np.random.default_rng(13)
     for _ in range(30):
         u0 = np.float32(rng.uniform(code.safety.u_min, code.safety.u_max) * 0.5)
         e0 = np.float32(rng.normal(scale=0.5, size=3))
-        state = host.new_state()
-        assert host.lib.hinf_set_output(state, ffi.new("float[3]", u0.tolist()), ffi.new("float[3]", e0.tolist())) == STATUS["OK"]
-        assert twin.set_output(u0, e0) == STATUS["OK"]
-        assert [state.x[i] for i in range(7)] == list(twin.x[0])
-        u, _st = _step(host, state, e0)
+        u, _st = _set_output_then_step(host, twin, u0, e0)
         np.testing.assert_allclose(u, u0, rtol=1e-5, atol=1e-5 * float(np.max(np.abs(code.safety.u_max))))
 
 
