@@ -453,14 +453,14 @@ def test_shaping_section_numbers_match_fresh_runs_and_lie_above_the_bound(report
 
 
 def test_shaping_section_robust_rows_and_bound(report):
-    """The robust-setting shaper and the robust bound: the table shows the data, the robust setting
+    """The robust-preset shaper and the robust bound: the table shows the data, the robust preset
     keeps the swing over the ranges lower than the default shaper, and the bound is a fresh LP's."""
     from pygen.analysis.swing_bound import robust_transfer_bound
     from pygen.design.shaper import box_corners
 
     sd = report["data"]["shaping"]
     _, rows = _table(report["md"], "shaper")
-    assert [r[0].split(" (")[0] for r in rows] == ["default", "robust setting"]
+    assert [r[0].split(" (")[0] for r in rows] == ["default", "robust preset"]
     for row, key, mc in zip(rows, ("hinf_shaped", "hinf_robust_shaped"), ("monte_carlo", "robust_monte_carlo")):
         assert float(row[1]) == pytest.approx(sd["points"][key]["peak_swing_deg"], abs=0.006)
         assert float(row[4]) == pytest.approx(sd[mc]["swing_p95_deg"], abs=0.006)
@@ -474,6 +474,21 @@ def test_shaping_section_robust_rows_and_bound(report):
     fresh = robust_transfer_bound(cfg.plant, corners, sd["lateral_limit"], b16["dt"], 15.0, 16.5, pre_s=b16["pre_s"])
     assert fresh["rise_s"] == b16["rise_s"] and b15["rise_s"] > b16["rise_s"] > creep["rise_s"]
     assert f"needs a nominal rise of at least {b16['rise_s']:.2f} s" in report["md"]
+
+
+def test_shaping_section_bounds_the_fraction_of_the_flown_plants(report):
+    """The 95 % bound is over the very plants the robust rows fly, and the prose prints it."""
+    from pygen.analysis.shaped import shaped_plants
+    from pygen.analysis.swing_bound import fraction_bound
+
+    sd = report["data"]["shaping"]
+    fb, cfg = sd["fraction_bound"], DesignConfig()
+    mc = sd["monte_carlo"]
+    fresh = fraction_bound(cfg.plant, shaped_plants(cfg.plant, mc["runs"], mc["seed"]), 0.95, sd["lateral_limit"],
+                           fb["dt"], 15.0, 16.5)
+    assert fresh["rise_s"] == fb["rise_s"] and fresh["groups"] == fb["groups"]
+    assert fb["plants"] == mc["runs"] and fb["allowed_failures"] == int(0.05 * mc["runs"] + 1e-9)
+    assert f"loop needs a nominal rise of at least {fb['rise_s']:.2f} s" in report["md"]
 
 
 # ----------------------------------------------------------------------------- section 8: the quadrotor

@@ -178,3 +178,82 @@ def test_robust_bound_refuses_to_read_an_unfinished_lp_as_infeasible(monkeypatch
                                                                            x=None))
     with pytest.raises(DesignError, match="did not finish"):
         sb.robust_transfer_bound(cfg.plant, [], _limit(cfg), ROBUST_DT, 15.0, 15.0)
+
+
+def _sample(n, seed=0):
+    from pygen.analysis.shaped import shaped_plants
+
+    return shaped_plants(DesignConfig().plant, n, seed)
+
+
+def test_fraction_bound_is_the_least_group_bound_of_disjoint_groups():
+    """With at most m failures allowed, m + 1 disjoint groups, each of the least damped plants; the
+    bound is the least group's, that group is feasible at it and not one period sooner, and every
+    other group is infeasible one period below it (so no allowed failure set escapes the bound)."""
+    from pygen.analysis.swing_bound import fraction_bound, swing_damping_rate
+
+    cfg = DesignConfig()
+    sample = _sample(20)
+    fb = fraction_bound(cfg.plant, sample, 0.9, _limit(cfg), ROBUST_DT, 15.0, 16.5)
+    groups = fb["groups"]
+    assert fb["allowed_failures"] == 2 and len(groups) == 3 and all(len(g) == 3 for g in groups)
+    members = [i for g in groups for i in g]
+    assert len(set(members)) == len(members)  # disjoint
+    rates = sorted(swing_damping_rate(p) for p in sample)
+    assert sorted(swing_damping_rate(sample[i]) for i in members) == rates[:9]
+    assert math.isfinite(fb["rise_s"])
+    for g in groups:
+        plants = [sample[i] for i in g]
+        below = robust_transfer_bound(cfg.plant, plants, _limit(cfg), ROBUST_DT, 15.0, 16.5,
+                                      rise_range=(1.0, fb["rise_s"] - ROBUST_DT))
+        assert below["rise_s"] == math.inf
+    found = [(r, g) for r, g in zip(fb["group_rise_s"], groups) if r is not None]  # each one lower than before
+    assert [r for r, _ in found] == sorted((r for r, _ in found), reverse=True) and found[-1][0] == fb["rise_s"]
+    best = found[-1][1]
+    at = robust_transfer_bound(cfg.plant, [sample[i] for i in best], _limit(cfg), ROBUST_DT, 15.0, 16.5,
+                               rise_range=(fb["rise_s"], fb["rise_s"]))
+    assert at["rise_s"] == pytest.approx(fb["rise_s"])
+
+
+def test_fraction_bound_counts_failures_and_loosens_with_the_fraction():
+    """fraction 1 is one group; a lower fraction allows more failures, so more groups and a bound no
+    higher; nonsense fractions are refused, and a sample as small as the failures allowed plus one
+    still makes one-plant groups."""
+    from pygen.analysis.swing_bound import fraction_bound
+    from pygen.core.errors import DesignError
+
+    cfg = DesignConfig()
+    sample = _sample(12)
+    whole = fraction_bound(cfg.plant, sample, 1.0, _limit(cfg), ROBUST_DT, 15.0, 16.5, group_size=2)
+    loose = fraction_bound(cfg.plant, sample, 0.75, _limit(cfg), ROBUST_DT, 15.0, 16.5, group_size=2)
+    assert whole["allowed_failures"] == 0 and len(whole["groups"]) == 1
+    assert loose["allowed_failures"] == 3 and len(loose["groups"]) == 4
+    assert loose["rise_s"] <= whole["rise_s"]
+    for bad in (0.0, -0.5, 1.5, math.nan):
+        with pytest.raises(DesignError, match="fraction"):
+            fraction_bound(cfg.plant, sample, bad, _limit(cfg), ROBUST_DT, 15.0, 16.5)
+    tiny = fraction_bound(cfg.plant, sample[:3], 0.2, _limit(cfg), ROBUST_DT, 15.0, 16.5)  # 2 of 3 may fail
+    assert [len(g) for g in tiny["groups"]] == [1, 1, 1]
+
+
+@pytest.mark.parametrize("argv, problem", [
+    (["--dt", "0"], "--dt"), (["--dt", "nan"], "--dt"), (["--mc", "0"], "--mc"),
+    (["--fraction", "1.5"], "--fraction"), (["--config", "/nonexistent/x.toml"], "config"),
+])
+def test_robust_swing_cli_refuses_bad_input_in_one_line(argv, problem, capsys):
+    from pygen.analysis.robust_swing import main
+
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and problem in err[0]
+
+
+def test_robust_swing_cli_prints_the_fraction_bound(capsys):
+    from pygen.analysis.robust_swing import main
+    from pygen.analysis.swing_bound import fraction_bound
+
+    cfg = DesignConfig()
+    assert main(["--dt", "0.05", "--mc", "20", "--fraction", "0.9"]) == 0
+    out = capsys.readouterr().out
+    fb = fraction_bound(cfg.plant, _sample(20), 0.9, _limit(cfg), 0.05, 15.0, 16.5)
+    assert f"90 % of 20 plants (seed 0) within 16.5 deg" in out and f"nominal rise >= {fb['rise_s']:.2f} s" in out

@@ -119,6 +119,25 @@ def test_config_maps_onto_the_shaper_spec():
     assert lateral_force_limit(cfg.plant, cfg.limits.max_tilt_deg) == pytest.approx(_lateral_limit_cfg(cfg))
 
 
+def test_reference_presets_fill_the_section_and_keys_beside_them_win():
+    """``robust`` starts from the swing bound over the ranges, ``fast`` (the default) from the rise
+    bound; a key set beside the preset overrides it; a bad preset is one line naming the key."""
+    from pygen.core.config import REFERENCE_PRESETS, ConfigError, config_to_dict
+
+    fast, robust = config_from_dict({}), config_from_dict({"reference": {"preset": "robust"}})
+    assert fast.reference.preset == "fast" and spec_from_config(fast).max_rise == 1.52
+    spec = spec_from_config(robust)
+    assert (spec.max_rise, spec.duration, spec.max_swing_off_nominal_deg) == (0.0, 3.5, 17.0)
+    assert REFERENCE_PRESETS["robust"] == {"max_rise_s": 0.0, "duration": 3.5, "max_swing_off_nominal_deg": 17.0}
+    mixed = config_from_dict({"reference": {"preset": "robust", "duration": 3.0, "enabled": True}})
+    assert mixed.reference.duration == 3.0 and mixed.reference.max_rise_s == 0.0 and mixed.reference.enabled
+    assert config_from_dict(config_to_dict(mixed)) == mixed  # the resolved values round-trip
+    for bad, match in (("slow", r"^reference\.preset: .*'slow'"), (3, r"^reference\.preset: expected a string")):
+        with pytest.raises(ConfigError, match=match) as exc:
+            config_from_dict({"reference": {"preset": bad}})
+        assert "\n" not in str(exc.value)
+
+
 def _lateral_limit_cfg(cfg):
     p = cfg.plant
     return (p.m_c + p.m_L) * p.g * math.tan(math.radians(cfg.limits.max_tilt_deg)) / math.sqrt(2)

@@ -31,7 +31,7 @@ from pygen.core.errors import ConfigError
 from pygen.core.model import PlantParams
 from pygen.design.pipeline import run_design
 
-__all__ = ["ShapedPulse", "shaped_metrics", "run_shaped", "shaped_runs", "with_shaper", "shaped_monte_carlo",
+__all__ = ["ShapedPulse", "shaped_metrics", "run_shaped", "shaped_runs", "with_shaper", "shaped_plants", "shaped_monte_carlo",
            "MANOEUVRES", "manoeuvre_swings", "format_shaped"]
 
 _SWING_COLUMN = {0: 1, 1: 0}  # x excites theta_L (angles[:, 1]), y phi_L (angles[:, 0])
@@ -103,15 +103,19 @@ def with_shaper(cfg: DesignConfig) -> DesignConfig:
     return dataclasses.replace(cfg, reference=dataclasses.replace(cfg.reference, enabled=True))
 
 
+def shaped_plants(nominal: PlantParams, n: int, seed: int = 0) -> list[PlantParams]:
+    """The ``n`` plants :func:`shaped_monte_carlo` flies: ``m_L``, ``L``, ``d`` uniform over the ranges."""
+    rng = np.random.default_rng(seed)
+    return [dataclasses.replace(nominal, m_L=float(rng.uniform(*RANGES["m_L"])), L=float(rng.uniform(*RANGES["L"])),
+                                d=float(nominal.d * rng.uniform(*RANGES["d_factor"]))) for _ in range(n)]
+
+
 def shaped_monte_carlo(code: Any, nominal: PlantParams, n: int, seed: int = 0,
                        budget_deg: float = 16.5) -> dict[str, Any]:
     """``n`` plants sampled from the Monte Carlo ranges, each flown on the paper's pulses."""
-    rng = np.random.default_rng(seed)
     track = CTrack.from_code(code)
     swing, rise = [], []
-    for _ in range(n):
-        p = dataclasses.replace(nominal, m_L=float(rng.uniform(*RANGES["m_L"])), L=float(rng.uniform(*RANGES["L"])),
-                                d=float(nominal.d * rng.uniform(*RANGES["d_factor"])))
+    for p in shaped_plants(nominal, n, seed):
         pulses = shaped_metrics(run_shaped(code, p, track=track))
         swing.append(max(q.peak_swing_deg for q in pulses))
         rise.append(max(q.rise_s for q in pulses))

@@ -1,14 +1,16 @@
-"""How fast a payload-blind velocity loop can be when the payload is not known.
+"""How fast a stiff velocity loop can be when the payload is not known.
 
 :func:`robust_transfer_bound` answers the question the nominal bound of
-:func:`pygen.analysis.report.shaping.transfer_bound` cannot: a controller that
-measures velocity only (the paper's, with any reference shaper in front) moves
-the vehicle the same way whatever payload hangs below it, so every plant of the
-ranges sees one vehicle velocity profile. Taking that profile as free (an ideal
-velocity loop: each plant gets whatever force makes its vehicle follow it) gives
-a lower bound for every such controller: the least nominal vx 10-90 % rise of a
-5 m/s transfer that keeps the nominal swing within one budget and every listed
-plant within another.
+:func:`pygen.analysis.report.shaping.transfer_bound` cannot. A stiff velocity
+loop (the paper's is one; a reference shaper in front changes only what it is
+asked to follow) moves the vehicle nearly the same way whatever payload hangs
+below it, so every plant of the ranges sees one vehicle velocity profile.
+Taking that profile as free (an ideal velocity loop: each plant gets whatever
+force makes its vehicle follow it) gives a lower bound for every shaper in
+front of such a loop: the least nominal vx 10-90 % rise of a 5 m/s transfer that
+keeps the nominal swing within one budget and every listed plant within another.
+A real loop yields a little to the payload, so the bound is not a theorem about
+every controller; the report measures the loops it flies against it.
 
 One LP per candidate rise (``scipy.optimize.linprog``, HiGHS) on the sampled
 linear models: per plant ``p`` the force ``f_p[k]`` held per period with
@@ -19,6 +21,11 @@ s later; ``|angle_p| <= budget_p`` at every sample. The least feasible rise is
 found by bisection to one period: feasibility is monotone in the rise, since a
 transfer that is at rest earlier stays at rest with no force (the hover model has
 no drag on the vehicle) and so also meets every later deadline.
+
+:func:`fraction_bound` bounds the issue's actual criterion, a fraction of sampled
+plants within the budget rather than every corner: if at most ``m`` of the
+sample may break the budget, then of ``m + 1`` disjoint groups of it one is kept
+whole, so the least of the groups' bounds is a bound for the fraction.
 """
 from __future__ import annotations
 
@@ -35,7 +42,7 @@ from pygen.core.errors import DesignError
 from pygen.core.linearise import hover_linearisation, reduce_to_velocity_model
 from pygen.core.model import PlantParams
 
-__all__ = ["force_responses", "robust_transfer_bound"]
+__all__ = ["force_responses", "robust_transfer_bound", "swing_damping_rate", "fraction_bound"]
 
 _V, _ANGLE = 2, 1  # x velocity and the swing it excites (theta_L) in the 7-state hover model
 _REST = (2, 1, 6, 0, 5)  # vx, theta_L, theta_L rate, phi_L, phi_L rate
@@ -120,3 +127,55 @@ def robust_transfer_bound(nominal: PlantParams, others: Sequence[PlantParams], l
         mid = (lo + hi) // 2
         lo, hi = (lo, mid) if feasible(mid) else (mid, hi)
     return {**out, "rise_s": hi * dt, "forces": solutions[hi].tolist()}
+
+
+def swing_damping_rate(p: PlantParams) -> float:
+    """``d / (m_L L^2)`` [1/s]: how fast the payload's own damping stops its swing.
+
+    The ranking :func:`fraction_bound` groups by: with a shaper designed for the
+    nominal plant the peak swing grows as this rate falls (heavier payload, less
+    damping), far more than with the cable length.
+    """
+    return p.d / (p.m_L * p.L**2)
+
+
+def fraction_bound(nominal: PlantParams, sample: Sequence[PlantParams], fraction: float, limit: float, dt: float,
+                   nominal_budget_deg: float, others_budget_deg: float, group_size: int = 3,
+                   rise_range: tuple[float, float] = (1.0, 3.0), **kwargs: Any) -> dict[str, Any]:
+    """Least nominal rise at which a stiff loop could keep ``fraction`` of ``sample`` within budget.
+
+    At most ``m = floor((1 - fraction) n)`` of the ``n`` plants may break the
+    budget, so of ``m + 1`` disjoint groups one is kept whole: the least of the
+    groups' :func:`robust_transfer_bound` is a bound (see the module). Any
+    grouping gives a sound bound; to make it tight the groups take the
+    ``(m + 1) group_size`` least damped plants (:func:`swing_damping_rate`), dealt
+    round-robin so each group spans the hard end. A group is bisected only below
+    the least bound found so far.
+
+    Returns
+    -------
+    dict
+        ``rise_s`` (the bound; ``inf`` when no group is feasible in ``rise_range``), ``groups``
+        (each a list of sample indices) with their ``group_rise_s`` (``None``: not below the
+        bound found before it), ``allowed_failures`` (``m``), ``dt`` and the budgets.
+    """
+    n = len(sample)
+    if not 0.0 < fraction <= 1.0 or n == 0:
+        raise DesignError(f"fraction bound: need 0 < fraction <= 1 and a sample, got {fraction!r} of {n} plants")
+    allowed = int(math.floor((1.0 - fraction) * n + 1e-9))
+    count = allowed + 1
+    size = max(1, min(group_size, n // count))  # count <= n whenever fraction > 0
+    order = sorted(range(n), key=lambda i: swing_damping_rate(sample[i]))
+    groups = [[order[g + count * j] for j in range(size)] for g in range(count)]
+    best, group_rise = math.inf, []
+    lo = rise_range[0]
+    for group in groups:
+        hi = rise_range[1] if math.isinf(best) else best - dt
+        found = math.inf if hi < lo else robust_transfer_bound(
+            nominal, [sample[i] for i in group], limit, dt, nominal_budget_deg, others_budget_deg,
+            rise_range=(lo, hi), **kwargs)["rise_s"]
+        group_rise.append(found if found < best else None)
+        best = min(best, found)
+    return {"rise_s": best, "groups": groups, "group_rise_s": group_rise, "allowed_failures": allowed,
+            "fraction": fraction, "plants": n, "dt": dt, "nominal_budget_deg": nominal_budget_deg,
+            "others_budget_deg": others_budget_deg}

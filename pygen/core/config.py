@@ -38,6 +38,7 @@ __all__ = [
     "ReferenceSpec",
     "DesignConfig",
     "WEIGHT_PRESETS",
+    "REFERENCE_PRESETS",
     "FORMULATIONS",
     "STRUCTURES",
     "REGULARISATIONS",
@@ -287,9 +288,15 @@ class ReferenceSpec:
     is then the figure that swing is compared with, not a bound); with 0 the
     swing over the ranges is bounded by ``max_swing_off_nominal_deg`` and the
     rise is what the LP minimises.
+
+    ``preset`` picks the starting values (:data:`REFERENCE_PRESETS`): ``fast``
+    (the default) holds the nominal rise, ``robust`` bounds the swing over the
+    ranges. No one shaper meets both of issue 12's targets (``pygen report``
+    section 7 bounds why); keys set beside the preset override it.
     """
 
     enabled: bool = False
+    preset: str = "fast"
     max_swing_deg: float = 15.0
     max_swing_off_nominal_deg: float = 16.5
     step: float = 5.0  # m/s
@@ -298,6 +305,14 @@ class ReferenceSpec:
     d_factor_range: tuple[float, float] = (0.5, 1.5)
     duration: float = 2.5  # s
     max_rise_s: float = 1.52  # s; 0: no rise bound (robust mode)
+
+
+#: Starting values of ``[reference]``: ``fast`` meets the nominal rise (1.52 s), ``robust`` keeps
+#: 17 deg on the corners of the ranges and minimises the rise (``pygen report`` section 7 flies both).
+REFERENCE_PRESETS: dict[str, dict[str, Any]] = {
+    "fast": {},
+    "robust": {"max_rise_s": 0.0, "duration": 3.5, "max_swing_off_nominal_deg": 17.0},
+}
 
 
 @dataclass(frozen=True)
@@ -571,6 +586,17 @@ def _validate_reference(r: ReferenceSpec, dt: float) -> None:
                           f"at dt {shown(dt)} s")
 
 
+def _preset_base(raw: dict[str, Any], name: str, cls: type, presets: dict[str, dict[str, Any]]) -> Any:
+    """Section ``name``'s defaults with its ``preset`` applied (the keys beside it override them)."""
+    table = raw.get(name, {})
+    default = cls().preset
+    preset = table.get("preset", default) if isinstance(table, dict) else default
+    if not isinstance(preset, str):
+        raise ConfigError(f"{name}.preset: expected a string, got {shown(preset)}")
+    _choice(f"{name}.preset", preset, tuple(presets))
+    return dataclasses.replace(cls(), preset=preset, **presets[preset])
+
+
 def config_from_dict(raw: dict[str, Any]) -> DesignConfig:
     """Build and validate a :class:`DesignConfig` from a parsed TOML table.
 
@@ -595,16 +621,11 @@ def config_from_dict(raw: dict[str, Any]) -> DesignConfig:
         if key not in _SECTIONS:
             raise ConfigError(f"{one_line(str(key), 40)}: unknown section; known sections: {', '.join(_SECTIONS)}")
     default = DesignConfig()
-    weights_raw = raw.get("weights", {})
-    preset = weights_raw.get("preset", "mission") if isinstance(weights_raw, dict) else "mission"
-    if not isinstance(preset, str):
-        raise ConfigError(f"weights.preset: expected a string, got {shown(preset)}")
-    _choice("weights.preset", preset, tuple(WEIGHT_PRESETS))
-    base_weights = dataclasses.replace(WeightSpec(), preset=preset, **WEIGHT_PRESETS[preset])
+    bases = {"weights": _preset_base(raw, "weights", WeightSpec, WEIGHT_PRESETS),
+             "reference": _preset_base(raw, "reference", ReferenceSpec, REFERENCE_PRESETS)}
     sections = {}
     for name, cls in _SECTIONS.items():
-        base = base_weights if name == "weights" else getattr(default, name)
-        sections[name] = _section(name, cls, raw.get(name, {}), base)
+        sections[name] = _section(name, cls, raw.get(name, {}), bases.get(name, getattr(default, name)))
     cfg = DesignConfig(**sections)
     _validate(cfg)
     return cfg

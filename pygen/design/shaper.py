@@ -37,22 +37,23 @@ carries no payload swing at hover; its filters are the identity and zero.
 Two modes, because speed and robustness pull apart (the feedback measures
 velocity only, so a payload the feed-forward was not designed for swings freely):
 
-- ``max_rise > 0`` (default 1.52 s): the nominal 10-90 % rise is bounded and the
+- ``max_rise > 0`` (default 1.52 s, ``[reference] preset = "fast"``): the nominal 10-90 % rise is bounded and the
   LP minimises the worst swing over the off-nominal plants. Measured on the
   paper's pulses with the default (``mission``) loop (nonlinear plant, limits on,
   generated C, ``python -m pygen.analysis.shaped --mc 100``): nominal 14.89 deg,
   rise 1.523 s, overshoot 0.014 m/s, residual 0.47 / 0.037 deg; over 100 plants
   from the Monte Carlo ranges 48 % stay within 16.5 deg (95th percentile 21.8,
   worst 23.4 deg).
-- ``max_rise = 0``: the off-nominal swing is bounded by
+- ``max_rise = 0`` (``preset = "robust"``): the off-nominal swing is bounded by
   ``max_swing_off_nominal_deg`` and the rise is minimised. With 17 deg and 3.5 s
   of taps: nominal 14.70 deg, rise 1.785 s, overshoot 0.013 m/s, residual 0.42 /
   0.046 deg; 98 % of 100 plants within 16.5 deg (95th percentile 16.0, worst
   17.3 deg), rise at most 1.79 s.
 
-Bounding the swing on a sample of plants instead of the corners does not close
-the gap: minimising the worst swing over 24 sampled plants at a 1.52 s rise
-left 50 % of 200 fresh plants within 16.5 deg (linear model). With a vehicle
+No shaper meets both in front of a stiff velocity loop:
+:func:`pygen.analysis.swing_bound.fraction_bound` needs a nominal rise of at least
+1.59 s for 16.5 deg on 95 of ``pygen report``'s 100 plants
+(``python -m pygen.analysis.robust_swing``). With a vehicle
 (``[vehicle] model = "quadrotor"``) the loop model has its inner loop and delay
 (:func:`loop_responses`), see :func:`shaper_for`.
 """

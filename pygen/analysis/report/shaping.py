@@ -10,10 +10,14 @@ designed for the nominal plant at several budgets (linear model), the LQR
 baseline tuned to the 1-DOF rise (nonlinear) and the LQR with the same shaper
 LP designed against its loop (linear model), and the paper's quoted swing
 (it quotes no rise time). Over the Monte Carlo ranges it flies the default
-shaper and the robust setting (:data:`ROBUST_SETTING`), and places them against
+shaper and the ``robust`` preset of ``[reference]`` (the swing over the ranges
+bounded, the rise minimised), and places them against
 :func:`pygen.analysis.swing_bound.robust_transfer_bound`, the least nominal rise
-any velocity-only loop can have with the swing bounded on the corners of the
-ranges. :func:`shaping_prose` and :func:`shaping_figure` write and draw it.
+a shaper in front of an ideal (stiff) velocity loop can have with the swing
+bounded on the corners of the ranges, and
+:func:`pygen.analysis.swing_bound.fraction_bound`, the same for the issue's
+criterion (95 % of the flown plants within the budget). :func:`shaping_prose` and
+:func:`shaping_figure` write and draw it.
 """
 from __future__ import annotations
 
@@ -33,9 +37,10 @@ from pygen.analysis.lqr import StateFeedback, rise_time, simulate_state_feedback
 from pygen.analysis.report.document import Doc, fmt
 from pygen.analysis.report.paper import PAPER
 from pygen.analysis.report.study import Study
-from pygen.analysis.shaped import run_shaped, shaped_metrics, shaped_monte_carlo, with_shaper
-from pygen.analysis.swing_bound import force_responses, robust_transfer_bound
+from pygen.analysis.shaped import run_shaped, shaped_metrics, shaped_monte_carlo, shaped_plants, with_shaper
+from pygen.analysis.swing_bound import force_responses, fraction_bound, robust_transfer_bound
 from pygen.codegen.render import generate, spec_from_design
+from pygen.core.config import REFERENCE_PRESETS
 from pygen.core.errors import DesignError
 from pygen.core.model import PlantParams
 from pygen.design.shaper import (ShaperSpec, box_corners, design_shaper, lateral_force_limit, loop_responses, shaped_step,
@@ -48,13 +53,13 @@ BUDGETS = (10.0, 12.5, 15.0, 20.0)
 #: s: the rises the bound curve is computed at.
 BOUND_RISES = (0.9, 1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.7, 1.9, 2.1, 2.4)
 _STEP = 5.0  # m/s, the paper pulse
-#: The robust setting of ``[reference]``: the swing over the ranges bounded, the rise minimised.
-ROBUST_SETTING = {"max_rise": 0.0, "duration": 3.5, "max_swing_off_nominal_deg": 17.0}
 #: s: the period of the robust bound's LPs (16.5 deg on the corners: 1.70 s at 20 and 50 ms, 1.68 at 40 ms).
 ROBUST_BOUND_DT = 0.05
 #: s: how long the vehicle may creep below 10 % of the step before the rise, for the robust bound:
 #: the nominal bound's 0.2 s, and a long creep that the 10-90 % rise does not count.
 ROBUST_BOUND_CREEP = (0.2, 1.0)
+#: The issue's criterion: this fraction of the flown plants within ``max_swing_off_nominal_deg``.
+ROBUST_FRACTION = 0.95
 
 
 def transfer_bound(params: PlantParams, lateral_limit: float, dt: float, rise_s: float, step: float = _STEP,
@@ -180,7 +185,11 @@ def shaping_data(study: Study, mc: int, seed: int) -> ShapingData:
                     for off, creep in ((spec.max_swing_off_nominal_deg, ROBUST_BOUND_CREEP[0]),
                                        (spec.max_swing_deg, ROBUST_BOUND_CREEP[0]),
                                        (spec.max_swing_off_nominal_deg, ROBUST_BOUND_CREEP[1]))]
-    robust_shaper = design_shaper(cfg.plant, Kd, dt, limit, dataclasses.replace(spec, **ROBUST_SETTING))
+    fraction = fraction_bound(cfg.plant, shaped_plants(cfg.plant, mc, seed), ROBUST_FRACTION, limit, ROBUST_BOUND_DT,
+                              spec.max_swing_deg, spec.max_swing_off_nominal_deg)
+    robust_reference = dataclasses.replace(cfg.reference, preset="robust", **REFERENCE_PRESETS["robust"])
+    robust_spec = spec_from_config(dataclasses.replace(cfg, reference=robust_reference))
+    robust_shaper = design_shaper(cfg.plant, Kd, dt, limit, robust_spec)
     robust_code = generate(spec_from_design(dataclasses.replace(shaped, shaper=robust_shaper)))
     points["hinf_robust_shaped"] = _flown_point(run_shaped(robust_code, cfg.plant))
     data = {
@@ -191,7 +200,7 @@ def shaping_data(study: Study, mc: int, seed: int) -> ShapingData:
         "shaper_spec": dataclasses.asdict(spec), "shaper_predicted": shaper.predicted,
         "lqr_shaper_predicted": lqr_shaper.predicted, "lqr_v_max": lqr.v_max,
         "monte_carlo": robust, "lateral_limit": limit,
-        "robust_bound": robust_bound, "robust_setting": ROBUST_SETTING,
+        "robust_bound": robust_bound, "fraction_bound": fraction, "robust_setting": REFERENCE_PRESETS["robust"],
         "robust_monte_carlo": shaped_monte_carlo(robust_code, cfg.plant, mc, seed),
         "paper_swing_deg": max(abs(PAPER["nonlinear"]["phi"][0]), abs(PAPER["nonlinear"]["theta"][0])),
     }
@@ -200,7 +209,7 @@ def shaping_data(study: Study, mc: int, seed: int) -> ShapingData:
 
 _ROWS = (("hinf", "H-infinity 1-DOF (C, nonlinear)"),
          ("hinf_shaped", "H-infinity + shaper (C `NAME_track`, nonlinear)"),
-         ("hinf_robust_shaped", "H-infinity + robust-setting shaper (C `NAME_track`, nonlinear)"),
+         ("hinf_robust_shaped", "H-infinity + robust-preset shaper (C `NAME_track`, nonlinear)"),
          ("hinf_shaped_linear", "H-infinity + shaper (linear model)"), ("lqr", "LQR, same rise (nonlinear)"),
          ("lqr_shaped_linear", "LQR + 15 deg nominal shaper LP on the LQR loop (linear model)"))
 
@@ -244,8 +253,9 @@ def _robustness_prose(doc: Doc, d: dict[str, Any]) -> None:
     spec, setting = d["shaper_spec"], d["robust_setting"]
     rows = []
     for key, label, mc in (("hinf_shaped", f"default (max_rise_s {spec['max_rise']:g})", d["monte_carlo"]),
-                           ("hinf_robust_shaped", "robust setting (max_rise_s 0, duration "
-                            f"{setting['duration']:g}, max_swing_off_nominal_deg {setting['max_swing_off_nominal_deg']:g})",
+                           ("hinf_robust_shaped", f"robust preset (`preset = \"robust\"`: max_rise_s "
+                            f"{setting['max_rise_s']:g}, duration {setting['duration']:g}, "
+                            f"max_swing_off_nominal_deg {setting['max_swing_off_nominal_deg']:g})",
                             d["robust_monte_carlo"])):
         q = d["points"][key]
         rows.append([label, fmt(q["peak_swing_deg"], ".2f"), fmt(q["rise_s"], ".3f"),
@@ -259,9 +269,9 @@ def _robustness_prose(doc: Doc, d: dict[str, Any]) -> None:
                "swing p95 [deg]", "worst [deg]", "rise over the runs [s]"], rows)
     b16, b15, creep = d["robust_bound"]
     doc.p("The feedback measures velocity only, so a payload the feed-forward was not designed for swings freely: "
-          "a fast nominal rise and a tight swing over the ranges pull apart. Part of that is physics: any such "
-          "loop moves the vehicle the same way whatever payload hangs below. With the vehicle's velocity "
-          "profile free (an ideal velocity loop; one LP per rise over the nominal plant and the "
+          "a fast nominal rise and a tight swing over the ranges pull apart. Part of that is physics: a stiff "
+          "velocity loop moves the vehicle nearly the same way whatever payload hangs below. With the vehicle's "
+          "velocity profile free (an ideal velocity loop; one LP per rise over the nominal plant and the "
           f"{b16['plants'] - 1} corners of the ranges, {1e3 * b16['dt']:g} ms periods, no wrong-way motion) and, "
           f"as for the nominal bound, at most {b16['pre_s']:g} s below 10 % of the step before the rise, keeping "
           f"the nominal swing within {b16['nominal_budget_deg']:g} deg and every corner within "
@@ -270,8 +280,25 @@ def _robustness_prose(doc: Doc, d: dict[str, Any]) -> None:
           f"{fmt(d['bound_rise_at']['15'], '.2f')} s for the nominal plant alone. Creeping longer below 10 % "
           f"(pre-swinging the payload) lowers the 10-90 % figure, to {fmt(creep['rise_s'], '.2f')} s with "
           f"{creep['pre_s']:g} s of creep, while 90 % is then reached {fmt(creep['pre_s'] + creep['rise_s'], '.2f')} s "
-          f"after the edge instead of {fmt(b16['pre_s'] + b16['rise_s'], '.2f')} s. The default shaper keeps the "
-          "nominal targets and the robust setting those over the ranges; neither meets both.")
+          f"after the edge instead of {fmt(b16['pre_s'] + b16['rise_s'], '.2f')} s.")
+    _fraction_prose(doc, d)
+
+
+def _fraction_prose(doc: Doc, d: dict[str, Any]) -> None:
+    """The bound for the issue's own criterion, a fraction of the flown plants rather than the corners."""
+    fb, mc = d["fraction_bound"], d["monte_carlo"]
+    size = len(fb["groups"][0])
+    doc.p(f"The issue asks for {100 * fb['fraction']:.0f} % of the runs, not the corners. Of the {fb['plants']} "
+          f"plants flown above at most {fb['allowed_failures']} may then swing past {fb['others_budget_deg']:g} deg, "
+          f"so of {fb['allowed_failures'] + 1} disjoint groups of {size} of them (the least damped, d / (m_L L^2), "
+          "dealt round-robin) one is kept whole, and the least of the groups' bounds is a bound for the fraction: "
+          f"with the nominal swing within {fb['nominal_budget_deg']:g} deg, a shaper in front of an ideal velocity "
+          f"loop needs a nominal rise of at least {fmt(fb['rise_s'], '.2f')} s ({1e3 * fb['dt']:g} ms periods; "
+          "`python -m pygen.analysis.swing_bound --dt 0.01` prints it at the controller's period). "
+          "A real loop yields a little to the payload, so this bounds stiff loops, not every controller; the "
+          "H-infinity loop flown here does not beat it. The default shaper keeps the nominal targets and the "
+          f"robust preset those over the ranges ({100 * d['robust_monte_carlo']['fraction_within_budget']:.0f} % "
+          f"against {100 * mc['fraction_within_budget']:.0f} %); neither meets both.")
 
 
 def shaping_figure(sd: ShapingData, out: Path) -> tuple[str, str]:
@@ -298,6 +325,11 @@ def shaping_figure(sd: ShapingData, out: Path) -> tuple[str, str]:
     if math.isfinite(b16["rise_s"]):
         ax.plot(b16["rise_s"], b16["nominal_budget_deg"], "v", color="k", ms=10, ls="none",
                 label=f"robust bound: {b16['others_budget_deg']:g} deg on the corners (ideal velocity loop)")
+    fb = d["fraction_bound"]
+    if math.isfinite(fb["rise_s"]):
+        ax.plot(fb["rise_s"], fb["nominal_budget_deg"], "^", color="k", ms=10, ls="none",
+                label=f"robust bound: {fb['others_budget_deg']:g} deg on {100 * fb['fraction']:.0f} % of the "
+                      "flown plants (ideal velocity loop)")
     ax.axhline(d["paper_swing_deg"], color="tab:purple", ls=":", label="paper, nonlinear (no rise quoted)")
     ax.set_xlabel("vx 10-90 % rise [s]")
     ax.set_ylabel("peak payload swing [deg]")

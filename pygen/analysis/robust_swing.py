@@ -1,0 +1,130 @@
+"""``python -m pygen.analysis.robust_swing``: what issue 12's robust targets cost, at the controller's period.
+
+Prints, for the default design (or ``--config``):
+
+- the bound for the issue's criterion (:func:`pygen.analysis.swing_bound.fraction_bound`):
+  the least nominal rise at which a shaper in front of an ideal velocity loop
+  keeps the nominal swing within ``max_swing_deg`` and ``--fraction`` of the
+  plants ``pygen report`` flies (``--mc``, ``--seed``) within ``max_swing_off_nominal_deg``;
+- with ``--corners``, the corner bound of the report (:func:`robust_transfer_bound`);
+- with ``--loops``, what real loops do: the least nominal rise of the shaper LP
+  (:func:`pygen.design.shaper.design_shaper`, robust mode) that keeps the
+  corners within ``max_swing_off_nominal_deg``, behind the H-infinity loop and
+  behind full-state LQR loops that also feed back the swing, damped more and
+  more (a loop that measures the swing yields to it, unlike the ideal one).
+
+The report computes the same bounds at 50 ms periods, where each LP is a few
+times smaller; at ``--dt 0.01`` this takes a few minutes.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import sys
+
+import numpy as np
+
+from pygen.analysis.lqr import BRYSON_X_MAX, bryson_weights, dlqr, force_scale
+from pygen.analysis.shaped import shaped_plants
+from pygen.analysis.swing_bound import fraction_bound, robust_transfer_bound
+from pygen.core.config import DesignConfig, load_config
+from pygen.core.errors import ConfigError, DesignError
+from pygen.core.linearise import LinearPlant
+from pygen.design.pipeline import run_design
+from pygen.design.shaper import (box_corners, design_shaper, lateral_force_limit, loop_responses, spec_from_config,
+                                 state_feedback_responses)
+
+__all__ = ["SWING_RATE_SCALES", "loop_rises", "main"]
+
+#: deg/s: Bryson scales of the swing rates for the swing-feedback LQR loops (BRYSON_X_MAX has 20).
+SWING_RATE_SCALES = (20.0, 2.0, 0.5)
+_SWING_RATES = (5, 6)
+
+
+def _lqr_gain(cfg: DesignConfig, plant: LinearPlant, dt: float, rate_scale_deg: float) -> np.ndarray:
+    x_max = list(BRYSON_X_MAX)
+    for i in _SWING_RATES:
+        x_max[i] = math.radians(rate_scale_deg)
+    Q, R = bryson_weights(force_scale(cfg.plant, cfg.limits), 1.0, tuple(x_max))
+    return dlqr(plant, Q, R, dt)[0]
+
+
+def loop_rises(cfg: DesignConfig) -> list[tuple[str, float]]:
+    """``(loop, nominal rise [s])`` of the robust-mode shaper LP behind each loop (``inf``: infeasible)."""
+    design = run_design(cfg)
+    Kd, dt = design.discrete.sys, design.discrete.dt
+    spec = dataclasses.replace(spec_from_config(cfg), max_rise=0.0, duration=3.5)
+    limit = lateral_force_limit(cfg.plant, cfg.limits.max_tilt_deg)
+    loops = [("H-infinity (the design)", lambda p, axis, n: loop_responses(p, Kd, dt, axis, n))]
+    for scale in SWING_RATE_SCALES:
+        K = _lqr_gain(cfg, design.plant, dt, scale)
+        loops.append((f"LQR, full state, swing rates at {scale:g} deg/s",
+                      lambda p, axis, n, K=K: state_feedback_responses(p, K, dt, axis, n)))
+    out = []
+    for label, loop in loops:
+        try:
+            rise = design_shaper(cfg.plant, None, dt, limit, spec, loop=loop).predicted["rise_s"]
+        except DesignError:
+            rise = math.inf
+        out.append((label, rise))
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Print the bounds (see the module)."""
+    parser = argparse.ArgumentParser(prog="python -m pygen.analysis.robust_swing")
+    parser.add_argument("--config", default=None)
+    parser.add_argument("--dt", type=float, default=0.01, help="period of the bound's LPs [s]")
+    parser.add_argument("--mc", type=int, default=100, help="plants (pygen report flies min(--mc, 100) of them)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--fraction", type=float, default=0.95)
+    parser.add_argument("--corners", action="store_true", help="also the corner bound (slow at 10 ms)")
+    parser.add_argument("--loops", action="store_true", help="also the real loops' robust shapers")
+    args = parser.parse_args(argv)
+    problem = _bad_argument(args)
+    if problem:
+        print(f"robust_swing: {problem}", file=sys.stderr)
+        return 2
+    try:
+        return _report(args)
+    except (ConfigError, DesignError) as exc:
+        print(f"robust_swing: {exc}", file=sys.stderr)
+        return 2
+
+
+def _bad_argument(args: argparse.Namespace) -> str:
+    """The first argument out of range, as one line ('' when all are fine)."""
+    if not 0.005 <= args.dt <= 0.1:  # finer periods make LPs of hours; coarser say nothing of a 10 ms loop
+        return f"--dt must be in [0.005, 0.1] s, got {args.dt!r}"
+    if not 1 <= args.mc <= 1000:
+        return f"--mc must be in [1, 1000], got {args.mc!r}"
+    if not 0.0 < args.fraction <= 1.0:
+        return f"--fraction must be in (0, 1], got {args.fraction!r}"
+    return ""
+
+
+def _report(args: argparse.Namespace) -> int:
+    cfg = load_config(args.config)
+    spec = spec_from_config(cfg)
+    limit = lateral_force_limit(cfg.plant, cfg.limits.max_tilt_deg)
+    fb = fraction_bound(cfg.plant, shaped_plants(cfg.plant, args.mc, args.seed), args.fraction, limit, args.dt,
+                        spec.max_swing_deg, spec.max_swing_off_nominal_deg)
+    budget = spec.max_swing_off_nominal_deg
+    groups = [None if r is None else round(r, 2) for r in fb["group_rise_s"]]
+    print(f"{100 * args.fraction:g} % of {args.mc} plants (seed {args.seed}) within {budget:g} deg, "
+          f"nominal within {spec.max_swing_deg:g} deg, {1e3 * args.dt:g} ms: nominal rise >= {fb['rise_s']:.2f} s "
+          f"(group bounds {groups})")
+    if args.corners:
+        corners = box_corners(cfg.plant, spec.m_L_range, spec.L_range, spec.d_range)
+        cb = robust_transfer_bound(cfg.plant, corners, limit, args.dt, spec.max_swing_deg, budget)
+        print(f"all {len(corners)} corners within {budget:g} deg: nominal rise >= {cb['rise_s']:.2f} s")
+    if args.loops:
+        for label, rise in loop_rises(cfg):
+            shown = f"nominal rise {rise:.3f} s" if math.isfinite(rise) else "no 3.5 s shaper meets it"
+            print(f"{label:45} corners within {budget:g} deg: {shown}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
