@@ -111,7 +111,7 @@ def test_shaper_designed_on_the_lqr_loop_holds_its_budgets():
 
 # ------------------------------------------------ the bound of a payload-blind loop over the ranges
 
-ROBUST_DT = 0.05  # coarse periods keep the LPs small; the report runs them at 40 ms
+ROBUST_DT = 0.05  # the report's period for these LPs (ROBUST_BOUND_DT): coarse periods keep them small
 
 
 @functools.lru_cache(maxsize=None)
@@ -257,3 +257,14 @@ def test_robust_swing_cli_prints_the_fraction_bound(capsys):
     out = capsys.readouterr().out
     fb = fraction_bound(cfg.plant, _sample(20), 0.9, _limit(cfg), 0.05, 15.0, 16.5)
     assert f"90 % of 20 plants (seed 0) within 16.5 deg" in out and f"nominal rise >= {fb['rise_s']:.2f} s" in out
+
+
+def test_no_stiff_loop_shaper_meets_the_issue_pair_on_the_reports_plants():
+    """The headline: on the 100 plants the report flies (seed 0), a nominal 15 deg with 16.5 deg on
+    95 of them needs more than the issue's 1.55 s nominal rise in front of an ideal velocity loop."""
+    from pygen.analysis.swing_bound import fraction_bound
+
+    cfg = DesignConfig()
+    fb = fraction_bound(cfg.plant, _sample(100), 0.95, _limit(cfg), ROBUST_DT, 15.0, 16.5)
+    assert fb["allowed_failures"] == 5 and len(fb["groups"]) == 6
+    assert fb["rise_s"] > 1.55
