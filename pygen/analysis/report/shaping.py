@@ -294,7 +294,7 @@ def _fraction_prose(doc: Doc, d: dict[str, Any]) -> None:
           "dealt round-robin) one is kept whole, and the least of the groups' bounds is a bound for the fraction: "
           f"with the nominal swing within {fb['nominal_budget_deg']:g} deg, a shaper in front of an ideal velocity "
           f"loop needs a nominal rise of at least {fmt(fb['rise_s'], '.2f')} s ({1e3 * fb['dt']:g} ms periods; "
-          "`python -m pygen.analysis.swing_bound --dt 0.01` prints it at the controller's period). "
+          "`python -m pygen.analysis.robust_swing` prints it at the controller's period). "
           "A real loop yields a little to the payload, so this bounds stiff loops, not every controller; the "
           "H-infinity loop flown here does not beat it. The default shaper keeps the nominal targets and the "
           f"robust preset those over the ranges ({100 * d['robust_monte_carlo']['fraction_within_budget']:.0f} % "
