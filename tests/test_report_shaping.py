@@ -268,3 +268,31 @@ def test_no_stiff_loop_shaper_meets_the_issue_pair_on_the_reports_plants():
     fb = fraction_bound(cfg.plant, _sample(100), 0.95, _limit(cfg), ROBUST_DT, 15.0, 16.5)
     assert fb["allowed_failures"] == 5 and len(fb["groups"]) == 6
     assert fb["rise_s"] > 1.55
+
+
+def _least_feasible_rise_steps(cfg, plants, dt, lo, hi):
+    """Brute force: every rise from lo to hi periods, one LP each; the first feasible one (or None)."""
+    from pygen.analysis.swing_bound import _solve, force_responses
+
+    pre, settle = int(round(0.2 / dt)), int(round(2.5 / dt))
+    feasible = []
+    for rise in range(lo, hi + 1):
+        n = pre + rise + settle
+        responses = [force_responses(p, dt, n) for p in (cfg.plant, *plants)]
+        feasible.append(_solve(responses, [15.0] + [16.5] * len(plants), _limit(cfg), pre, rise, 5.0) is not None)
+    assert feasible == sorted(feasible), "feasibility is not monotone in the rise"  # the bisection's premise
+    return lo + feasible.index(True) if True in feasible else None
+
+
+def test_robust_bound_with_a_feasible_low_end_searches_below_it():
+    """A rise_range whose low end is already feasible must not come back as the bound: the least
+    feasible rise is lower, found by brute force one period at a time."""
+    cfg = DesignConfig()
+    plants = [_sample(6)[1]]
+    truth = _least_feasible_rise_steps(cfg, plants, ROBUST_DT, 20, 40)
+    assert truth is not None and truth < 30
+    for rise_range in ((1.5, 3.0), (1.5, 1.5), (truth * ROBUST_DT, 3.0), (1.0, 3.0), (1.52, 1.63)):
+        b = robust_transfer_bound(cfg.plant, plants, _limit(cfg), ROBUST_DT, 15.0, 16.5, rise_range=rise_range)
+        assert b["rise_s"] == pytest.approx(truth * ROBUST_DT), rise_range
+        assert b["rise_steps"] == truth
+

@@ -102,8 +102,10 @@ def robust_transfer_bound(nominal: PlantParams, others: Sequence[PlantParams], l
     Returns
     -------
     dict
-        ``rise_s`` (``inf`` when even ``rise_range[1]`` is infeasible), ``dt``, the budgets, the
-        number of plants bounded, and ``forces``: per plant (nominal first) the force per
+        ``rise_s`` (``inf`` when even ``rise_range[1]`` is infeasible: the least rise is then only
+        known to exceed it; when ``rise_range[0]`` is feasible the search goes on below it, so the
+        value is always the least feasible rise to one period) and ``rise_steps`` (periods; None
+        when infeasible), ``dt``, the budgets, the number of plants bounded, and ``forces``: per plant (nominal first) the force per
         period of the transfer at that rise (an empty list when infeasible).
     """
     pre = int(round(pre_s / dt))
@@ -117,16 +119,21 @@ def robust_transfer_bound(nominal: PlantParams, others: Sequence[PlantParams], l
         return solutions[rise_steps] is not None
 
     lo, hi = (int(round(r / dt)) for r in rise_range)
+    lo = min(lo, hi)
     out = {"dt": dt, "nominal_budget_deg": nominal_budget_deg, "others_budget_deg": others_budget_deg,
            "plants": 1 + len(others), "pre_s": pre * dt, "step": step}
     if not feasible(hi):
-        return {**out, "rise_s": math.inf, "forces": []}
-    if feasible(lo):
-        hi = lo
+        return {**out, "rise_s": math.inf, "rise_steps": None, "forces": []}
+    if hi == lo or feasible(lo):
+        # feasible at the range's low end says nothing about lower rises: search down to zero,
+        # else a too-high rise_range[0] would come back as a "bound" the LP never proved
+        hi, lo = lo, 0
+        if feasible(0):
+            hi = 0
     while hi - lo > 1:  # lo infeasible, hi feasible
         mid = (lo + hi) // 2
         lo, hi = (lo, mid) if feasible(mid) else (mid, hi)
-    return {**out, "rise_s": hi * dt, "forces": solutions[hi].tolist()}
+    return {**out, "rise_s": hi * dt, "rise_steps": hi, "forces": solutions[hi].tolist()}
 
 
 def swing_damping_rate(p: PlantParams) -> float:
