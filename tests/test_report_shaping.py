@@ -296,3 +296,18 @@ def test_robust_bound_with_a_feasible_low_end_searches_below_it():
         assert b["rise_s"] == pytest.approx(truth * ROBUST_DT), rise_range
         assert b["rise_steps"] == truth
 
+
+def test_fraction_bound_is_the_least_group_bound_whatever_the_range_rounds_to():
+    """Brute force on a small sample: fraction_bound equals the least of its groups' full bounds, each
+    found one period at a time, also when rise_range[0] is not a whole number of periods (1.41 s at
+    50 ms: the shortcut below the best so far must compare periods, not seconds)."""
+    from pygen.analysis.swing_bound import fraction_bound
+
+    cfg = DesignConfig()
+    sample = [_sample(6)[i] for i in (2, 1)]  # least damped first; one period apart at 50 ms
+    truths = [_least_feasible_rise_steps(cfg, [p], ROBUST_DT, 20, 40) for p in sample]
+    for rise_range in ((1.41, 3.0), (1.0, 3.0), (1.43, 1.6)):
+        fb = fraction_bound(cfg.plant, sample, 0.5, _limit(cfg), ROBUST_DT, 15.0, 16.5, rise_range=rise_range)
+        assert fb["groups"] == [[0], [1]]
+        assert fb["rise_s"] == pytest.approx(min(truths) * ROBUST_DT), rise_range
+

@@ -174,15 +174,20 @@ def fraction_bound(nominal: PlantParams, sample: Sequence[PlantParams], fraction
     size = max(1, min(group_size, n // count))  # count <= n whenever fraction > 0
     order = sorted(range(n), key=lambda i: swing_damping_rate(sample[i]))
     groups = [[order[g + count * j] for j in range(size)] for g in range(count)]
-    best, group_rise = math.inf, []
-    lo = rise_range[0]
+    best, best_steps, group_rise = math.inf, None, []
     for group in groups:
-        hi = rise_range[1] if math.isinf(best) else best - dt
-        found = math.inf if hi < lo else robust_transfer_bound(
+        # in whole periods: a later group need only be bisected below the best so far, and seconds
+        # (best - dt against rise_range[0]) would round a lower bound away
+        window = rise_range if best_steps is None else (min(rise_range[0], (best_steps - 1) * dt),
+                                                        (best_steps - 1) * dt)
+        found = None if best_steps == 0 else robust_transfer_bound(
             nominal, [sample[i] for i in group], limit, dt, nominal_budget_deg, others_budget_deg,
-            rise_range=(lo, hi), **kwargs)["rise_s"]
-        group_rise.append(found if found < best else None)
-        best = min(best, found)
+            rise_range=window, **kwargs)
+        if found is not None and found["rise_steps"] is not None:
+            best, best_steps = found["rise_s"], found["rise_steps"]
+            group_rise.append(best)
+        else:
+            group_rise.append(None)
     return {"rise_s": best, "groups": groups, "group_rise_s": group_rise, "allowed_failures": allowed,
             "fraction": fraction, "plants": n, "dt": dt, "nominal_budget_deg": nominal_budget_deg,
             "others_budget_deg": others_budget_deg}
