@@ -311,3 +311,16 @@ def test_fraction_bound_is_the_least_group_bound_whatever_the_range_rounds_to():
         assert fb["groups"] == [[0], [1]]
         assert fb["rise_s"] == pytest.approx(min(truths) * ROBUST_DT), rise_range
 
+
+@pytest.mark.parametrize("fraction, n, allowed", [
+    (0.95, 100, 5), (0.9, 10, 1), (0.7, 10, 3), (0.3, 10, 7), (1.0, 7, 0), (0.5, 3, 1),
+    (1e-12, 4, 3), (1e-300, 2, 1), (0.01, 10, 9),
+])
+def test_fraction_bound_allows_the_failures_the_fraction_leaves(fraction, n, allowed):
+    """At least ceil(fraction n) plants kept, at least one: 0.95 * 100 and 0.7 * 10 are whole, and a
+    fraction below 1 / n keeps one plant rather than none (which indexed past the sample)."""
+    from pygen.analysis.swing_bound import fraction_bound
+
+    cfg = DesignConfig()
+    fb = fraction_bound(cfg.plant, _sample(n), fraction, _limit(cfg), 0.1, 15.0, 16.5, rise_range=(1.5, 3.0))
+    assert fb["allowed_failures"] == allowed and len(fb["groups"]) == allowed + 1

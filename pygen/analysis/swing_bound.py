@@ -151,9 +151,10 @@ def fraction_bound(nominal: PlantParams, sample: Sequence[PlantParams], fraction
                    rise_range: tuple[float, float] = (1.0, 3.0), **kwargs: Any) -> dict[str, Any]:
     """Least nominal rise at which a stiff loop could keep ``fraction`` of ``sample`` within budget.
 
-    At most ``m = floor((1 - fraction) n)`` of the ``n`` plants may break the
-    budget, so of ``m + 1`` disjoint groups one is kept whole: the least of the
-    groups' :func:`robust_transfer_bound` is a bound (see the module). Any
+    At least ``ceil(fraction n)`` (and at least one) of the ``n`` plants are kept,
+    so at most ``m = n - ceil(fraction n)`` may break the budget, and of ``m + 1``
+    disjoint groups one is kept whole: the least of the groups'
+    :func:`robust_transfer_bound` is a bound (see the module). Any
     grouping gives a sound bound; to make it tight the groups take the
     ``(m + 1) group_size`` least damped plants (:func:`swing_damping_rate`), dealt
     round-robin so each group spans the hard end. A group is bisected only below
@@ -169,9 +170,11 @@ def fraction_bound(nominal: PlantParams, sample: Sequence[PlantParams], fraction
     n = len(sample)
     if not 0.0 < fraction <= 1.0 or n == 0:
         raise DesignError(f"fraction bound: need 0 < fraction <= 1 and a sample, got {fraction!r} of {n} plants")
-    allowed = int(math.floor((1.0 - fraction) * n + 1e-9))
+    # at least ceil(fraction n) plants kept (at least one, as fraction > 0); the tolerance lets
+    # 0.95 * 100 or 0.7 * 10 count as whole and only ever allows more failures (still sound)
+    allowed = n - max(1, math.ceil(fraction * n - 1e-9))
     count = allowed + 1
-    size = max(1, min(group_size, n // count))  # count <= n whenever fraction > 0
+    size = max(1, min(group_size, n // count))  # count <= n as at least one plant is kept
     order = sorted(range(n), key=lambda i: swing_damping_rate(sample[i]))
     groups = [[order[g + count * j] for j in range(size)] for g in range(count)]
     best, best_steps, group_rise = math.inf, None, []
