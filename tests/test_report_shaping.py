@@ -324,3 +324,21 @@ def test_fraction_bound_allows_the_failures_the_fraction_leaves(fraction, n, all
     cfg = DesignConfig()
     fb = fraction_bound(cfg.plant, _sample(n), fraction, _limit(cfg), 0.1, 15.0, 16.5, rise_range=(1.5, 3.0))
     assert fb["allowed_failures"] == allowed and len(fb["groups"]) == allowed + 1
+
+
+@pytest.mark.parametrize("argv, problem", [
+    (["--seed", "-1"], "--seed"), (["--seed", "abc"], "--seed"), (["--mc", "nan"], "--mc"),
+    (["--dt", "abc"], "--dt"), (["--fraction"], "--fraction"), (["--bogus"], "--bogus"),
+    (["--dt", "inf"], "--dt"), (["--mc", "99999999999999999999"], "--mc"), (["--fraction", "-inf"], "--fraction"),
+])
+def test_robust_swing_cli_refuses_garbage_in_one_line(argv, problem, capsys):
+    """Negative seeds reached numpy (a traceback) and argparse's own refusals printed usage too."""
+    from pygen.analysis.robust_swing import main
+
+    try:
+        code = main(argv)
+    except SystemExit as exc:  # argparse exits from inside parse_args
+        code = exc.code
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and problem in err[0]

@@ -29,7 +29,7 @@ from pygen.analysis.lqr import BRYSON_X_MAX, bryson_weights, dlqr, force_scale
 from pygen.analysis.shaped import shaped_plants
 from pygen.analysis.swing_bound import fraction_bound, robust_transfer_bound
 from pygen.core.config import DesignConfig, load_config
-from pygen.core.errors import ConfigError, DesignError
+from pygen.core.errors import ConfigError, DesignError, one_line
 from pygen.core.linearise import LinearPlant
 from pygen.design.pipeline import run_design
 from pygen.design.shaper import (box_corners, design_shaper, lateral_force_limit, loop_responses, spec_from_config,
@@ -71,9 +71,16 @@ def loop_rises(cfg: DesignConfig) -> list[tuple[str, float]]:
     return out
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """argparse, but a refused argument is one line, not usage plus error (as ``pygen``'s own)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {one_line(message)} (see {self.prog} --help)\n")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Print the bounds (see the module)."""
-    parser = argparse.ArgumentParser(prog="python -m pygen.analysis.robust_swing")
+    parser = _OneLineParser(prog="python -m pygen.analysis.robust_swing")
     parser.add_argument("--config", default=None)
     parser.add_argument("--dt", type=float, default=0.01, help="period of the bound's LPs [s]")
     parser.add_argument("--mc", type=int, default=100, help="plants (pygen report flies min(--mc, 100) of them)")
@@ -101,6 +108,8 @@ def _bad_argument(args: argparse.Namespace) -> str:
         return f"--mc must be in [1, 1000], got {args.mc!r}"
     if not 0.0 < args.fraction <= 1.0:
         return f"--fraction must be in (0, 1], got {args.fraction!r}"
+    if args.seed < 0:  # numpy's generator refuses negative seeds with a traceback
+        return f"--seed must be >= 0, got {args.seed!r}"
     return ""
 
 
