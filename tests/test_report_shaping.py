@@ -342,3 +342,26 @@ def test_robust_swing_cli_refuses_garbage_in_one_line(argv, problem, capsys):
     assert code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and problem in err[0]
+
+
+def test_an_infeasible_bound_is_stated_as_what_the_search_showed(tmp_path, capsys):
+    """Budgets no transfer up to rise_range[1] meets: the CLI and section 7 said 'nominal rise >= inf s'
+    and 'at least - s'; the least rise is only known to exceed the searched range."""
+    from pygen.analysis.report.document import Doc
+    from pygen.analysis.report.shaping import _fraction_prose
+    from pygen.analysis.robust_swing import main
+    from pygen.analysis.swing_bound import fraction_bound
+
+    config = tmp_path / "tight.toml"
+    config.write_text("[reference]\nmax_swing_deg = 1\nmax_swing_off_nominal_deg = 1\n")
+    assert main(["--config", str(config), "--dt", "0.1", "--mc", "2", "--corners"]) == 0
+    out = capsys.readouterr().out
+    assert "inf" not in out and out.count("nominal rise > 3.00 s") == 2
+    cfg = DesignConfig()
+    fb = fraction_bound(cfg.plant, _sample(2), 0.95, _limit(cfg), 0.1, 1.0, 1.0)
+    assert fb["rise_s"] == math.inf and fb["rise_range_s"] == (1.0, 3.0)
+    doc = Doc()
+    mc = {"fraction_within_budget": 0.5}
+    _fraction_prose(doc, {"fraction_bound": fb, "monte_carlo": mc, "robust_monte_carlo": mc})
+    text = doc.blocks[0][1]
+    assert "more than 3.00 s" in text and "at least -" not in text

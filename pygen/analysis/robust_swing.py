@@ -35,7 +35,7 @@ from pygen.design.pipeline import run_design
 from pygen.design.shaper import (box_corners, design_shaper, lateral_force_limit, loop_responses, spec_from_config,
                                  state_feedback_responses)
 
-__all__ = ["SWING_RATE_SCALES", "loop_rises", "main"]
+__all__ = ["SWING_RATE_SCALES", "at_least", "loop_rises", "main"]
 
 #: deg/s: Bryson scales of the swing rates for the swing-feedback LQR loops (BRYSON_X_MAX has 20).
 SWING_RATE_SCALES = (20.0, 2.0, 0.5)
@@ -113,6 +113,13 @@ def _bad_argument(args: argparse.Namespace) -> str:
     return ""
 
 
+def at_least(bound: dict) -> str:
+    """``nominal rise >= X s``, or, when no transfer was feasible, only what the search showed."""
+    if math.isfinite(bound["rise_s"]):
+        return f"nominal rise >= {bound['rise_s']:.2f} s"
+    return f"nominal rise > {bound['rise_range_s'][1]:.2f} s (no transfer up to it meets the budgets)"
+
+
 def _report(args: argparse.Namespace) -> int:
     cfg = load_config(args.config)
     spec = spec_from_config(cfg)
@@ -122,12 +129,11 @@ def _report(args: argparse.Namespace) -> int:
     budget = spec.max_swing_off_nominal_deg
     groups = [None if r is None else round(r, 2) for r in fb["group_rise_s"]]
     print(f"{100 * args.fraction:g} % of {args.mc} plants (seed {args.seed}) within {budget:g} deg, "
-          f"nominal within {spec.max_swing_deg:g} deg, {1e3 * args.dt:g} ms: nominal rise >= {fb['rise_s']:.2f} s "
-          f"(group bounds {groups})")
+          f"nominal within {spec.max_swing_deg:g} deg, {1e3 * args.dt:g} ms: {at_least(fb)} (group bounds {groups})")
     if args.corners:
         corners = box_corners(cfg.plant, spec.m_L_range, spec.L_range, spec.d_range)
         cb = robust_transfer_bound(cfg.plant, corners, limit, args.dt, spec.max_swing_deg, budget)
-        print(f"all {len(corners)} corners within {budget:g} deg: nominal rise >= {cb['rise_s']:.2f} s")
+        print(f"all {len(corners)} corners within {budget:g} deg: {at_least(cb)}")
     if args.loops:
         for label, rise in loop_rises(cfg):
             shown = f"nominal rise {rise:.3f} s" if math.isfinite(rise) else "no 3.5 s shaper meets it"

@@ -121,7 +121,7 @@ def robust_transfer_bound(nominal: PlantParams, others: Sequence[PlantParams], l
     lo, hi = (int(round(r / dt)) for r in rise_range)
     lo = min(lo, hi)
     out = {"dt": dt, "nominal_budget_deg": nominal_budget_deg, "others_budget_deg": others_budget_deg,
-           "plants": 1 + len(others), "pre_s": pre * dt, "step": step}
+           "plants": 1 + len(others), "pre_s": pre * dt, "step": step, "rise_range_s": (lo * dt, hi * dt)}
     if not feasible(hi):
         return {**out, "rise_s": math.inf, "rise_steps": None, "forces": []}
     if hi == lo or feasible(lo):
@@ -163,7 +163,8 @@ def fraction_bound(nominal: PlantParams, sample: Sequence[PlantParams], fraction
     Returns
     -------
     dict
-        ``rise_s`` (the bound; ``inf`` when no group is feasible in ``rise_range``), ``groups``
+        ``rise_s`` (the bound; ``inf`` when no group is feasible in ``rise_range``: the least rise
+        is then only known to exceed ``rise_range_s[1]``), ``rise_range_s``, ``groups``
         (each a list of sample indices) with their ``group_rise_s`` (``None``: not below the
         bound found before it), ``allowed_failures`` (``m``), ``dt`` and the budgets.
     """
@@ -191,6 +192,7 @@ def fraction_bound(nominal: PlantParams, sample: Sequence[PlantParams], fraction
             group_rise.append(best)
         else:
             group_rise.append(None)
-    return {"rise_s": best, "groups": groups, "group_rise_s": group_rise, "allowed_failures": allowed,
+    return {"rise_s": best, "rise_range_s": tuple(rise_range), "groups": groups, "group_rise_s": group_rise,
+            "allowed_failures": allowed,
             "fraction": fraction, "plants": n, "dt": dt, "nominal_budget_deg": nominal_budget_deg,
             "others_budget_deg": others_budget_deg}

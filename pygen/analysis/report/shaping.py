@@ -275,13 +275,20 @@ def _robustness_prose(doc: Doc, d: dict[str, Any]) -> None:
           f"{b16['plants'] - 1} corners of the ranges, {1e3 * b16['dt']:g} ms periods, no wrong-way motion) and, "
           f"as for the nominal bound, at most {b16['pre_s']:g} s below 10 % of the step before the rise, keeping "
           f"the nominal swing within {b16['nominal_budget_deg']:g} deg and every corner within "
-          f"{b16['others_budget_deg']:g} deg needs a nominal rise of at least {fmt(b16['rise_s'], '.2f')} s "
-          f"({fmt(b15['rise_s'], '.2f')} s with every corner within {b15['others_budget_deg']:g} deg), against "
+          f"{b16['others_budget_deg']:g} deg needs a nominal rise of {_at_least(b16)} "
+          f"({_at_least(b15)} with every corner within {b15['others_budget_deg']:g} deg), against "
           f"{fmt(d['bound_rise_at']['15'], '.2f')} s for the nominal plant alone. Creeping longer below 10 % "
           f"(pre-swinging the payload) lowers the 10-90 % figure, to {fmt(creep['rise_s'], '.2f')} s with "
           f"{creep['pre_s']:g} s of creep, while 90 % is then reached {fmt(creep['pre_s'] + creep['rise_s'], '.2f')} s "
           f"after the edge instead of {fmt(b16['pre_s'] + b16['rise_s'], '.2f')} s.")
     _fraction_prose(doc, d)
+
+
+def _at_least(bound: dict[str, Any]) -> str:
+    """``at least X s``; when no rise in the searched range was feasible, only what that shows."""
+    if math.isfinite(bound["rise_s"]):
+        return f"at least {bound['rise_s']:.2f} s"
+    return f"more than {bound['rise_range_s'][1]:.2f} s (none up to it meets the budgets)"
 
 
 def _fraction_prose(doc: Doc, d: dict[str, Any]) -> None:
@@ -293,7 +300,7 @@ def _fraction_prose(doc: Doc, d: dict[str, Any]) -> None:
           f"so of {fb['allowed_failures'] + 1} disjoint groups of {size} of them (the least damped, d / (m_L L^2), "
           "dealt round-robin) one is kept whole, and the least of the groups' bounds is a bound for the fraction: "
           f"with the nominal swing within {fb['nominal_budget_deg']:g} deg, a shaper in front of an ideal velocity "
-          f"loop needs a nominal rise of at least {fmt(fb['rise_s'], '.2f')} s ({1e3 * fb['dt']:g} ms periods; "
+          f"loop needs a nominal rise of {_at_least(fb)} ({1e3 * fb['dt']:g} ms periods; "
           "`python -m pygen.analysis.robust_swing` prints it at the controller's period). "
           "A real loop yields a little to the payload, so this bounds stiff loops, not every controller; the "
           "H-infinity loop flown here does not beat it. The default shaper keeps the nominal targets and the "
