@@ -365,3 +365,18 @@ def test_an_infeasible_bound_is_stated_as_what_the_search_showed(tmp_path, capsy
     _fraction_prose(doc, {"fraction_bound": fb, "monte_carlo": mc, "robust_monte_carlo": mc})
     text = doc.blocks[0][1]
     assert "more than 3.00 s" in text and "at least -" not in text
+
+
+def test_robust_swing_cli_defaults_to_the_controllers_period(tmp_path, capsys):
+    """Without --dt the bound is at discretisation.dt (the prose says 'at the controller's period'),
+    not a fixed 10 ms; a period outside the LPs' range is refused in one line."""
+    from pygen.analysis.robust_swing import main
+
+    config = tmp_path / "coarse.toml"
+    config.write_text("[discretisation]\ndt = 0.05\n")
+    assert main(["--config", str(config), "--mc", "2"]) == 0
+    assert ", 50 ms: nominal rise" in capsys.readouterr().out
+    config.write_text("[discretisation]\ndt = 0.001\n")
+    assert main(["--config", str(config), "--mc", "2"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "discretisation.dt" in err[0]

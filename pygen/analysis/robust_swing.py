@@ -14,7 +14,7 @@ Prints, for the default design (or ``--config``):
   more (a loop that measures the swing yields to it, unlike the ideal one).
 
 The report computes the same bounds at 50 ms periods, where each LP is a few
-times smaller; at ``--dt 0.01`` this takes a few minutes.
+times smaller; at the default 10 ms period this takes a few minutes.
 """
 from __future__ import annotations
 
@@ -40,6 +40,8 @@ __all__ = ["SWING_RATE_SCALES", "at_least", "loop_rises", "main"]
 #: deg/s: Bryson scales of the swing rates for the swing-feedback LQR loops (BRYSON_X_MAX has 20).
 SWING_RATE_SCALES = (20.0, 2.0, 0.5)
 _SWING_RATES = (5, 6)
+#: s: periods of the bound's LPs; finer ones make LPs of hours, coarser say nothing of a 10 ms loop.
+_DT_RANGE = (0.005, 0.1)
 
 
 def _lqr_gain(cfg: DesignConfig, plant: LinearPlant, dt: float, rate_scale_deg: float) -> np.ndarray:
@@ -82,7 +84,8 @@ def main(argv: list[str] | None = None) -> int:
     """Print the bounds (see the module)."""
     parser = _OneLineParser(prog="python -m pygen.analysis.robust_swing")
     parser.add_argument("--config", default=None)
-    parser.add_argument("--dt", type=float, default=0.01, help="period of the bound's LPs [s]")
+    parser.add_argument("--dt", type=float, default=None,
+                        help="period of the bound's LPs [s] (default: the controller's, discretisation.dt)")
     parser.add_argument("--mc", type=int, default=100, help="plants (pygen report flies min(--mc, 100) of them)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--fraction", type=float, default=0.95)
@@ -102,8 +105,8 @@ def main(argv: list[str] | None = None) -> int:
 
 def _bad_argument(args: argparse.Namespace) -> str:
     """The first argument out of range, as one line ('' when all are fine)."""
-    if not 0.005 <= args.dt <= 0.1:  # finer periods make LPs of hours; coarser say nothing of a 10 ms loop
-        return f"--dt must be in [0.005, 0.1] s, got {args.dt!r}"
+    if args.dt is not None and not _DT_RANGE[0] <= args.dt <= _DT_RANGE[1]:
+        return f"--dt must be in [{_DT_RANGE[0]:g}, {_DT_RANGE[1]:g}] s, got {args.dt!r}"
     if not 1 <= args.mc <= 1000:
         return f"--mc must be in [1, 1000], got {args.mc!r}"
     if not 0.0 < args.fraction <= 1.0:
@@ -122,6 +125,11 @@ def at_least(bound: dict) -> str:
 
 def _report(args: argparse.Namespace) -> int:
     cfg = load_config(args.config)
+    if args.dt is None:
+        args.dt = cfg.discretisation.dt
+        if not _DT_RANGE[0] <= args.dt <= _DT_RANGE[1]:
+            raise ConfigError(f"the controller's period (discretisation.dt = {args.dt:g} s) is outside "
+                              f"[{_DT_RANGE[0]:g}, {_DT_RANGE[1]:g}] s; pass --dt")
     spec = spec_from_config(cfg)
     limit = lateral_force_limit(cfg.plant, cfg.limits.max_tilt_deg)
     fb = fraction_bound(cfg.plant, shaped_plants(cfg.plant, args.mc, args.seed), args.fraction, limit, args.dt,
