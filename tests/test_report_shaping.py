@@ -361,8 +361,10 @@ def test_an_infeasible_bound_is_stated_as_what_the_search_showed(tmp_path, capsy
     fb = fraction_bound(cfg.plant, _sample(2), 0.95, _limit(cfg), 0.1, 1.0, 1.0)
     assert fb["rise_s"] == math.inf and fb["rise_range_s"] == (1.0, 3.0)
     doc = Doc()
-    mc = {"fraction_within_budget": 0.5}
-    _fraction_prose(doc, {"fraction_bound": fb, "monte_carlo": mc, "robust_monte_carlo": mc})
+    mc = {"fraction_within_budget": 0.5, "rise_max_s": 1.6}
+    point = {"peak_swing_deg": 14.9, "rise_s": 1.5}
+    _fraction_prose(doc, {"fraction_bound": fb, "monte_carlo": mc, "robust_monte_carlo": mc,
+                          "points": {"hinf_shaped": point, "hinf_robust_shaped": point}})
     text = doc.blocks[0][1]
     assert "more than 3.00 s" in text and "at least -" not in text
 
@@ -380,3 +382,41 @@ def test_robust_swing_cli_defaults_to_the_controllers_period(tmp_path, capsys):
     assert main(["--config", str(config), "--mc", "2"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "discretisation.dt" in err[0]
+
+
+def _prose_data(default, robust, bound_rise=1.6):
+    """Section 7's data as _fraction_prose reads it: per shaper (nominal swing, nominal rise,
+    fraction within budget, worst rise over the runs)."""
+    def mc(row):
+        return {"fraction_within_budget": row[2], "rise_max_s": row[3]}
+
+    fb = {"rise_s": bound_rise, "rise_range_s": (1.0, 3.0), "fraction": 0.95, "plants": 100, "allowed_failures": 5,
+          "others_budget_deg": 16.5, "nominal_budget_deg": 15.0, "dt": 0.05, "groups": [[0, 1, 2]]}
+    return {"fraction_bound": fb, "monte_carlo": mc(default), "robust_monte_carlo": mc(robust),
+            "points": {"hinf_shaped": {"peak_swing_deg": default[0], "rise_s": default[1]},
+                       "hinf_robust_shaped": {"peak_swing_deg": robust[0], "rise_s": robust[1]}}}
+
+
+@pytest.mark.parametrize("default, robust, says, never", [
+    # the measured figures: default 14.89 deg / 1.523 s / 48 %, robust 14.70 deg / 1.785 s / 98 %
+    ((14.89, 1.523, 0.48, 1.59), (14.70, 1.785, 0.98, 1.79),
+     ["does not beat it", "default shaper keeps the nominal targets (48 %", "robust preset keeps those over the "
+      "ranges (98 %", "neither meets both"], ["beats it"]),
+    # a robust preset over the 1.8 s rise over the runs keeps neither
+    ((14.89, 1.523, 0.48, 1.59), (14.70, 1.785, 0.98, 1.85),
+     ["robust preset keeps neither", "neither meets both"], ["beats it"]),
+    # a robust shaper below the bound: the prose must say so instead of 'does not beat it'
+    ((14.89, 1.523, 0.48, 1.59), (14.70, 1.52, 0.96, 1.6),
+     ["robust preset behind the H-infinity loop flown here beats it", "the robust preset meets both"],
+     ["does not beat", "neither meets both"]),
+])
+def test_section_7_says_what_the_flown_shapers_meet(default, robust, says, never):
+    """'does not beat it' and 'neither meets both' were fixed text; they now follow the data."""
+    from pygen.analysis.report.document import Doc
+    from pygen.analysis.report.shaping import _fraction_prose
+
+    doc = Doc()
+    _fraction_prose(doc, _prose_data(default, robust))
+    text = doc.blocks[0][1]
+    assert all(s in text for s in says), text
+    assert not any(s in text for s in never), text

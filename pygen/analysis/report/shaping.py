@@ -60,6 +60,8 @@ ROBUST_BOUND_DT = 0.05
 ROBUST_BOUND_CREEP = (0.2, 1.0)
 #: The issue's criterion: this fraction of the flown plants within ``max_swing_off_nominal_deg``.
 ROBUST_FRACTION = 0.95
+#: s: the issue's nominal rise target and its rise over the ranges (with ROBUST_FRACTION and the budgets).
+ISSUE_NOMINAL_RISE_S, ISSUE_RISE_OVER_RANGES_S = 1.55, 1.8
 
 
 def transfer_bound(params: PlantParams, lateral_limit: float, dt: float, rise_s: float, step: float = _STEP,
@@ -302,10 +304,32 @@ def _fraction_prose(doc: Doc, d: dict[str, Any]) -> None:
           f"with the nominal swing within {fb['nominal_budget_deg']:g} deg, a shaper in front of an ideal velocity "
           f"loop needs a nominal rise of {_at_least(fb)} ({1e3 * fb['dt']:g} ms periods; "
           "`python -m pygen.analysis.robust_swing` prints it at the controller's period). "
-          "A real loop yields a little to the payload, so this bounds stiff loops, not every controller; the "
-          "H-infinity loop flown here does not beat it. The default shaper keeps the nominal targets and the "
-          f"robust preset those over the ranges ({100 * d['robust_monte_carlo']['fraction_within_budget']:.0f} % "
-          f"against {100 * mc['fraction_within_budget']:.0f} %); neither meets both.")
+          "A real loop yields a little to the payload, so this bounds stiff loops, not every controller; "
+          f"{_against_the_bound(d)}")
+
+
+def _against_the_bound(d: dict[str, Any]) -> str:
+    """What the two flown shapers meet of the issue's targets, from the data (not asserted in prose)."""
+    fb = d["fraction_bound"]
+    kept = {}
+    for name, key, mc_key in (("default shaper", "hinf_shaped", "monte_carlo"),
+                              ("robust preset", "hinf_robust_shaped", "robust_monte_carlo")):
+        q, mc = d["points"][key], d[mc_key]
+        nominal = q["peak_swing_deg"] <= fb["nominal_budget_deg"] and q["rise_s"] <= ISSUE_NOMINAL_RISE_S
+        ranges = mc["fraction_within_budget"] >= fb["fraction"] and mc["rise_max_s"] <= ISSUE_RISE_OVER_RANGES_S
+        beats = (mc["fraction_within_budget"] >= fb["fraction"] and q["peak_swing_deg"] <= fb["nominal_budget_deg"]
+                 and q["rise_s"] < fb["rise_s"])
+        kept[name] = (nominal, ranges, beats, mc["fraction_within_budget"])
+    what = {(True, True): "both the nominal targets and those over the ranges", (True, False): "the nominal targets",
+            (False, True): "those over the ranges", (False, False): "neither the nominal targets nor those over the ranges"}
+    beaten = [name for name, k in kept.items() if k[2]]
+    both = [name for name, k in kept.items() if k[0] and k[1]]
+    verdict = (f"the {' and the '.join(beaten)} behind the H-infinity loop flown here beats it. " if beaten else
+               "the H-infinity loop flown here does not beat it. ")
+    shapers = " and ".join(f"the {name} keeps {what[k[:2]]} ({100 * k[3]:.0f} % of the runs within budget)"
+                           for name, k in kept.items())
+    return (verdict + shapers[0].upper() + shapers[1:]
+            + ("; neither meets both." if not both else f"; the {' and the '.join(both)} meets both."))
 
 
 def shaping_figure(sd: ShapingData, out: Path) -> tuple[str, str]:
