@@ -17,10 +17,10 @@ linear models: per plant ``p`` the force ``f_p[k]`` held per period with
 ``|f_p| <= limit``; the velocity of every plant equal to the nominal one at every
 sample; the nominal velocity below 10 % for ``pre`` s, above 90 % from ``pre +
 rise`` on, and at rest (velocity at the step, no swing, no swing rate) ``settle``
-s later; ``|angle_p| <= budget_p`` at every sample. The least feasible rise is
-found by bisection to one period: feasibility is monotone in the rise, since a
-transfer that is at rest earlier stays at rest with no force (the hover model has
-no drag on the vehicle) and so also meets every later deadline.
+s after the longest rise searched; ``|angle_p| <= budget_p`` at every sample of
+that one horizon. The least feasible rise is found by bisection to one period:
+every candidate shares the horizon, so a shorter rise's constraints contain a
+longer one's and feasibility is monotone in the rise by construction.
 
 :func:`fraction_bound` bounds the issue's actual criterion, a fraction of sampled
 plants within the budget rather than every corner: if at most ``m`` of the
@@ -112,14 +112,17 @@ def robust_transfer_bound(nominal: PlantParams, others: Sequence[PlantParams], l
     budgets = [nominal_budget_deg] + [others_budget_deg] * len(others)
     solutions: dict[int, np.ndarray | None] = {}
 
+    lo, hi = (int(round(r / dt)) for r in rise_range)
+    lo = min(lo, hi)
+    # one horizon for every candidate: a shorter rise's rows then contain a longer one's, so
+    # feasibility is monotone in the rise by construction and the bisection exact
+    n = pre + hi + int(round(settle_s / dt))
+    responses = [force_responses(p, dt, n) for p in (nominal, *others)]
+
     def feasible(rise_steps: int) -> bool:
-        n = pre + rise_steps + int(round(settle_s / dt))
-        responses = [force_responses(p, dt, n) for p in (nominal, *others)]
         solutions[rise_steps] = _solve(responses, budgets, limit, pre, rise_steps, step)
         return solutions[rise_steps] is not None
 
-    lo, hi = (int(round(r / dt)) for r in rise_range)
-    lo = min(lo, hi)
     out = {"dt": dt, "nominal_budget_deg": nominal_budget_deg, "others_budget_deg": others_budget_deg,
            "plants": 1 + len(others), "pre_s": pre * dt, "step": step, "rise_range_s": (lo * dt, hi * dt)}
     if not feasible(hi):
