@@ -27,15 +27,15 @@ import numpy as np
 
 from pygen.analysis.lqr import BRYSON_X_MAX, bryson_weights, dlqr, force_scale
 from pygen.analysis.shaped import shaped_plants
-from pygen.analysis.swing_bound import fraction_bound, robust_transfer_bound
-from pygen.core.config import DesignConfig, load_config
+from pygen.analysis.swing_bound import fraction_bound, least_rise_text, robust_transfer_bound
+from pygen.core.config import REFERENCE_PRESETS, DesignConfig, load_config
 from pygen.core.errors import ConfigError, DesignError, one_line
 from pygen.core.linearise import LinearPlant
 from pygen.design.pipeline import run_design
 from pygen.design.shaper import (box_corners, design_shaper, lateral_force_limit, loop_responses, spec_from_config,
                                  state_feedback_responses)
 
-__all__ = ["SWING_RATE_SCALES", "at_least", "loop_rises", "main"]
+__all__ = ["SWING_RATE_SCALES", "loop_rises", "main"]
 
 #: deg/s: Bryson scales of the swing rates for the swing-feedback LQR loops (BRYSON_X_MAX has 20).
 SWING_RATE_SCALES = (20.0, 2.0, 0.5)
@@ -53,10 +53,12 @@ def _lqr_gain(cfg: DesignConfig, plant: LinearPlant, dt: float, rate_scale_deg: 
 
 
 def loop_rises(cfg: DesignConfig) -> list[tuple[str, float]]:
-    """``(loop, nominal rise [s])`` of the robust-mode shaper LP behind each loop (``inf``: infeasible)."""
+    """``(loop, nominal rise [s])`` of the robust-mode shaper LP behind each loop (``inf``: infeasible
+    with the ``robust`` preset's taps)."""
     design = run_design(cfg)
     Kd, dt = design.discrete.sys, design.discrete.dt
-    spec = dataclasses.replace(spec_from_config(cfg), max_rise=0.0, duration=3.5)
+    robust = REFERENCE_PRESETS["robust"]  # its mode and taps; the budget stays the config's
+    spec = dataclasses.replace(spec_from_config(cfg), max_rise=robust["max_rise_s"], duration=robust["duration"])
     limit = lateral_force_limit(cfg.plant, cfg.limits.max_tilt_deg)
     loops = [("H-infinity (the design)", lambda p, axis, n: loop_responses(p, Kd, dt, axis, n))]
     for scale in SWING_RATE_SCALES:
@@ -116,13 +118,6 @@ def _bad_argument(args: argparse.Namespace) -> str:
     return ""
 
 
-def at_least(bound: dict) -> str:
-    """``nominal rise >= X s``, or, when no transfer was feasible, only what the search showed."""
-    if math.isfinite(bound["rise_s"]):
-        return f"nominal rise >= {bound['rise_s']:.2f} s"
-    return f"nominal rise > {bound['rise_range_s'][1]:.2f} s (no transfer up to it meets the budgets)"
-
-
 def _report(args: argparse.Namespace) -> int:
     cfg = load_config(args.config)
     if args.dt is None:
@@ -137,14 +132,16 @@ def _report(args: argparse.Namespace) -> int:
     budget = spec.max_swing_off_nominal_deg
     groups = [None if r is None else round(r, 2) for r in fb["group_rise_s"]]
     print(f"{100 * args.fraction:g} % of {args.mc} plants (seed {args.seed}) within {budget:g} deg, "
-          f"nominal within {spec.max_swing_deg:g} deg, {1e3 * args.dt:g} ms: {at_least(fb)} (group bounds {groups})")
+          f"nominal within {spec.max_swing_deg:g} deg, {1e3 * args.dt:g} ms: "
+          f"nominal rise {least_rise_text(fb, '>=', '>')} (group bounds {groups})")
     if args.corners:
         corners = box_corners(cfg.plant, spec.m_L_range, spec.L_range, spec.d_range)
         cb = robust_transfer_bound(cfg.plant, corners, limit, args.dt, spec.max_swing_deg, budget)
-        print(f"all {len(corners)} corners within {budget:g} deg: {at_least(cb)}")
+        print(f"all {len(corners)} corners within {budget:g} deg: nominal rise {least_rise_text(cb, '>=', '>')}")
     if args.loops:
         for label, rise in loop_rises(cfg):
-            shown = f"nominal rise {rise:.3f} s" if math.isfinite(rise) else "no 3.5 s shaper meets it"
+            taps = REFERENCE_PRESETS["robust"]["duration"]
+            shown = f"nominal rise {rise:.3f} s" if math.isfinite(rise) else f"no {taps:g} s shaper meets it"
             print(f"{label:45} corners within {budget:g} deg: {shown}")
     return 0
 

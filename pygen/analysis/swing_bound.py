@@ -42,7 +42,7 @@ from pygen.core.errors import DesignError
 from pygen.core.linearise import hover_linearisation, reduce_to_velocity_model
 from pygen.core.model import PlantParams
 
-__all__ = ["force_responses", "robust_transfer_bound", "swing_damping_rate", "fraction_bound"]
+__all__ = ["force_responses", "robust_transfer_bound", "swing_damping_rate", "fraction_bound", "least_rise_text"]
 
 _V, _ANGLE = 2, 1  # x velocity and the swing it excites (theta_L) in the 7-state hover model
 _REST = (2, 1, 6, 0, 5)  # vx, theta_L, theta_L rate, phi_L, phi_L rate
@@ -199,3 +199,11 @@ def fraction_bound(nominal: PlantParams, sample: Sequence[PlantParams], fraction
             "allowed_failures": allowed,
             "fraction": fraction, "plants": n, "dt": dt, "nominal_budget_deg": nominal_budget_deg,
             "others_budget_deg": others_budget_deg}
+
+
+def least_rise_text(bound: dict[str, Any], at_least: str = "at least", more_than: str = "more than") -> str:
+    """``at least X s`` for a bound found; when no rise in the searched range was feasible, only
+    what the search showed (``more than`` its end). The CLI passes ``>=`` and ``>``."""
+    if math.isfinite(bound["rise_s"]):
+        return f"{at_least} {bound['rise_s']:.2f} s"
+    return f"{more_than} {bound['rise_range_s'][1]:.2f} s (none up to it meets the budgets)"

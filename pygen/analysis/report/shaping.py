@@ -38,7 +38,7 @@ from pygen.analysis.report.document import Doc, fmt
 from pygen.analysis.report.paper import PAPER
 from pygen.analysis.report.study import Study
 from pygen.analysis.shaped import run_shaped, shaped_metrics, shaped_monte_carlo, shaped_plants, with_shaper
-from pygen.analysis.swing_bound import force_responses, fraction_bound, robust_transfer_bound
+from pygen.analysis.swing_bound import force_responses, fraction_bound, least_rise_text, robust_transfer_bound
 from pygen.codegen.render import generate, spec_from_design
 from pygen.core.config import REFERENCE_PRESETS
 from pygen.core.errors import DesignError
@@ -266,7 +266,8 @@ def _robustness_prose(doc: Doc, d: dict[str, Any]) -> None:
     mc = d["monte_carlo"]
     doc.p(f"Robustness of the shapers (C, nonlinear plant, {mc['runs']} plants with m_L, L and d uniform over "
           f"the Monte Carlo ranges, seed {mc['seed']}, the paper pulses; the issue asks for at most "
-          f"{mc['budget_deg']:g} deg in 95 % of the runs, rise at most 1.8 s, and a nominal rise of at most 1.55 s):")
+          f"{mc['budget_deg']:g} deg in {100 * ROBUST_FRACTION:.0f} % of the runs, rise at most "
+          f"{ISSUE_RISE_OVER_RANGES_S:g} s, and a nominal rise of at most {ISSUE_NOMINAL_RISE_S:g} s):")
     doc.table(["shaper", "nominal swing [deg]", "nominal rise [s]", f"runs within {mc['budget_deg']:g} deg",
                "swing p95 [deg]", "worst [deg]", "rise over the runs [s]"], rows)
     b16, b15, creep = d["robust_bound"]
@@ -277,20 +278,13 @@ def _robustness_prose(doc: Doc, d: dict[str, Any]) -> None:
           f"{b16['plants'] - 1} corners of the ranges, {1e3 * b16['dt']:g} ms periods, no wrong-way motion) and, "
           f"as for the nominal bound, at most {b16['pre_s']:g} s below 10 % of the step before the rise, keeping "
           f"the nominal swing within {b16['nominal_budget_deg']:g} deg and every corner within "
-          f"{b16['others_budget_deg']:g} deg needs a nominal rise of {_at_least(b16)} "
-          f"({_at_least(b15)} with every corner within {b15['others_budget_deg']:g} deg), against "
+          f"{b16['others_budget_deg']:g} deg needs a nominal rise of {least_rise_text(b16)} "
+          f"({least_rise_text(b15)} with every corner within {b15['others_budget_deg']:g} deg), against "
           f"{fmt(d['bound_rise_at']['15'], '.2f')} s for the nominal plant alone. Creeping longer below 10 % "
           f"(pre-swinging the payload) lowers the 10-90 % figure, to {fmt(creep['rise_s'], '.2f')} s with "
           f"{creep['pre_s']:g} s of creep, while 90 % is then reached {fmt(creep['pre_s'] + creep['rise_s'], '.2f')} s "
           f"after the edge instead of {fmt(b16['pre_s'] + b16['rise_s'], '.2f')} s.")
     _fraction_prose(doc, d)
-
-
-def _at_least(bound: dict[str, Any]) -> str:
-    """``at least X s``; when no rise in the searched range was feasible, only what that shows."""
-    if math.isfinite(bound["rise_s"]):
-        return f"at least {bound['rise_s']:.2f} s"
-    return f"more than {bound['rise_range_s'][1]:.2f} s (none up to it meets the budgets)"
 
 
 def _fraction_prose(doc: Doc, d: dict[str, Any]) -> None:
@@ -302,7 +296,7 @@ def _fraction_prose(doc: Doc, d: dict[str, Any]) -> None:
           f"so of {fb['allowed_failures'] + 1} disjoint groups of {size} of them (the least damped, d / (m_L L^2), "
           "dealt round-robin) one is kept whole, and the least of the groups' bounds is a bound for the fraction: "
           f"with the nominal swing within {fb['nominal_budget_deg']:g} deg, a shaper in front of an ideal velocity "
-          f"loop needs a nominal rise of {_at_least(fb)} ({1e3 * fb['dt']:g} ms periods; "
+          f"loop needs a nominal rise of {least_rise_text(fb)} ({1e3 * fb['dt']:g} ms periods; "
           "`python -m pygen.analysis.robust_swing` prints it at the controller's period). "
           "A real loop yields a little to the payload, so this bounds stiff loops, not every controller; "
           f"{_against_the_bound(d)}")
