@@ -1,12 +1,16 @@
 """Design pipeline: gamma, reduction, discretisation, JSON, checked independently."""
 import json
+import os
+import platform
 import subprocess
 import sys
 
 import control as ct
+import mpmath
 import numpy as np
 import pytest
 import scipy.signal as sig
+from scipy.optimize import minimize_scalar
 
 from pygen.core.config import config_from_dict
 from pygen.design.pipeline import run_design
@@ -85,6 +89,104 @@ def test_paper_formulation_cancels_the_integrators_disturbance_does_not(designs)
     assert slow_dist < -0.1
 
 
+def _gain(K, w):
+    """K(jw) for every w (0 allowed), vectorised, straight from the matrices."""
+    A, B, C, D = (np.asarray(getattr(K, k), dtype=float) for k in "ABCD")
+    w = np.asarray(w, dtype=float)
+    M = 1j * w[:, None, None] * np.eye(A.shape[0]) - A
+    return C @ np.linalg.solve(M, np.broadcast_to(B, (len(w),) + B.shape)) + D
+
+
+def reduction_error(K, Kr):
+    """``||K - Kr||_inf`` measured two ways: ``(grid, hinf)``, the largest singular value over a
+    dense grid with DC and infinity and the peak refined, and SLICOT AB13DD via python-control."""
+    def gap(w):
+        return np.linalg.svd(_gain(K, w) - _gain(Kr, w), compute_uv=False)[:, 0]
+
+    # the controllers' poles run from 1e-4 to 5e5 rad/s; 200 points a decade, then the
+    # peak refined between its grid neighbours (a peak between points reads low)
+    w = np.concatenate([[0.0], np.logspace(-6, 8, 2801)])
+    g = gap(w)
+    k = int(np.argmax(g))
+    grid = float(g[k])
+    if k > 0:
+        lo, hi = np.log10(w[max(k - 1, 1)]), np.log10(w[min(k + 1, len(w) - 1)])
+        res = minimize_scalar(lambda x: -gap(np.array([10.0**x]))[0], bounds=(lo, hi), method="bounded",
+                              options={"xatol": 1e-12})
+        grid = max(grid, float(-res.fun))
+    grid = max(grid, float(np.linalg.svd(np.asarray(K.D) - np.asarray(Kr.D), compute_uv=False)[0]))  # w = inf
+    E = ct.ss(*(getattr(K, k) for k in "ABCD")) - ct.ss(*(getattr(Kr, k) for k in "ABCD"))
+    return grid, float(ct.norm(E, p="inf", tol=1e-10))
+
+
+def _block_states(K, axes):
+    """States of the block-diagonal ``K`` that axes ``axes`` reach (closure over A's pattern)."""
+    A = np.asarray(K.A) != 0
+    s = set(np.flatnonzero(np.any(np.asarray(K.B)[:, axes] != 0, axis=1)))
+    s |= set(np.flatnonzero(np.any(np.asarray(K.C)[axes, :] != 0, axis=0)))
+    while True:
+        idx = sorted(s)
+        grown = s | set(np.flatnonzero(A[:, idx].any(axis=1))) | set(np.flatnonzero(A[idx, :].any(axis=0)))
+        if grown == s:
+            return idx
+        s = grown
+
+
+def exact_hankel_values(A, B, C, digits=50):
+    """Hankel singular values of the float matrices (A, B, C) in ``digits``-digit arithmetic:
+    both Lyapunov equations as Kronecker systems, then the eigenvalues of Wc Wo."""
+    with mpmath.workdps(digits):  # local: sympy shares mpmath's global precision
+        n = A.shape[0]
+        Am = mpmath.matrix(A.tolist())
+
+        def lyap(Q, transpose):  # M X + X M^T + Q = 0 with M = A or A^T
+            M = Am.T if transpose else Am
+            K = mpmath.zeros(n * n, n * n)
+            for i in range(n):
+                for j in range(n):
+                    for k in range(n):
+                        K[i * n + j, k * n + j] += M[i, k]
+                        K[i * n + j, i * n + k] += M[j, k]
+            x = mpmath.lu_solve(K, mpmath.matrix([-Q[i, j] for i in range(n) for j in range(n)]))
+            return mpmath.matrix([[x[i * n + j] for j in range(n)] for i in range(n)])
+
+        Bm, Cm = mpmath.matrix(B.tolist()), mpmath.matrix(C.tolist())
+        Wc, Wo = lyap(Bm * Bm.T, False), lyap(Cm.T * Cm, True)
+        ev = mpmath.eig(Wc * Wo, left=False, right=False)
+        return np.sort([float(mpmath.sqrt(abs(mpmath.re(e)))) for e in ev])[::-1]
+
+
+def reduction_facts(d):
+    """What the bound test checks, as plain data (also printed by the per-kernel subprocess)."""
+    red, K = d.reduction, d.synthesis.controller
+    grid, hinf = reduction_error(K, red.controller)
+    exact, exact_bound = [], 0.0
+    for block, order in zip(d.blocks, red.block_orders):
+        a = list(block.axes)
+        s = _block_states(K, a)
+        A, B, C = np.asarray(K.A)[np.ix_(s, s)], np.asarray(K.B)[np.ix_(s, a)], np.asarray(K.C)[np.ix_(a, s)]
+        h = exact_hankel_values(A, B, C)
+        exact.extend(h)
+        exact_bound = max(exact_bound, 2 * float(h[order:].sum()))  # block-diagonal error: the largest block's
+    return {"grid": grid, "hinf": hinf, "bound": red.error_bound, "exact_bound": exact_bound,
+            "hsv": [float(v) for v in red.hankel_singular_values],
+            "exact_hsv": [float(v) for v in np.sort(exact)[::-1]]}
+
+
+def check_reduction_facts(f):
+    hsv, exact = np.array(f["hsv"]), np.array(f["exact_hsv"])
+    # the Hankel values are right for the realisation reduced: SLICOT's square-root values
+    # agree with 50-digit arithmetic to ~2e-8 of the largest (the Gramian-product values had
+    # the z block's second one 16-21 % low, 13.16 or 12.48 for 15.778, by OpenBLAS kernel)
+    np.testing.assert_allclose(hsv, exact, rtol=0, atol=1e-6 * exact[0])
+    assert f["bound"] == pytest.approx(f["exact_bound"], rel=1e-6)
+    # the two measurements of ||K - Kr||_inf agree, so neither missed the peak
+    assert f["grid"] == pytest.approx(f["hinf"], rel=1e-6)
+    # the bound holds for the controller returned (a bound can be attained, so allow rounding;
+    # here the error is 0.73 % below it, 31.441 against 31.672)
+    assert max(f["grid"], f["hinf"]) <= f["bound"] * (1 + 1e-9), f
+
+
 def test_reduction_reports_hankel_values(designs):
     red = designs["paper", "paper"].reduction
     hsv = red.hankel_singular_values
@@ -92,12 +194,56 @@ def test_reduction_reports_hankel_values(designs):
     # the split keeps tied values together, so it may discard more than the 7 largest would
     assert 0 < red.error_bound <= 2 * hsv.sum()
     # the bound holds: ||K - Kr||_inf <= error_bound
-    d = designs["paper", "paper"]
-    K = ct.ss(*(getattr(d.synthesis.controller, k) for k in "ABCD"))
-    Kr = ct.ss(*(getattr(red.controller, k) for k in "ABCD"))
-    w = np.logspace(-5, 4, 400)
-    err = max(np.linalg.svd((K - Kr)(1j * wk), compute_uv=False)[0] for wk in w)
-    assert err <= red.error_bound * (1 + 1e-6)
+    check_reduction_facts(reduction_facts(designs["paper", "paper"]))
+
+
+_KERNEL_SCRIPT = """
+import ctypes, json, sys, warnings
+warnings.simplefilter("ignore")
+sys.path[:0] = sys.argv[1:3]
+from pygen.core.config import config_from_dict
+from pygen.design.pipeline import run_design
+from test_design import reduction_facts
+cores = []
+for lib in sorted({l.split()[-1] for l in open("/proc/self/maps") if "openblas" in l}):
+    for name in ("scipy_openblas_get_corename64_", "scipy_openblas_get_corename", "openblas_get_corename"):
+        f = getattr(ctypes.CDLL(lib), name, None)
+        if f is not None:
+            f.restype = ctypes.c_char_p
+            cores.append(f().decode())
+            break
+d = run_design(config_from_dict({"weights": {"preset": "paper"}, "synthesis": {"formulation": "paper"}}))
+print(json.dumps({**reduction_facts(d), "cores": cores}))
+"""
+
+
+def _cpu_flags():
+    try:
+        with open("/proc/cpuinfo") as fh:
+            return next((set(line.split(":", 1)[1].split()) for line in fh if line.startswith("flags")), set())
+    except OSError:
+        return set()
+
+
+@pytest.mark.parametrize("kernel", ["Prescott", "Haswell", "Zen"])
+def test_reduction_bound_holds_under_each_openblas_kernel(kernel):
+    """The bug report: with OpenBLAS's Haswell/Zen (or Prescott) kernels the reported bound was
+    26.44 (25.07) for an error of 31.44. The kernel is chosen when the library loads, so each
+    runs in its own interpreter (one paper/paper design, about 2 s)."""
+    if platform.machine() not in ("x86_64", "AMD64") or not sys.platform.startswith("linux"):
+        pytest.skip("OpenBLAS x86 kernels on Linux only")
+    if kernel != "Prescott" and not {"avx2", "fma"} <= _cpu_flags():
+        pytest.skip(f"this CPU cannot run OpenBLAS's {kernel} kernel")
+    tests = os.path.dirname(os.path.abspath(__file__))
+    env = {**os.environ, "OPENBLAS_CORETYPE": kernel, "OPENBLAS_NUM_THREADS": "1"}
+    r = subprocess.run([sys.executable, "-c", _KERNEL_SCRIPT, os.path.dirname(tests), tests],
+                       capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    facts = json.loads(r.stdout.strip().splitlines()[-1])
+    try:
+        check_reduction_facts(facts)
+    except AssertionError as exc:
+        raise AssertionError(f"OPENBLAS_CORETYPE={kernel} (OpenBLAS core names {facts['cores']}): {exc}") from None
 
 
 def test_discrete_controller_matches_continuous_at_low_frequency(designs):

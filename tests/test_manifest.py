@@ -54,7 +54,7 @@ def test_attributes_read_what_the_json_holds(tiny_codes):
     assert m.symbols.statuses["TINY_FAULT"] == 3 and m.symbols.macros["NX"] == "TINY_NX"
 
 
-@pytest.mark.parametrize("version", [0, 2, "1", 1.5, True, None])
+@pytest.mark.parametrize("version", [0, 1, 3, "2", 2.5, True, None])
 def test_another_version_is_refused_with_one_line(tiny_codes, version):
     data = _data(tiny_codes["dense", "loops", False])
     if version is None:

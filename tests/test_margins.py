@@ -152,7 +152,10 @@ def test_default_design_delay_margin_is_at_least_90_ms(default_design):
     # the vertical axis sets it (crossover 12.5 rad/s, PM 85 deg); x and y are identical
     assert min(by_axis, key=lambda k: by_axis[k].delay_margin) == "z"
     assert by_axis["z"].delay_margin == pytest.approx(0.1183, abs=1e-3)
-    assert by_axis["x"].delay_margin == by_axis["y"].delay_margin
+    # x and y are the same problem solved in two blocks: their coefficients agree to rounding, in
+    # an order that depends on the BLAS kernel, so the margins agree to a few ulps (1 ulp apart under
+    # OpenBLAS's Haswell kernel), not bit for bit; 1e-9 relative still catches any real asymmetry
+    assert by_axis["x"].delay_margin == pytest.approx(by_axis["y"].delay_margin, rel=1e-9)
     for a in ideal.axes:  # frequency-domain margin and the exact fractional-delay boundary agree
         assert abs(a.critical_delay - a.delay_margin) < 1e-3
         assert a.disk_phase_margin_deg > 45.0

@@ -37,6 +37,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         f"q31 is for {', '.join(Q31_TARGETS)}")
     p.add_argument("--allow-unstable", action="store_true",
                    help="emit a controller whose discrete A is unstable or marginal (refused otherwise)")
+    p.add_argument("--lock", metavar="FILE", default=None,
+                   help="generate from this design lock (pygen design --lock) instead of designing; "
+                        "refused when it was made from another config")
+    p.add_argument("--redesign", action="store_true",
+                   help="with --lock: design anew and rewrite the lock once the build succeeded")
 
 
 def build(args: argparse.Namespace) -> Manifest:
@@ -44,7 +49,7 @@ def build(args: argparse.Namespace) -> Manifest:
     return run_build(BuildRequest(
         out=args.out, config=args.config, controller=args.controller, name=args.name, target=args.target,
         realisation=args.realisation, style=args.style, arithmetic=args.arithmetic,
-        allow_unstable=args.allow_unstable, force=args.force))
+        allow_unstable=args.allow_unstable, lock=args.lock, redesign=args.redesign, force=args.force))
 
 
 def run(args: argparse.Namespace) -> int:

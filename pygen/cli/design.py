@@ -7,6 +7,7 @@ import sys
 
 from pygen.cli.arguments import add_config, add_json
 from pygen.core.config import load_config
+from pygen.design.lock import check_lock_path, lock_from_design, write_lock
 from pygen.design.pipeline import run_design
 from pygen.design.summary import design_to_json, format_summary
 
@@ -17,14 +18,24 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     """The flags of ``pygen design``."""
     add_config(p)
     add_json(p, "the summary")
+    p.add_argument("--lock", metavar="FILE", default=None,
+                   help="also write the design's numbers, exactly, to this lock file (pygen build --lock "
+                        "then emits byte-identical C on every machine)")
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the design and print its summary (or one JSON object)."""
-    design = run_design(load_config(args.config))
+    cfg = load_config(args.config)
+    if args.lock is not None:
+        check_lock_path(args.lock)  # refused before the design's work
+    design = run_design(cfg)
+    if args.lock is not None:
+        write_lock(lock_from_design(design), args.lock)
     if args.json:
         json.dump(design_to_json(design), sys.stdout, indent=1)
         sys.stdout.write("\n")
     else:
         print(format_summary(design))
+        if args.lock is not None:
+            print(f"wrote lock {args.lock} (config {lock_from_design(design).config_hash})")
     return 0

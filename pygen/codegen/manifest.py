@@ -1,9 +1,15 @@
 """The manifest: the one contract between generation, build and checks.
 
 ``NAME.json``, written next to the C by ``pygen build``, describes exactly what
-was generated: dimensions, sample time, the matrices in float64 and as the
-float32 bit patterns the C holds, the safety data, the C symbols, and the
-firmware each target was built into. Like acados' JSON layout it is versioned
+was generated: dimensions, sample time, the controller as given (float64), the
+tables the C holds (as float32 bit patterns and their values), the safety data,
+the C symbols, and the firmware each target was built into.
+
+Tables that code generation derives (the realisation, the state-bound ellipsoid)
+are recorded at the precision the C holds them, not as the float64 values they
+were rounded from: those come out of LAPACK a few ulps apart under different BLAS
+kernels, so recording them would make the manifest of the same C differ from one
+machine to the next (a build from a design lock is byte-identical everywhere). Like acados' JSON layout it is versioned
 (:data:`MANIFEST_VERSION`) and checked against one schema (:data:`SCHEMA`) both
 when it is written and when it is read, and code reads the typed
 :class:`Manifest`, not dictionary keys.
@@ -53,14 +59,15 @@ __all__ = [
     "build_manifest",
 ]
 
-# Version 1: the layout of pygen 0.x manifests plus this field. Raise it on any
-# change a reader of an older manifest would misread (a renamed, removed or
-# retyped field); a reader refuses any other version.
-MANIFEST_VERSION = 1
+# Version 1: the layout of pygen 0.x manifests plus this field. Version 2: derived tables
+# without their float64 values (``realised``, ``safety.Q``/``P``; ``realised.T`` rounded to
+# float32). Raise it on any change a reader of an older manifest would misread (a renamed,
+# removed or retyped field); a reader refuses any other version.
+MANIFEST_VERSION = 2
 MAX_MANIFEST_BYTES = 64 << 20
 
 _MATRIX = [[float]]
-_RECORD = {"float64": _MATRIX, "float32_hex": [[str]], "float32": _MATRIX}
+_RECORD = {"float32_hex": [[str]], "float32": _MATRIX}
 SCHEMA: dict[str, Any] = {
     "manifest_version": int,
     "generator": {"name": str, "version": str},
@@ -131,9 +138,8 @@ class Dims:
 
 @dataclass(frozen=True)
 class MatrixRecord:
-    """A table as computed (float64), as the C holds it (float32 bit patterns) and those values."""
+    """A table as the C holds it: float32 bit patterns, and those values."""
 
-    float64: list[list[float]]
     float32_hex: list[list[str]]
     float32: list[list[float]]
 
@@ -154,7 +160,7 @@ class Matrices:
 
 @dataclass(frozen=True)
 class Realised:
-    """The realisation's tables; ``T`` maps its coordinates to the given ones (``x = T x_r``)."""
+    """The realisation's tables; ``T`` maps its coordinates to the given ones (``x = T x_r``, rounded to float32)."""
 
     F: MatrixRecord
     B: MatrixRecord
@@ -373,8 +379,7 @@ def _rows(m: np.ndarray) -> list[list[float]]:
 
 def _matrix_record(m: np.ndarray) -> MatrixRecord:
     m32 = np.asarray(m, dtype=np.float64).astype(np.float32)
-    return MatrixRecord(float64=_rows(m), float32_hex=[[f32_hex(float(v)) for v in row] for row in m32],
-                        float32=_rows(m32))
+    return MatrixRecord(float32_hex=[[f32_hex(float(v)) for v in row] for row in m32], float32=_rows(m32))
 
 
 def _safety_record(safety: Safety) -> SafetyRecord:
@@ -436,7 +441,8 @@ def build_manifest(spec: ControllerSpec, r: Realisation, prog: StepProgram, file
         provenance=spec.provenance,
         controller=Matrices(A=_rows(spec.A), B=_rows(spec.B), C=_rows(spec.C), D=_rows(spec.D)),
         realised=Realised(F=_matrix_record(r.F), B=_matrix_record(r.B), C=_matrix_record(r.C),
-                          D=_matrix_record(r.D), T=_rows(r.T), incremental=r.incremental),
+                          D=_matrix_record(r.D), T=_rows(np.asarray(r.T).astype(np.float32)),
+                          incremental=r.incremental),
         trim=TrimRecord(float64=[float(v) for v in spec.trim], float32_hex=[f32_hex(float(v)) for v in spec.trim]),
         safety=_safety_record(safety),
         multiply_adds=sum(len(a.terms) for a in prog.outputs + prog.states),

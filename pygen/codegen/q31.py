@@ -150,6 +150,14 @@ class Q31Program:
         return tuple(VIEW_SHIFT + g for g in self.view_frac)
 
 
+
+def _up_to_float32(v: float) -> float:
+    """The smallest float32 value >= ``v`` (as a float64)."""
+    f = np.float32(v)
+    if float(f) < v:
+        f = np.nextafter(f, np.float32(np.inf))
+    return float(f)
+
 def view_limits(blocks, freeze, F: np.ndarray, B: np.ndarray, e_frac: int, max_error_q: int,
                 x_bound: np.ndarray) -> tuple[int, ...]:
     """Each state's view limit: :data:`FREE_VIEW_LIMIT` for a free 1x1 state, whose update
@@ -341,6 +349,9 @@ def q31_program(r: Realisation, safety: Safety) -> Q31Program:
     d_range = u_abs + np.abs(r.trim) + np.abs(r.D).sum(axis=1) * E
     x_bound = STATE_HEADROOM * np.maximum(reach0, np.abs(safety.P) @ d_range)
     x_bound = np.where(x_bound > 0, x_bound, 1.0)
+    # rounded up to float32 precision: the reach comes out of LAPACK a few ulps apart under different
+    # BLAS kernels, and the proof's integer bounds (x_bound_q) must not follow those last bits
+    x_bound = np.array([_up_to_float32(float(b)) for b in x_bound])
     # the step checks the high word of a state: |x| is kept inside [-(B+1) 2^32, (B+1) 2^32 - 1]
     view_limit = view_limits(blocks, freeze, r.F, r.B, e_frac, max_error_q, x_bound)
     view_frac = tuple(_frac_for(float(b), (lim - 3) * (1.0 - 2.0**-6)) for b, lim in zip(x_bound, view_limit))

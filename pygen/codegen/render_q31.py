@@ -9,6 +9,7 @@ from __future__ import annotations
 from typing import Any
 
 import jinja2
+import numpy as np
 
 from pygen.core.config import ARITHMETICS
 from pygen.core.targets import Q31_TARGETS  # the FPU-less parts and the host (cortex-m4f: use float32)
@@ -190,6 +191,12 @@ def render_q31(env: jinja2.Environment, ctx: dict[str, Any], r: Realisation, saf
     return files, prog
 
 
+def _f32(v: float) -> float:
+    """A derived number at float32 precision: the manifest of the same C is then the same on every
+    machine (the float64 values come out of LAPACK a few ulps apart under different BLAS kernels)."""
+    return float(np.float32(v))
+
+
 def _sum_record(s: QSum) -> dict[str, Any]:
     return {
         "index": s.index,
@@ -198,7 +205,7 @@ def _sum_record(s: QSum) -> dict[str, Any]:
         "bound": s.bound,
         "bound_bits": s.bound.bit_length(),
         "constant": s.constant,
-        "terms": [{"var": t.var, "index": t.index, "mantissa": t.mantissa, "value": t.value} for t in s.terms],
+        "terms": [{"var": t.var, "index": t.index, "mantissa": t.mantissa, "value": _f32(t.value)} for t in s.terms],
     }
 
 
@@ -211,7 +218,7 @@ def q31_manifest(prog: Q31Program) -> dict[str, Any]:
               "from": "force limits"},
         "states": [
             {"index": i, "frac_bits": f, "view_frac_bits": g, "x_bound": b, "x_bound_q": bq, "reset_above_high_word": bh,
-             "reach": rch, "set_output_reach": sr, "stored_as_x_plus": rest,
+             "reach": _f32(rch), "set_output_reach": _f32(sr), "stored_as_x_plus": rest,
              "from": src}
             for i, (f, g, b, bq, bh, rch, sr, src, rest) in enumerate(zip(
                 prog.state_frac, prog.view_frac, prog.x_bound, prog.x_bound_q, prog.bound_hi, prog.reach, prog.set_reach,

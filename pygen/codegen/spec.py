@@ -21,6 +21,7 @@ from pygen.core.config import DesignConfig, LimitsSpec, config_from_dict, config
 from pygen.core.errors import BuildError, ConfigError, choice, shown
 from pygen.core.limits import force_limits
 from pygen.core.names import name_problem
+from pygen.design.lock import DesignLock, lock_from_design
 from pygen.design.pipeline import Design
 from pygen.design.shaper import Shaper
 
@@ -30,6 +31,7 @@ __all__ = [
     "spec_from_matrices",
     "spec_from_statespace",
     "spec_from_json",
+    "spec_from_lock",
     "spec_from_design",
 ]
 
@@ -322,8 +324,37 @@ def spec_from_json(path: str | Path, name: str = "hinf", trim: Any = None, **kwa
     )
 
 
+def spec_from_lock(lock: DesignLock, cfg: DesignConfig, name: str = "hinf", **kwargs: Any) -> ControllerSpec:
+    """From a design's numbers (:class:`pygen.design.lock.DesignLock`) and the config they came from.
+
+    Parameters
+    ----------
+    lock : DesignLock
+        The discrete controller, trim, gamma and shaper of a design.
+    cfg : DesignConfig
+        The design's config: its limits settings and (with ``limits.saturation``) the
+        vehicle's force limits are used.
+    name : str
+        C identifier prefix.
+    **kwargs
+        Passed on to :func:`spec_from_matrices`.
+
+    Returns
+    -------
+    ControllerSpec
+    """
+    K = lock.controller
+    provenance = {"gamma": lock.gamma, "config_hash": lock.config_hash, "source": "design"}
+    _vehicle_limits(cfg, kwargs)
+    spec = spec_from_matrices(
+        name, K.A, K.B, K.C, K.D, lock.dt, lock.trim,
+        method=lock.method, provenance=provenance, limits=cfg.limits, **kwargs,
+    )
+    return dataclasses.replace(spec, shaper=lock.shaper)  # None unless [reference] enabled
+
+
 def spec_from_design(design: Design, name: str = "hinf", **kwargs: Any) -> ControllerSpec:
-    """From a :class:`pygen.design.pipeline.Design`.
+    """From a :class:`pygen.design.pipeline.Design`: :func:`spec_from_lock` of its lock.
 
     Parameters
     ----------
@@ -339,12 +370,4 @@ def spec_from_design(design: Design, name: str = "hinf", **kwargs: Any) -> Contr
     -------
     ControllerSpec
     """
-    K = design.discrete.sys
-    cfg = design.config
-    provenance = {"gamma": design.synthesis.gamma, "config_hash": config_hash(cfg), "source": "design"}
-    _vehicle_limits(cfg, kwargs)
-    spec = spec_from_matrices(
-        name, K.A, K.B, K.C, K.D, design.discrete.dt, design.plant.trim_force,
-        method=design.discrete.method, provenance=provenance, limits=cfg.limits, **kwargs,
-    )
-    return dataclasses.replace(spec, shaper=design.shaper)  # None unless [reference] enabled
+    return spec_from_lock(lock_from_design(design), design.config, name, **kwargs)

@@ -16,10 +16,17 @@ method fails a block's check:
   slow down the rejection of a constant force by orders of magnitude).
 
 Among the admissible splits the one with the smallest discarded Hankel sum
-(the balanced-reduction error bound) wins; ties in that sum go to the split
-that is earlier in block order. When no split passes the sample-rate check
-(a sample time far too slow for the loop) it is dropped, so that the
-discretisation reports the sample time, the actual problem.
+over all blocks wins; ties in that sum go to the split that is earlier in
+block order. When no split passes the sample-rate check (a sample time far
+too slow for the loop) it is dropped, so that the discretisation reports the
+sample time, the actual problem.
+
+The error bound is per block: block b discards the tail ``hsv_b[order_b:]``
+of its own Hankel values, so ``||K_b - Kr_b||_inf <= 2 * sum(hsv_b[order_b:])``;
+the assembled ``K - Kr`` is block diagonal, so its norm, and the bound
+reported, is the largest block's. The values are
+:func:`pygen.design.reduction.hankel_singular_values` of the very block
+realisation that is reduced (SLICOT's square-root method).
 
 What was tried for the paper's weights at order 7: the overall ranking
 (x3/y2/z2) splits the tied x/y pair; x2/y2/z3 keeps it but the third z state
@@ -63,7 +70,7 @@ class BlockReduction:
     orders: tuple[int, ...]
     methods: tuple[str, ...]
     hankel_singular_values: tuple[np.ndarray, ...]
-    error_bound: float  # largest per-block 2 x sum of discarded Hankel values
+    error_bound: float  # largest per-block 2 x sum of discarded Hankel values (K - Kr is block diagonal)
     tried: tuple[str, ...]  # one line per rejected (block, order, method), for the design summary
 
 

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import control as ct
 import numpy as np
-import scipy.linalg as sla
+from slycot import ab09ad
 
 from pygen.core.config import REDUCTION_METHODS, ReductionSpec
 from pygen.core.errors import DesignError, shown
@@ -23,9 +23,15 @@ class ReductionResult:
     ----------
     controller : SS
     hankel_singular_values : ndarray
-        Of the full controller, descending.
+        Of the full controller, descending (SLICOT's square-root method, see
+        :func:`hankel_singular_values`; per block for structure ``"decoupled"``).
     error_bound : float
-        2 x the sum of the discarded Hankel singular values.
+        2 x the sum of the discarded Hankel singular values: a bound on
+        ``||K - Kr||_inf`` for the controller returned (balanced truncation and
+        singular perturbation alike). For structure ``"decoupled"`` it is the largest
+        block's, since ``K - Kr`` is block diagonal. The bound can be attained (the z
+        blocks of the ``disturbance`` designs do, to 1e-13), so a measured error may
+        exceed it by rounding.
     method : str
     closed_loop_poles : ndarray
         Of the reduced controller with the unregularised plant.
@@ -64,23 +70,54 @@ def loop_poles(plant: LinearPlant, K: SS) -> np.ndarray:
 
 
 def hankel_singular_values(K: SS) -> np.ndarray:
-    """Hankel singular values of a stable ``K`` from its two Gramians (descending).
+    """Hankel singular values of a stable ``K`` (descending), by SLICOT's square-root method.
 
-    Tiny negative eigenvalues from rounding are clipped to zero instead of
-    producing NaN.
+    SLICOT AB09AD - the routine ``control.balanced_reduction`` truncates with, called
+    with its options (``job="B"``, ``equil="N"``) on this very realisation - gets
+    the Cholesky factors of the two Gramians by Hammarling's method and the values
+    as the singular values of their product. It never forms the Gramians or the
+    product ``Wc @ Wo``. That product was what ``scipy.linalg.solve_continuous_lyapunov``
+    plus ``eig`` used to compute here, and on a badly scaled controller it is wrong:
+    the paper design's z block has poles from -1.6e-3 to -5.3e5 rad/s,
+    ``||A|| = 6.7e6`` and ``cond(A) = 5e12``. Its observability Gramian came out with a
+    relative error of 1e-5 and its second Hankel value as 13.16 (OpenBLAS Haswell and
+    Zen kernels) or 12.48 (Prescott), where the exact value is 15.778 (80-digit
+    arithmetic, and AB09AD on every kernel). So the reported bound
+    ``2 * sum(discarded)`` was smaller than the error of the returned controller
+    (26.44 < 31.44).
+
+    A value at most ``n * eps * sigma_1`` is below what double precision resolves
+    (SLICOT's own tolerance for the minimal order) and is returned as 0. That way the
+    uncontrollable or unobservable directions of two identical blocks tie exactly
+    instead of as rounding noise.
 
     Parameters
     ----------
     K : SS
+        Stable (every pole in the open left half-plane).
 
     Returns
     -------
     ndarray
+        ``K.nstates`` values.
+
+    Raises
+    ------
+    slycot.exceptions.SlycotArithmeticError
+        When ``K`` is not stable or the Schur form fails (a ``RuntimeError`` raised by
+        SLICOT, which the pipeline's numerical stages report as a design error).
     """
-    Wc = sla.solve_continuous_lyapunov(K.A, -K.B @ K.B.T)
-    Wo = sla.solve_continuous_lyapunov(K.A.T, -K.C.T @ K.C)
-    ev = np.clip(np.linalg.eigvals(Wc @ Wo).real, 0.0, None)
-    return np.sort(np.sqrt(ev))[::-1]
+    n = K.nstates
+    if n == 0:
+        return np.zeros(0)
+    m, p = K.B.shape[1], K.C.shape[0]
+    A, B, C = (np.array(M, dtype=float, order="F") for M in (K.A, K.B, K.C))  # SLICOT overwrites them
+    # nr=None: SLICOT picks the minimal order, so a non-minimal K does not warn; the
+    # values of the full realisation come back either way
+    *_, hsv = ab09ad("C", "B", "N", n, m, p, A, B, C, tol=0.0)
+    hsv = np.sort(np.asarray(hsv, dtype=float))[::-1]
+    hsv[hsv <= n * np.finfo(float).eps * hsv[0]] = 0.0
+    return hsv
 
 
 def is_stable(K: SS) -> bool:

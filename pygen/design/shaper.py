@@ -260,8 +260,17 @@ def _rise(t: np.ndarray, v: np.ndarray) -> float:
     return float(t[np.argmax(v >= 0.9)] - t[np.argmax(v >= 0.1)])
 
 
+# HiGHS accepts a point whose rows exceed their bound by up to its primal feasibility tolerance
+# (1e-7, in the LP's units: a response per unit step), and where it lands inside that band depends
+# on the BLAS kernel. Every bound is tightened by ten times that, so the returned taps meet the
+# stated bound when their response is computed again, on any machine: a rise of exactly
+# ``max_rise`` is not read one period late because v came out 0.9 - 1e-10 at the bound's sample.
+# The cost of the margin is 1e-6 of the step (5e-6 m/s, 3e-4 deg at the default step).
+LP_BOUND_MARGIN = 1e-6
+
+
 class _Rows:
-    """The LP's inequality rows ``T z <= upper`` (and ``-T z <= upper`` when two-sided)."""
+    """The LP's inequality rows ``T z <= upper - LP_BOUND_MARGIN`` (and ``-T z <= ...`` when two-sided)."""
 
     def __init__(self) -> None:
         self.rows: list[np.ndarray] = []
@@ -272,7 +281,7 @@ class _Rows:
             T = T[sel]
         for sign in ((1.0, -1.0) if both else (1.0,)):
             self.rows.append(sign * T)
-            self.bounds.append(np.full(T.shape[0], upper))
+            self.bounds.append(np.full(T.shape[0], upper - LP_BOUND_MARGIN))
 
 
 def _constraints(nominal: PlantParams, loop: Any, dt: float, lateral_limit: float, spec: ShaperSpec,
@@ -338,7 +347,7 @@ def _solve(nom: dict[str, np.ndarray], rows: _Rows, off: np.ndarray, n_z: int, d
     ends = np.zeros((2, 2 * n_z + n_s + 1))
     ends[0, n_z - 1] = ends[1, 2 * n_z - 1] = 1.0  # g ends at 1, w at 0
     big = 10.0 * lateral_limit / A
-    tau_max = math.radians(spec.max_swing_off_nominal_deg) * spec.swing_margin / A
+    tau_max = math.radians(spec.max_swing_off_nominal_deg) * spec.swing_margin / A - LP_BOUND_MARGIN
     cost = np.concatenate([-1e-3 * nom["v"].sum(axis=0), np.ones(n_s) * dt, [1e3 if spec.max_rise > 0 else 0.0]])
     res = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=ends, b_eq=[1.0, 0.0],
                   bounds=[(0.0, 1.0)] * n_z + [(-big, big)] * n_z + [(0.0, None)] * n_s

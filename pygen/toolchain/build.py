@@ -13,13 +13,14 @@ from pathlib import Path
 
 from pygen.codegen.manifest import Manifest
 from pygen.codegen.realise import REALISATIONS
-from pygen.codegen.render import STYLES, GeneratedCode, generate, spec_from_design, spec_from_json
+from pygen.codegen.render import STYLES, GeneratedCode, generate, spec_from_json
 from pygen.codegen.render_q31 import Q31_TARGETS
-from pygen.codegen.spec import ControllerSpec
+from pygen.codegen.spec import ControllerSpec, spec_from_lock
 from pygen.core.config import ARITHMETICS, MCU_TARGETS, load_config
 from pygen.core.errors import BuildError, choice, shown
 from pygen.core.names import name_problem
 from pygen.core.output_dir import prepare_output_dir, write_output_dir
+from pygen.design.lock import DesignLock, check_lock_path, lock_from_design, read_lock, write_lock
 from pygen.design.pipeline import run_design
 from pygen.toolchain.compile import compile_host_object
 from pygen.toolchain.compiler import host_compiler
@@ -50,6 +51,11 @@ class BuildRequest:
         ``float32`` or ``q31`` (None: ``target.arithmetic`` of the config).
     allow_unstable : bool
         Emit a controller whose discrete A is unstable or marginal.
+    lock : str or Path or None
+        A design lock (:mod:`pygen.design.lock`): generate from its numbers instead of
+        designing; refused when it was made from another config.
+    redesign : bool
+        With ``lock``: design anew and rewrite the lock once the build succeeded.
     force : bool
         Replace an existing output directory pygen did not mark as its own.
     """
@@ -63,6 +69,8 @@ class BuildRequest:
     style: str = "straight"
     arithmetic: str | None = None
     allow_unstable: bool = False
+    lock: str | Path | None = None
+    redesign: bool = False
     force: bool = False
 
 
@@ -174,6 +182,11 @@ def build(request: BuildRequest) -> Manifest:
     if request.config is not None and request.controller is not None:
         raise BuildError("--config and --controller exclude each other: --controller emits the given "
                          "controller as it is, --config designs a new one; give one of them")
+    if request.controller is not None and request.lock is not None:
+        raise BuildError("--controller and --lock exclude each other: a lock holds a design of a config, "
+                         "--controller is a controller given as it is")
+    if request.redesign and request.lock is None:
+        raise BuildError("--redesign rewrites a lock: give it with --lock FILE")
     cfg = None if request.controller is not None else load_config(request.config)
     arithmetic, targets = _arithmetic_and_targets(request, cfg.target.arithmetic if cfg else "float32")
     name = request.name if request.name is not None else ("hinf" if cfg is None else cfg.target.name)
@@ -183,17 +196,29 @@ def build(request: BuildRequest) -> Manifest:
     if mcus:
         cross_compiler()  # fail before any work when the toolchain is missing
     warnings: list[str] = []  # the design's warnings, as pygen design prints them
+    lock: DesignLock | None = None
     if cfg is None:
         spec = spec_from_json(request.controller, name=name, realisation=request.realisation,
                               style=request.style, allow_unstable=request.allow_unstable)
     else:
-        design = run_design(cfg)
-        warnings = list(design.discrete.warnings)
-        spec = spec_from_design(design, name=name, realisation=request.realisation, style=request.style,
-                                allow_unstable=request.allow_unstable)
+        lock = _design_or_lock(cfg, request)
+        warnings = list(lock.warnings)
+        spec = spec_from_lock(lock, cfg, name=name, realisation=request.realisation, style=request.style,
+                              allow_unstable=request.allow_unstable)
     _check_firmware_shape(spec, mcus)
     code = generate(dataclasses.replace(spec, arithmetic=arithmetic))
     written: list[Manifest] = []
     write_output_dir(out, lambda staging: written.append(build_artefacts(code, spec.dt, targets, staging,
                                                                           warnings)))
+    if request.redesign and lock is not None:  # only once the build it locks has succeeded
+        write_lock(lock, request.lock)
     return written[0]
+
+
+def _design_or_lock(cfg, request: BuildRequest) -> DesignLock:
+    """The numbers to generate from: the request's lock, checked against ``cfg``, or a new design."""
+    if request.lock is not None and not request.redesign:
+        return read_lock(request.lock, cfg)
+    if request.lock is not None:
+        check_lock_path(request.lock)  # refused before the design's work, not after
+    return lock_from_design(run_design(cfg))
