@@ -152,6 +152,20 @@ def loop_metrics(plant: LinearPlant, K: SS, w: np.ndarray = _W_LOOP) -> LoopMetr
     )
 
 
+def _at_common_gamma(P: GeneralisedPlant, own: SynthesisResult, gamma: float) -> SynthesisResult:
+    """A block's central controller at the common ``gamma``, or its own optimum's when there is none.
+
+    Blocks that pose the same problem (x and y) reach optima a few ulps apart, in an order that
+    depends on the BLAS kernel, and a central controller just above a block's optimum is nearly
+    singular: at the other block's gamma the Riccati solutions can come out not admissible. The
+    block's own controller meets its own, lower, gamma, so the loop still meets the common one.
+    """
+    try:
+        return central_controller(P, gamma)
+    except DesignError:
+        return own
+
+
 def _synthesise_blocks(cfg: DesignConfig, plant: LinearPlant, blocks: tuple[Block, ...],
                        disturbance_input: np.ndarray | None) -> tuple[SynthesisResult, list[SS]]:
     """Optimal gamma per block, then every block's central controller at the largest."""
@@ -168,7 +182,7 @@ def _synthesise_blocks(cfg: DesignConfig, plant: LinearPlant, blocks: tuple[Bloc
     worst = int(np.argmax([r.gamma for r in results]))
     gamma = results[worst].gamma
     check_gamma_max(gamma, cfg.synthesis)
-    final = [r if i == worst or r.gamma == gamma else central_controller(P, gamma)
+    final = [r if i == worst or r.gamma == gamma else _at_common_gamma(P, r, gamma)
              for i, (r, P) in enumerate(zip(results, problems))]
     parts = [r.controller for r in final]
     combined = SynthesisResult(
