@@ -160,3 +160,18 @@ def test_lock_never_replaces_a_file_pygen_did_not_write(tmp_path, cli):
     r = cli("design", "--lock", tmp_path)
     r.assert_one_line_error("design", "is a directory")
     assert [p.name for p in tmp_path.iterdir()] == ["notes.txt"]
+
+
+def test_lock_differences_name_the_largest_change(tmp_path):
+    from pygen.design.lock import lock_differences
+    cfg = config_from_dict({})
+    write_lock(lock_from_design(run_design(cfg)), tmp_path / "a.lock")
+    data = json.loads((tmp_path / "a.lock").read_text())
+    v = float.fromhex(data["controller"]["D"][2][2])
+    data["controller"]["D"][2][2] = (v * (1 + 1e-7)).hex()
+    (tmp_path / "b.lock").write_text(json.dumps(data))
+    same = lock_differences(tmp_path / "a.lock", tmp_path / "a.lock")
+    assert all(line.endswith("difference 0") for line in same) and len(same) == 5
+    lines = dict(line.split(None, 1) for line in lock_differences(tmp_path / "a.lock", tmp_path / "b.lock"))
+    assert lines["controller.D"].startswith("largest relative difference 1e-07 at [2][2]")
+    assert lines["controller.A"] == "largest relative difference 0"

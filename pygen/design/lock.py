@@ -338,3 +338,55 @@ def _three(path: Path, key: str, items: Any) -> list[Any]:
         raise _bad(path, f"shaper.{key}: expected one list per axis (x, y, z)")
     return items
 
+
+
+def lock_differences(first: str | Path, second: str | Path) -> list[str]:
+    """Per table of two lock files, the largest relative difference and where it is.
+
+    Parameters
+    ----------
+    first, second : str or Path
+        Two locks of the same config (say, written under two BLAS kernels).
+
+    Returns
+    -------
+    list of str
+        One line per table (controller A, B, C, D, trim, shaper taps).
+    """
+    a, b = (read_json_object(p, MAX_LOCK_BYTES, "pygen lock", f"{MAX_LOCK_BYTES >> 20} MB", BuildError)
+            for p in (first, second))
+    if a.get("config_hash") != b.get("config_hash"):
+        raise BuildError("the two locks were made from different configs")
+
+    def tables(d: dict[str, Any]) -> dict[str, list[list[str]]]:
+        out = {f"controller.{m}": d["controller"][m] for m in "ABCD"}
+        out["trim"] = [d["trim"]]
+        if d.get("shaper"):
+            out["shaper.taps"] = d["shaper"]["taps"]
+            out["shaper.ff_taps"] = d["shaper"]["ff_taps"]
+        return out
+
+    lines = []
+    for key, rows in tables(a).items():
+        worst, where = 0.0, ""
+        for i, (ra, rb) in enumerate(zip(rows, tables(b)[key])):
+            for j, (x, y) in enumerate(zip(ra, rb)):
+                x, y = float.fromhex(x), float.fromhex(y)
+                rel = abs(x - y) / max(abs(x), abs(y)) if x != y else 0.0
+                if rel > worst:
+                    worst, where = rel, f" at [{i}][{j}] ({x:.10g})"
+        lines.append(f"{key:<16} largest relative difference {worst:.3g}{where}")
+    return lines
+
+
+if __name__ == "__main__":  # python -m pygen.design.lock A.lock B.lock
+    import sys
+
+    if len(sys.argv) != 3:
+        print("usage: python -m pygen.design.lock FIRST.lock SECOND.lock", file=sys.stderr)
+        sys.exit(2)
+    try:
+        print("\n".join(lock_differences(sys.argv[1], sys.argv[2])))
+    except BuildError as exc:
+        print(f"pygen.design.lock: error: {exc}", file=sys.stderr)
+        sys.exit(2)
