@@ -146,7 +146,9 @@ def test_setpoint_and_airframe_force_round_trip():
             lib.pg_vehicle_force(q, ffi.from_buffer("double[]", v), ffi.from_buffer("double[]", back))
             np.testing.assert_allclose(back, f, rtol=0, atol=1e-12 * np.linalg.norm(f))
             if yaw == 0.0:
-                np.testing.assert_allclose(sp, _setpoint(f), rtol=0, atol=1e-14)
+                # the thrust is |f|: C's sqrt of a sum and BLAS's dnrm2 (scaled, kernel-dependent order)
+                # agree to rounding, a few ulps of |f|, not bit for bit
+                np.testing.assert_allclose(sp, _setpoint(f), rtol=0, atol=4 * np.finfo(float).eps * np.linalg.norm(f))
 
 
 def test_quadrotor_approaches_the_ideal_vehicle_at_high_attitude_bandwidth():
