@@ -5,8 +5,9 @@ asserts wall-clock time, because a loaded machine makes any bound fail). For
 each weights preset and formulation it times the console command (median of
 ``--repeat`` runs, Python start-up and imports included) and the in-process
 :func:`pygen.design.pipeline.run_design`, against the start-up baseline
-``pygen --version`` (start-up and every import, no design) measured the same way
-in the same run.
+``python -c "import pygen.cli.design"`` (start-up and every import ``pygen design``
+makes, no design; ``pygen --version`` imports none of them) measured the same way in
+the same run.
 """
 from __future__ import annotations
 
@@ -41,8 +42,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3, help="runs per measurement (median)")
     args = parser.parse_args()
-    startup = _median_seconds([sys.executable, "-m", "pygen.cli.main", "--version"], args.repeat)
-    print(f"baseline: pygen --version  {startup:.2f} s (median of {args.repeat})")
+    startup = _median_seconds([sys.executable, "-c", "import pygen.cli.design"], args.repeat)
+    print(f"baseline: import pygen.cli.design  {startup:.2f} s (median of {args.repeat})")
     print(f"{'weights':<13} {'formulation':<12} {'pygen design':>12} {'x start-up':>10} {'run_design':>10}")
     with tempfile.TemporaryDirectory() as tmp:
         for preset, form in CASES:

@@ -1,7 +1,10 @@
-"""Command-line entry point: ``pygen design | build | sim | bench | report``.
+"""Command-line entry point: ``pygen design | build | sim | report | bench | fil``.
 
 Each sub-command lives in its own ``pygen.cli.<name>`` module exposing
-``add_arguments(parser)`` and ``run(args) -> int``. Any :class:`PygenError`,
+``add_arguments(parser)`` and ``run(args) -> int``. Only the module of the
+command asked for is imported (by name, with :func:`importlib.import_module`),
+so ``pygen --version``, ``pygen --help`` and a mistyped command never load
+numpy, scipy, python-control or matplotlib. Any :class:`PygenError`,
 and any argument argparse refuses, becomes one line on stderr (cut to a
 readable length) and exit code 2. SIGINT, SIGTERM and SIGHUP, at any point
 (imports included), end the run with one line ``interrupted`` and exit code
@@ -23,14 +26,18 @@ from pygen.core.errors import Interrupted, PygenError, one_line
 
 __all__ = ["main", "COMMANDS"]
 
+#: Every sub-command and its one-line description (``pygen --help`` lists them in this order).
 COMMANDS = {
     "design": "design the controller and print a summary (or --json)",
-    "build": "design, emit C and cross-compile firmware",
-    "sim": "closed-loop simulation of the generated C on the nonlinear plant",
-    "report": "reproduce the paper's figures and tables, LQR comparison, robustness",
-    "bench": "realisation table: instructions, cycles, flash and float32 error per target",
-    "fil": "firmware in the loop: boot the images in emulators and fly a scenario against the host plant",
+    "build": "design, emit C and cross-compile firmware per target",
+    "sim": "fly the generated C in closed loop with the nonlinear plant",
+    "report": "the paper's figures and tables, LQR comparison, robustness",
+    "bench": "realisation table: instructions, cycles, flash, error per target",
+    "fil": "firmware in the loop: boot the images in emulators and fly them",
 }
+
+_DESCRIPTION = ("pygen designs an H-infinity velocity controller for a UAV with a cable-suspended\n"
+                "payload and emits C for ARM microcontrollers.")
 
 
 class _OneLineParser(argparse.ArgumentParser):
@@ -40,15 +47,35 @@ class _OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {one_line(message)} (see {self.prog} --help)\n")
 
 
-def _parser() -> argparse.ArgumentParser:
-    parser = _OneLineParser(prog="pygen", description=__doc__.splitlines()[0])
+def help_text() -> str:
+    """The body of ``pygen --help`` after its usage line: plain text, one line per command."""
+    width = max(map(len, COMMANDS))
+    rows = "\n".join(f"  {name:<{width}}  {text}" for name, text in COMMANDS.items())
+    return f"{_DESCRIPTION}\n\ncommands:\n{rows}"
+
+
+def _chosen(argv: list[str]) -> str | None:
+    """The sub-command ``argv`` names: its first word that is not an option (pygen's own options take
+    no value), when that is a command."""
+    first = next((w for w in argv if not w.startswith("-")), None)
+    return first if first in COMMANDS else None
+
+
+def _parser(chosen: str | None) -> argparse.ArgumentParser:
+    """The parser, with the flags of the ``chosen`` command only: only its module is imported."""
+    parser = _OneLineParser(prog="pygen", usage="pygen [-h] [--version] COMMAND ...", description=help_text(),
+                            epilog="Run 'pygen COMMAND --help' for the flags of one command.",
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"pygen {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_OneLineParser)
-    for name, help_text in COMMANDS.items():
-        module = importlib.import_module(f"pygen.cli.{name}")
-        p = sub.add_parser(name, help=help_text, description=help_text)
-        module.add_arguments(p)
-        p.set_defaults(_run=module.run, _parser=p)
+    # the list of commands is in the description (one line each, never wrapped); argparse's own is hidden
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_OneLineParser,
+                                prog="pygen", help=argparse.SUPPRESS)
+    for name, text in COMMANDS.items():
+        p = sub.add_parser(name, description=text)
+        if name == chosen:
+            module = importlib.import_module(f"pygen.cli.{name}")
+            module.add_arguments(p)
+            p.set_defaults(_run=module.run, _parser=p)
     return parser
 
 
@@ -66,10 +93,11 @@ def _main(argv: list[str] | None) -> int:
     # python-control emits FutureWarnings about its own API; users cannot act on them.
     warnings.filterwarnings("ignore", category=FutureWarning)
     words = sys.argv[1:] if argv is None else argv
-    command = " ".join(["pygen", *[w for w in words if w in COMMANDS][:1]])
+    chosen = _chosen(words)
+    command = "pygen" if chosen is None else f"pygen {chosen}"
     try:
         with interrupts.held():  # the imports: a signal there would surface as an ImportError
-            parser = _parser()
+            parser = _parser(chosen)
         args, unknown = parser.parse_known_args(argv)
         if unknown:  # named by the sub-command, like every other refused argument
             args._parser.error(f"unrecognized arguments: {' '.join(unknown)}")
