@@ -73,3 +73,27 @@ def test_each_command_describes_itself_in_its_own_help(cli):
 def test_a_bad_flag_is_named_by_its_command(cli):
     r = cli("design", "--bogus")
     r.assert_one_line_error("design", "unrecognized arguments: --bogus (see pygen design --help)")
+
+
+def test_a_plot_path_through_a_symlink_loop_is_one_line(cli, tmp_path):
+    os.symlink("loop", tmp_path / "loop")
+    r = cli("sim", "--plot", tmp_path / "loop" / "x.png")
+    r.assert_one_line_error("sim", "--plot: cannot resolve")
+
+
+@pytest.mark.parametrize("address", ["/etc/passwd", "nosuchproto://127.0.0.1:1", "tcp://host-without-port"])
+def test_a_malformed_scheduler_address_is_one_line_and_nothing_at_exit(tmp_path, address):
+    # in a fresh interpreter: the traceback this guards against came from a half-built dask
+    # client closing itself when collected, after the error line, at exit
+    r = _fresh_python("import sys\nfrom pygen.cli.main import main\n"
+                      f"sys.exit(main(['report', '--out', {str(tmp_path / 'rep')!r}, '--scheduler', {address!r}]))\n")
+    assert r.returncode == 2 and r.stdout == "", (r.returncode, r.stdout)
+    lines = r.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("pygen report: error: --scheduler: cannot connect"), r.stderr
+    assert not (tmp_path / "rep").exists()
+
+
+def test_jobs_and_scheduler_together_are_refused(cli, tmp_path):
+    r = cli("report", "--out", tmp_path / "rep", "--jobs", "2", "--scheduler", "tcp://127.0.0.1:1")
+    r.assert_one_line_error("report", "--jobs and --scheduler exclude each other")
+    assert not (tmp_path / "rep").exists()

@@ -13,6 +13,7 @@ import threading
 from collections.abc import Iterator
 
 import distributed
+from distributed.comm.addressing import get_address_host_port
 
 from pygen.core.errors import ConfigError
 
@@ -23,7 +24,16 @@ CONNECT_TIMEOUT = 5.0
 
 
 def connect_scheduler(address: str, timeout: float = CONNECT_TIMEOUT) -> distributed.Client:
-    """A client of the dask scheduler at ``address``; one ``ConfigError`` line if there is none."""
+    """A client of the dask scheduler at ``address``; one ``ConfigError`` line if there is none.
+
+    The address is parsed before a client exists: a client whose constructor failed on it
+    would try to close itself when collected and print a traceback 10 s later."""
+    try:
+        get_address_host_port(address)
+    except NotImplementedError:  # a scheme without host and port (inproc://): the client decides
+        pass
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"--scheduler: cannot connect to a dask scheduler at {address!r}: {exc}") from None
     try:
         return distributed.Client(address, timeout=timeout, set_as_default=False)
     except (OSError, TimeoutError, ValueError, TypeError) as exc:

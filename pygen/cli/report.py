@@ -22,6 +22,7 @@ from pygen.analysis.report import FIGURES, build_report, write_report
 from pygen.analysis.cluster import connect_scheduler
 from pygen.cli.arguments import add_config, add_out, seed, whole
 from pygen.core.config import load_config
+from pygen.core.errors import ConfigError
 from pygen.core.output_dir import prepare_output_dir, write_output_dir
 
 __all__ = ["add_arguments", "run", "ProgressBar", "DEFAULT_MC", "DEFAULT_VEHICLE_MC"]
@@ -41,9 +42,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"samples of the quadrotor Monte Carlo (section 8; default: {DEFAULT_VEHICLE_MC})")
     p.add_argument("--seed", default="0", metavar="S", help="Monte Carlo seed (default: 0)")
     p.add_argument("--jobs", default=None, metavar="J",
-                   help="Monte Carlo worker processes of the local dask cluster (default: the machine's cores)")
+                   help="Monte Carlo worker processes of the local dask cluster (default: the machine's cores; "
+                        "not with --scheduler)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run the Monte Carlo on the existing dask cluster of this scheduler (e.g. tcp://host:8786)")
+                   help="run the Monte Carlo on the existing dask cluster of this scheduler (e.g. tcp://host:8786; "
+                        "not with --jobs)")
 
 
 # Upper bounds: a Monte Carlo of a million samples per controller takes days, and more worker
@@ -80,6 +83,9 @@ def run(args: argparse.Namespace) -> int:
     vehicle_mc = whole("--vehicle-mc", args.vehicle_mc, 1, _MAX_MC)
     mc_seed = seed("--seed", args.seed)
     jobs = whole("--jobs", args.jobs, 1, _MAX_JOBS) if args.jobs is not None else min(os.cpu_count() or 1, _MAX_JOBS)
+    if args.jobs is not None and args.scheduler is not None:
+        raise ConfigError("--jobs and --scheduler exclude each other: --jobs sizes the local cluster, "
+                          "the cluster of --scheduler has its own workers; give one of them")
     if args.scheduler is not None:
         connect_scheduler(args.scheduler).close()  # refused now, not after minutes of work
     target = prepare_output_dir(args.out, "report", force=args.force)  # now, not after minutes of work

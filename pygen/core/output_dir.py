@@ -457,7 +457,10 @@ def _prepare_output_png(path: str | os.PathLike, force: bool) -> Path:
     target = Path(text)
     if target.is_symlink() and not target.exists():
         raise BuildError(f"--plot: {target} is a broken symbolic link")
-    target = target.resolve()
+    try:
+        target = target.resolve()
+    except (OSError, RuntimeError) as exc:  # a symbolic link loop is a RuntimeError before Python 3.13
+        raise BuildError(f"--plot: cannot resolve {target}: {exc}") from None
     if target.is_dir():
         raise BuildError(f"--plot: {target} is a directory")
     if target.exists() and not force and not _written_by_pygen_png(target):
