@@ -213,3 +213,37 @@ def test_toolchain_build_refuses_before_touching_the_output(tmp_path, request_ar
     with pytest.raises(BuildError, match=message.replace("(", r"\(")):
         build(BuildRequest(out=tmp_path / "out", **request_args))
     assert not (tmp_path / "out").exists()
+
+
+def test_q31_for_all_targets_says_which_were_built_and_that_cortex_m4f_was_skipped(tmp_path, cli):
+    r = cli("build", "--arithmetic", "q31", "--target", "all", "--out", tmp_path / "q")
+    assert r.code == 0, r.err
+    assert r.err.splitlines() == ["pygen build: q31 arithmetic: built lpc2148, cortex-m3, host; skipped cortex-m4f: "
+                                  "it has an FPU and q31 is for the FPU-less parts (build it with --arithmetic float32)"]
+    assert sorted(read_manifest(tmp_path / "q" / "hinf.json").targets) == ["cortex-m3", "host", "lpc2148"]
+    assert "cortex-m4f" not in r.out and not (tmp_path / "q" / "cortex-m4f").exists()
+
+
+def test_float32_for_all_targets_skips_none_and_says_nothing(built):
+    out, stdout = built
+    assert all(f"  {t:<11} {t}/hinf_{t}.elf" in stdout for t in ("lpc2148", "cortex-m3", "cortex-m4f"))
+
+
+@pytest.mark.parametrize("mcu, built_targets", [("host", ["host"]), ("cortex-m3", ["cortex-m3"])])
+def test_target_mcu_of_the_config_is_the_default_target(tmp_path, cli, mcu, built_targets):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(f'[target]\nmcu = "{mcu}"\n')
+    r = cli("build", "--config", cfg, "--out", tmp_path / "b")
+    assert r.code == 0, r.err
+    assert sorted(read_manifest(tmp_path / "b" / "hinf.json").targets) == built_targets
+    # --target still wins over the config
+    r = cli("build", "--config", cfg, "--target", "host", "--out", tmp_path / "h")
+    assert r.code == 0 and sorted(read_manifest(tmp_path / "h" / "hinf.json").targets) == ["host"]
+
+
+def test_target_mcu_with_an_fpu_and_q31_is_refused_naming_the_key(tmp_path, cli):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[target]\nmcu = "cortex-m4f"\narithmetic = "q31"\n')
+    r = cli("build", "--config", cfg, "--out", tmp_path / "b")
+    r.assert_one_line_error("build", "cortex-m4f has an FPU (target.mcu of the config)")
+    assert not (tmp_path / "b").exists()

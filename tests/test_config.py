@@ -131,3 +131,9 @@ def test_console_script_bad_config_is_one_line(tmp_path):
     r = subprocess.run([str(script), "design", "--config", str(bad)], capture_output=True, text=True)
     assert r.returncode == 2 and r.stdout == "", r.stderr
     assert r.stderr.count("\n") == 1 and r.stderr.startswith("pygen design: error: ") and "not UTF-8" in r.stderr
+
+
+def test_target_mcu_defaults_to_every_target_and_accepts_all_or_one():
+    assert load_config().target.mcu == "all"
+    for mcu in ("all", "lpc2148", "cortex-m3", "cortex-m4f", "host"):
+        assert config_from_dict({"target": {"mcu": mcu}}).target.mcu == mcu

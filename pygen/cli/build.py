@@ -28,7 +28,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_config(p)
     p.add_argument("--controller", metavar="FILE.json", help="emit this discrete controller instead of designing one")
     p.add_argument("--name", default=None, help="C name prefix (default: target.name of the config, 'hinf')")
-    p.add_argument("--target", default="all", help=f"one of {', '.join(MCU_TARGETS)}, all (default: all)")
+    p.add_argument("--target", default=None,
+                   help=f"one of {', '.join(MCU_TARGETS)}, all (default: target.mcu of the config, all); "
+                        f"all in q31 arithmetic skips the FPU targets and says so")
     add_out(p, "build")
     p.add_argument("--realisation", default="modal", help=f"one of {', '.join(REALISATIONS)} (default: modal)")
     p.add_argument("--style", default="straight", help=f"one of {', '.join(STYLES)} (default: straight)")
@@ -44,18 +46,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="with --lock: design anew and rewrite the lock once the build succeeded")
 
 
-def build(args: argparse.Namespace) -> Manifest:
-    """Run the build for the parsed flags; returns the manifest that was written."""
+def build(args: argparse.Namespace, notes: list[str] | None = None) -> Manifest:
+    """Run the build for the parsed flags; returns the manifest that was written (``notes``: see
+    :func:`pygen.toolchain.build.build`)."""
     return run_build(BuildRequest(
         out=args.out, config=args.config, controller=args.controller, name=args.name, target=args.target,
         realisation=args.realisation, style=args.style, arithmetic=args.arithmetic,
-        allow_unstable=args.allow_unstable, lock=args.lock, redesign=args.redesign, force=args.force))
+        allow_unstable=args.allow_unstable, lock=args.lock, redesign=args.redesign, force=args.force), notes)
 
 
 def run(args: argparse.Namespace) -> int:
     """Build, then print what was written and each target's sizes (warnings last, on stderr)."""
     start = time.perf_counter()
-    manifest = build(args)
+    notes: list[str] = []
+    manifest = build(args, notes)
     elapsed = time.perf_counter() - start
     out = Path(args.out)
     name = manifest.name
@@ -71,6 +75,8 @@ def run(args: argparse.Namespace) -> int:
               f"{name}_step stack {entry['step_stack_bytes']} B  [{entry['part']}]")
     print(f"  time        {elapsed:.2f} s")
     # after the work, so that a failed build still prints exactly one line
+    for note in notes:
+        print(f"pygen build: {note}", file=sys.stderr)
     for warning in manifest.warnings or ():
         print(f"pygen build: warning: {warning}", file=sys.stderr)
     return 0

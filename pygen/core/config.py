@@ -239,13 +239,14 @@ class TargetSpec:
     name : str
         The controller name, prefix of every C symbol.
     mcu : str
-        One of :data:`MCU_TARGETS`.
+        What ``pygen build`` builds when no ``--target`` is given: one of
+        :data:`MCU_TARGETS` or ``"all"`` (the default: every target).
     arithmetic : str
         ``"float32"``, or ``"q31"`` (fixed point, for FPU-less parts; ``docs/q31.md``).
     """
 
     name: str = "hinf"
-    mcu: str = "lpc2148"
+    mcu: str = "all"  # the default --target of pygen build
     arithmetic: str = "float32"  # or "q31" (fixed point, for FPU-less parts; docs/q31.md)
 
 
@@ -539,7 +540,7 @@ def _validate_target(t: TargetSpec) -> None:
     problem = name_problem(t.name)
     if problem:
         raise ConfigError(f"target.name: {shown(t.name, 24)} {problem}")
-    _choice("target.mcu", t.mcu, MCU_TARGETS)
+    _choice("target.mcu", t.mcu, (*MCU_TARGETS, "all"))
     _choice("target.arithmetic", t.arithmetic, ARITHMETICS)
 
 

@@ -13,7 +13,7 @@ __all__ = ["FIRMWARE_TARGETS", "HOST_TARGET", "BUILD_TARGETS", "FPU_LESS_TARGETS
 FIRMWARE_TARGETS: tuple[str, ...] = ("lpc2148", "cortex-m3", "cortex-m4f")
 #: The host build of the generated C (no firmware image).
 HOST_TARGET = "host"
-#: Every value ``target.mcu`` and ``pygen build --target`` accept.
+#: Every value ``target.mcu`` and ``pygen build --target`` accept (besides ``all``).
 BUILD_TARGETS: tuple[str, ...] = (*FIRMWARE_TARGETS, HOST_TARGET)
 #: Firmware targets without a floating-point unit (soft-float ABI).
 FPU_LESS_TARGETS: tuple[str, ...] = ("lpc2148", "cortex-m3")

@@ -26,7 +26,7 @@ from pygen.toolchain.compile import compile_host_object
 from pygen.toolchain.compiler import host_compiler
 from pygen.toolchain.firmware import build_firmware, cross_compiler, firmware_root
 
-__all__ = ["BuildRequest", "build", "build_artefacts"]
+__all__ = ["BuildRequest", "build", "build_artefacts", "skipped_targets"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -43,8 +43,9 @@ class BuildRequest:
         Discrete controller JSON to emit as it is, instead of designing one.
     name : str or None
         C name prefix (None: ``target.name`` of the config, ``hinf`` for a controller file).
-    target : str
-        One of the MCU targets, ``host`` or ``all``.
+    target : str or None
+        One of the MCU targets, ``host`` or ``all`` (None: ``target.mcu`` of the config,
+        ``all`` for a controller file).
     realisation, style : str
         Realisation and code style of the C.
     arithmetic : str or None
@@ -64,7 +65,7 @@ class BuildRequest:
     config: str | Path | None = None
     controller: str | Path | None = None
     name: str | None = None
-    target: str = "all"
+    target: str | None = None
     realisation: str = "modal"
     style: str = "straight"
     arithmetic: str | None = None
@@ -74,15 +75,21 @@ class BuildRequest:
     force: bool = False
 
 
-def _targets(arg: str, arithmetic: str = "float32") -> list[str]:
+def _targets(arg: str, arithmetic: str = "float32", source: str = "--target") -> list[str]:
     allowed = Q31_TARGETS if arithmetic == "q31" else MCU_TARGETS
     if arg == "all":
         return list(allowed)
     choice(arg, MCU_TARGETS, "target", also=("all",), error=BuildError)
     if arg not in allowed:
         raise BuildError(f"q31 arithmetic is built for the FPU-less targets {', '.join(Q31_TARGETS)}; "
-                         f"{arg} has an FPU: use --arithmetic float32")
+                         f"{arg} has an FPU{'' if source == '--target' else f' ({source} of the config)'}: "
+                         "use --arithmetic float32")
     return [arg]
+
+
+def skipped_targets(target: str, arithmetic: str) -> list[str]:
+    """The targets ``target`` names that ``arithmetic`` is not built for (``all`` in q31: cortex-m4f)."""
+    return [t for t in MCU_TARGETS if t not in _targets(target, arithmetic)] if target == "all" else []
 
 
 def _host_compile(directory: Path, name: str) -> dict:
@@ -143,26 +150,30 @@ def build_artefacts(code: GeneratedCode, dt: float, targets: list[str], staging:
     return manifest
 
 
-def _arithmetic_and_targets(request: BuildRequest, default: str) -> tuple[str, list[str]]:
+def _arithmetic_and_targets(request: BuildRequest, default: str, target: str, source: str) -> tuple[str, list[str]]:
     """The arithmetic and target list, refusing what the q31 code cannot be built as."""
     arithmetic = choice(default if request.arithmetic is None else request.arithmetic, ARITHMETICS,
                         "arithmetic", error=BuildError)
     if arithmetic != "q31":
-        return arithmetic, _targets(request.target)
+        return arithmetic, _targets(target, source=source)
     if request.realisation != "modal":
         raise BuildError(f"q31 arithmetic needs --realisation modal, got {shown(request.realisation)}")
     if request.style != "straight":
         raise BuildError(f"q31 arithmetic needs --style straight, got {shown(request.style)}")
-    return arithmetic, _targets(request.target, arithmetic)
+    return arithmetic, _targets(target, arithmetic, source)
 
 
-def build(request: BuildRequest) -> Manifest:
+def build(request: BuildRequest, notes: list[str] | None = None) -> Manifest:
     """Run ``pygen build``: check the request, design or load, emit C, build every target.
 
     Parameters
     ----------
     request : BuildRequest
         The command's flags.
+    notes : list of str, optional
+        Gets one line per target that the request names but was not built, and why
+        (``all`` in q31 arithmetic skips cortex-m4f, which has an FPU), for the caller to
+        print once the build succeeded.
 
     Returns
     -------
@@ -176,7 +187,8 @@ def build(request: BuildRequest) -> Manifest:
     """
     if request.arithmetic is not None:  # an unknown value is refused before any work
         choice(request.arithmetic, ARITHMETICS, "arithmetic", error=BuildError)
-    _targets(request.target)
+    if request.target is not None:
+        _targets(request.target)
     choice(request.realisation, REALISATIONS, "realisation", error=BuildError)
     choice(request.style, STYLES, "code style", error=BuildError)
     if request.config is not None and request.controller is not None:
@@ -188,7 +200,16 @@ def build(request: BuildRequest) -> Manifest:
     if request.redesign and request.lock is None:
         raise BuildError("--redesign rewrites a lock: give it with --lock FILE")
     cfg = None if request.controller is not None else load_config(request.config)
-    arithmetic, targets = _arithmetic_and_targets(request, cfg.target.arithmetic if cfg else "float32")
+    if request.target is not None:
+        target, source = request.target, "--target"
+    else:
+        target, source = (cfg.target.mcu, "target.mcu") if cfg else ("all", "--target")
+    arithmetic, targets = _arithmetic_and_targets(request, cfg.target.arithmetic if cfg else "float32", target, source)
+    if notes is not None:
+        skipped = skipped_targets(target, arithmetic)
+        if skipped:
+            notes.append(f"{arithmetic} arithmetic: built {', '.join(targets)}; skipped {', '.join(skipped)}: "
+                         f"it has an FPU and q31 is for the FPU-less parts (build it with --arithmetic float32)")
     name = request.name if request.name is not None else ("hinf" if cfg is None else cfg.target.name)
     _check_name(name, "--name" if request.name is not None else "target.name")
     out = prepare_output_dir(request.out, "build", force=request.force)
