@@ -40,6 +40,7 @@ __all__ = [
     "get_scenario",
     "scaled",
     "scenario_signals",
+    "scenario_steps",
     "sensor_noise",
 ]
 
@@ -202,6 +203,18 @@ def _on(time: np.ndarray, start: float, dt: float) -> np.ndarray:
     return time >= start - 1e-6 * dt
 
 
+def scenario_steps(scenario: Scenario, dt: float) -> int:
+    """Controller periods of ``scenario`` at ``dt`` (the rows of :func:`scenario_signals`), without sampling it.
+
+    Raises
+    ------
+    ScenarioError
+        A non-positive ``dt``, a duration shorter than ``dt`` or a value out of range.
+    """
+    _validate(scenario, dt)
+    return int(math.floor(scenario.duration / dt + 1e-9))
+
+
 def scenario_signals(scenario: Scenario, dt: float) -> ScenarioSignals:
     """Sample ``scenario`` once per controller period ``dt``.
 
@@ -224,8 +237,7 @@ def scenario_signals(scenario: Scenario, dt: float) -> ScenarioSignals:
     ScenarioError
         A non-positive ``dt``, a duration shorter than ``dt`` or a value out of range.
     """
-    _validate(scenario, dt)
-    n = int(math.floor(scenario.duration / dt + 1e-9))
+    n = scenario_steps(scenario, dt)
     time = np.arange(n) * dt
     ref = np.zeros((n, 3))
     for p in scenario.pulses:

@@ -5,14 +5,23 @@ where what is imported or printed at exit matters, in a fresh interpreter.
 """
 from __future__ import annotations
 
+import io
+import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+from host_sim.scenarios import get_scenario
+from pygen.analysis.closed_loop import divergence, simulate_design
+import pygen.cli.sim as sim_command
 from pygen.cli.main import COMMANDS
+from pygen.cli.progress import StageLog
+from pygen.core.config import config_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 HEAVY = ("control", "matplotlib", "scipy.signal")
@@ -97,3 +106,78 @@ def test_jobs_and_scheduler_together_are_refused(cli, tmp_path):
     r = cli("report", "--out", tmp_path / "rep", "--jobs", "2", "--scheduler", "tcp://127.0.0.1:1")
     r.assert_one_line_error("report", "--jobs and --scheduler exclude each other")
     assert not (tmp_path / "rep").exists()
+
+
+# The default design through the [vehicle] quadrotor is unstable in x and y (pygen design's
+# margins); with the force limits on it limit-cycles within the bounds, without them it diverges.
+DIVERGING = '[vehicle]\nmodel = "quadrotor"\n[limits]\nsaturation = false\n'
+
+
+@pytest.mark.parametrize("extra", [[], ["--json"], ["--controller", "float64"]], ids=["table", "json", "float64"])
+def test_a_diverged_flight_is_one_line_and_an_error_not_metrics(cli, tmp_path, extra):
+    cfg = tmp_path / "diverging.toml"
+    cfg.write_text(DIVERGING)
+    r = cli("sim", "--config", cfg, "--plot", tmp_path / "x.png", *extra)
+    r.assert_one_line_error("sim", "the closed loop diverged at t = ")
+    assert "(bound 20 m/s)" in r.err and not (tmp_path / "x.png").exists()
+
+
+def test_divergence_names_the_first_bound_broken_and_passes_a_bounded_flight():
+    bounded = simulate_design(config_from_dict({}), get_scenario("paper"), "float64")
+    assert divergence(bounded.result) == ""
+    unstable = simulate_design(config_from_dict({"vehicle": {"model": "quadrotor"}, "limits": {"saturation": False}}),
+                               get_scenario("paper"), "float64")
+    found = divergence(unstable.result)
+    speed = np.abs(unstable.result.velocity)
+    k = int(np.argmax((speed >= 20).any(axis=1)))
+    assert found.startswith(f"at t = {unstable.result.time[k]:.6g} s: ") and "m/s (bound 20 m/s)" in found
+
+
+@pytest.mark.parametrize("argv, source, needle", [
+    (["sim", "--dt", "1e-5"], "--dt 1e-05", "would be 6,000,000 controller steps; pygen sim runs at most 1,000,000"),
+    (["sim", "--scenario", "gust", "--dt", "2e-5"], "--dt 2e-05", "pygen sim runs at most 1,000,000"),
+], ids=["sim", "sim-gust"])
+def test_a_dt_asking_for_too_many_steps_is_refused_with_the_count_and_the_limit(cli, argv, source, needle):
+    r = cli(*argv)
+    r.assert_one_line_error(argv[0], f"error: {source}: the ")
+    assert needle in r.err
+
+
+def test_a_config_dt_asking_for_too_many_steps_names_the_key(cli, tmp_path):
+    cfg = tmp_path / "fine.toml"
+    cfg.write_text("[discretisation]\ndt = 1e-5\n")
+    r = cli("sim", "--config", cfg)
+    r.assert_one_line_error("sim", "discretisation.dt 1e-05: the 'paper' scenario (60 s) would be 6,000,000")
+
+
+def test_stage_log_prints_each_stage_and_repeats_a_long_one():
+    out = io.StringIO()
+    with StageLog("sim", every=0.05, stream=out) as log:
+        log("designing")
+        time.sleep(0.3)
+        log("flying")
+    lines = out.getvalue().splitlines()
+    assert lines[0].startswith("pygen sim: designing (") and lines[-1].startswith("pygen sim: flying (")
+    assert any(line.startswith("pygen sim: designing, still running (") for line in lines[1:-1])
+    quiet = io.StringIO()
+    with StageLog("sim", enabled=False, every=0.01, stream=quiet) as log:
+        log("designing")
+        time.sleep(0.05)
+    assert quiet.getvalue() == ""
+
+
+def test_a_short_sim_prints_no_stage_lines(cli):
+    r = cli("sim", "--json")
+    assert r.code == 0 and r.err == ""
+    json.loads(r.out)
+
+
+def test_a_long_sim_prints_its_stages_on_stderr_and_keeps_json_pure(cli, monkeypatch):
+    monkeypatch.setattr(sim_command, "SLOW_STEPS", 1)  # the default 6,000 steps count as long
+    r = cli("sim", "--json")
+    assert r.code == 0, r.err
+    assert json.loads(r.out)["scenario"] == "paper"
+    stages = [line.split(": ", 1)[1].rsplit(" (", 1)[0] for line in r.err.splitlines()]
+    assert [s for s in stages if "still running" not in s] == [
+        "designing (dt 0.01 s)", "emitting the C", "flying the float64 design (6000 steps)",
+        "building and flying the C (6000 steps)", "measuring"]

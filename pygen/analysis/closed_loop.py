@@ -4,29 +4,40 @@
 the C, fly a scenario on the linear or nonlinear plant and measure it
 (:func:`host_sim.metrics.compute_metrics`), with the float64 design flown on
 the same inputs for the C-vs-float64 deviation. :func:`plot_result` draws the
-traces as the paper's Figs. 6-9 do.
+traces as the paper's Figs. 6-9 do. :func:`divergence` says whether a flight
+left the bounds of the Monte Carlo's stability rule (a diverged flight is an
+error, not metrics).
 """
 from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
+
+import numpy as np
 
 from host_sim.metrics import Metrics, compute_metrics, deviation
 from host_sim.plant_fast import linear_plant, nonlinear_plant
-from host_sim.scenarios import Scenario
+from host_sim.scenarios import Scenario, scenario_steps
 from host_sim.simulate import CController, DoubleController, SimResult, simulate
+from pygen.analysis.robustness import MAX_ANGLE_DEG, MAX_SPEED
 from pygen.analysis.shaped import ShapedPulse, shaped_metrics, shaped_runs, with_shaper
 from pygen.codegen.render import generate, spec_from_design
 from pygen.core.config import DesignConfig, config_from_dict, config_to_dict
 from pygen.core.output_dir import PNG_SOFTWARE, write_output_png
 from pygen.design.pipeline import run_design
 
-__all__ = ["CONTROLLERS", "SimRun", "with_dt", "simulate_design", "plot_result"]
+__all__ = ["CONTROLLERS", "MAX_STEPS", "SLOW_STEPS", "SimRun", "with_dt", "simulate_design", "divergence",
+           "plot_result"]
 
 #: What ``pygen sim --controller`` flies: the generated C (host build) or the float64 design.
 CONTROLLERS = ("c", "float64")
+#: Most controller periods one flight may have: the 60 s scenarios at 60 us. The float64 twin steps
+#: in Python (about 65 us a period here), so this is over a minute and close to 1 GB of traces.
+MAX_STEPS = 1_000_000
+#: From this many periods a flight takes more than about 5 s (the design's 3 s included).
+SLOW_STEPS = 30_000
 
 
 @dataclass(frozen=True)
@@ -50,7 +61,7 @@ def with_dt(cfg: DesignConfig, dt: float) -> DesignConfig:
 
 def simulate_design(cfg: DesignConfig, scenario: Scenario, controller: str = "c", plant_kind: str = "nonlinear",
                     realisation: str = "modal", arithmetic: str = "float32", vehicle_model: str | None = None,
-                    shaped: bool = False) -> SimRun:
+                    shaped: bool = False, log: Callable[[str], None] | None = None) -> SimRun:
     """Design ``cfg``, emit its C and fly ``scenario`` in closed loop.
 
     Parameters
@@ -70,27 +81,82 @@ def simulate_design(cfg: DesignConfig, scenario: Scenario, controller: str = "c"
     shaped : bool
         Fly ``NAME_track`` (the reference shaper of ``[reference]``, designed even when not
         enabled) against its float64 twin, instead of ``NAME_step``.
+    log : callable, optional
+        Called with the name of each stage as it starts (design, C, each flight).
 
     Returns
     -------
     SimRun
         The flown run, the float64 run and the metrics.
     """
+    log = log or (lambda stage: None)
     cfg = with_shaper(cfg) if shaped else cfg
+    log(f"designing (dt {cfg.discretisation.dt:g} s)")
     design = run_design(cfg)
     vehicle = cfg.vehicle if vehicle_model is None else dataclasses.replace(cfg.vehicle, model=vehicle_model)
     plant = (nonlinear_plant(cfg.plant, vehicle) if plant_kind == "nonlinear"
              else linear_plant(design.plant, cfg.plant, vehicle))
+    log("emitting the C")
     code = generate(dataclasses.replace(spec_from_design(design, name=cfg.target.name, realisation=realisation),
                                         arithmetic=arithmetic))
+    steps = scenario_steps(scenario, design.discrete.dt)
     if shaped:
+        log(f"flying the shaped loop ({steps} steps)")
         reference, result = shaped_runs(code, design, plant, scenario, controller)
     else:
+        log(f"flying the float64 design ({steps} steps)")
         reference = simulate(DoubleController.from_code(code), plant, scenario)
+        if controller == "c":
+            log(f"building and flying the C ({steps} steps)")
         result = simulate(CController.from_code(code), plant, scenario) if controller == "c" else reference
+    log("measuring")
     dev = deviation(result, reference) if controller == "c" else None
     return SimRun(result=result, reference=reference, metrics=compute_metrics(result, cfg.plant, dev),
                   gamma=float(design.synthesis.gamma), shaped=shaped_metrics(result) if shaped else None)
+
+
+def divergence(result: SimResult) -> str:
+    """Why the flight ``result`` diverged, or ``""`` when it stayed bounded.
+
+    The bounds are those of the Monte Carlo's stability rule
+    (:data:`pygen.analysis.robustness.STABILITY_RULE`): finite states, load angles below
+    ``MAX_ANGLE_DEG``, velocities below ``MAX_SPEED``, and a controller that never
+    reports ``FAULT`` or ``STATE_RESET``. The first bound broken is named, with its time.
+
+    Parameters
+    ----------
+    result : SimResult
+        One flight.
+
+    Returns
+    -------
+    str
+        E.g. ``"at t = 15.29 s: load angle theta_L 80.1 deg (bound 80 deg)"``; empty when bounded.
+    """
+    found: list[tuple[int, str]] = []
+    finite = np.isfinite(result.state).all(axis=1)
+    if not finite.all():
+        found.append((int(np.argmin(finite)), "the plant state is no longer finite"))
+    with np.errstate(invalid="ignore"):
+        angles, speeds = np.abs(result.angles_deg), np.abs(result.velocity)
+        for j, name in enumerate(("phi_L", "theta_L")):
+            over = np.flatnonzero(angles[:, j] >= MAX_ANGLE_DEG)
+            if over.size:
+                found.append((int(over[0]), f"load angle {name} {angles[over[0], j]:.1f} deg "
+                                            f"(bound {MAX_ANGLE_DEG:g} deg)"))
+        for i, axis in enumerate("xyz"):
+            over = np.flatnonzero(speeds[:, i] >= MAX_SPEED)
+            if over.size:
+                found.append((int(over[0]), f"|v{axis}| {speeds[over[0], i]:.1f} m/s (bound {MAX_SPEED:g} m/s)"))
+    if result.status is not None:
+        for code, name in result.status_names.items():
+            hit = np.flatnonzero(result.status == code) if name in ("FAULT", "STATE_RESET") else ()
+            if len(hit):
+                found.append((int(hit[0]), f"the controller reported {name}"))
+    if not found:
+        return ""
+    k, what = min(found)
+    return f"at t = {result.time[k]:.6g} s: {what}"
 
 
 def plot_result(result: Any, path: str | Path, reference: Any = None) -> None:

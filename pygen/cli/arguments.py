@@ -17,7 +17,7 @@ from pygen.core.errors import ConfigError, choice, shown
 
 __all__ = [
     "MAX_SEED", "add_config", "add_out", "add_work_dir", "add_json",
-    "choice", "whole", "whole_number", "seconds", "seed",
+    "choice", "whole", "whole_number", "seconds", "seed", "bounded_steps",
 ]
 
 #: numpy seeds (``numpy.random.SeedSequence``) are at most 2**128 - 1.
@@ -70,6 +70,17 @@ def whole(flag: str, text: str, minimum: int, maximum: int) -> int:
 def seed(flag: str, text: str) -> int:
     """A random seed: a whole number in ``[0, 2**128 - 1]``."""
     return whole(flag, text, 0, MAX_SEED)
+
+
+def bounded_steps(source: str, dt: float, scenario: str, duration: float, steps: int, limit: int,
+                  command: str) -> int:
+    """``steps`` (a scenario's ``duration / dt``), or one line naming ``source`` (the flag or key
+    that set ``dt``), the steps asked for, the limit and the smallest dt within it."""
+    if steps > limit:
+        raise ConfigError(f"{source} {dt:g}: the {scenario!r} scenario ({duration:g} s) would be {steps:,} "
+                          f"controller steps; {command} runs at most {limit:,} (dt >= {duration / limit:.3g} s "
+                          f"for this scenario)")
+    return steps
 
 
 def seconds(flag: str, text: str) -> float:

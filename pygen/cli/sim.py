@@ -4,7 +4,11 @@ Designs the controller (``--dt`` overrides ``discretisation.dt``), emits and
 host-builds the C, runs a scenario and prints its metrics (or ``--json``).
 With ``--controller c`` the float64 design is run as well and the largest
 C-vs-float64 deviation is reported. ``--plot FILE.png`` draws the velocity and
-load-angle traces (paper Figs. 6-9). The work is
+load-angle traces (paper Figs. 6-9). A flight that diverges (the bounds of
+:func:`pygen.analysis.closed_loop.divergence`) is an error: one line, exit code 2,
+no metrics and no plot. A flight of more than :data:`~pygen.analysis.closed_loop.MAX_STEPS`
+controller periods (duration / dt) is refused before any work, and one that takes long
+(:data:`~pygen.analysis.closed_loop.SLOW_STEPS`) prints its stages on stderr. The work is
 :func:`pygen.analysis.closed_loop.simulate_design`.
 """
 from __future__ import annotations
@@ -16,9 +20,12 @@ import sys
 
 from host_sim.metrics import format_metrics, metrics_to_dict
 from host_sim.plant_fast import PLANT_KINDS
-from host_sim.scenarios import SCENARIOS, get_scenario
-from pygen.analysis.closed_loop import CONTROLLERS, plot_result, simulate_design, with_dt
-from pygen.cli.arguments import add_config, add_json, choice, seconds, seed
+from host_sim.scenarios import SCENARIOS, get_scenario, scenario_steps
+from host_sim.simulate import SimulationError
+from pygen.analysis.closed_loop import (CONTROLLERS, MAX_STEPS, SLOW_STEPS, divergence, plot_result, simulate_design,
+                                        with_dt)
+from pygen.cli.arguments import add_config, add_json, bounded_steps, choice, seconds, seed
+from pygen.cli.progress import StageLog
 from pygen.analysis.shaped import format_shaped
 from pygen.codegen.realise import REALISATIONS
 from pygen.core.config import ARITHMETICS, VEHICLE_MODELS, load_config
@@ -67,8 +74,16 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_config(args.config)
     if args.dt is not None:
         cfg = with_dt(cfg, seconds("--dt", args.dt))
-    flight = simulate_design(cfg, scenario, kind, plant_kind, realisation, arithmetic, vehicle_model,
-                             shaped=args.shaped)
+    dt = cfg.discretisation.dt
+    steps = bounded_steps("--dt" if args.dt is not None else "discretisation.dt", dt, scenario.name,
+                          scenario.duration, scenario_steps(scenario, dt), MAX_STEPS, "pygen sim")
+    with StageLog("sim", enabled=steps >= SLOW_STEPS) as log:
+        flight = simulate_design(cfg, scenario, kind, plant_kind, realisation, arithmetic, vehicle_model,
+                                 shaped=args.shaped, log=log)
+    diverged = divergence(flight.result)
+    if diverged:
+        raise SimulationError(f"the closed loop diverged {diverged}; a diverged flight has no metrics "
+                              f"(see pygen design for the loop's margins)")
     if plot_path is not None:
         plot_result(flight.result, plot_path, flight.reference if kind == "c" else None)
     if args.json:
