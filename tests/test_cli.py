@@ -136,7 +136,9 @@ def test_divergence_names_the_first_bound_broken_and_passes_a_bounded_flight():
 @pytest.mark.parametrize("argv, source, needle", [
     (["sim", "--dt", "1e-5"], "--dt 1e-05", "would be 6,000,000 controller steps; pygen sim runs at most 1,000,000"),
     (["sim", "--scenario", "gust", "--dt", "2e-5"], "--dt 2e-05", "pygen sim runs at most 1,000,000"),
-], ids=["sim", "sim-gust"])
+    (["bench", "--dt", "0.01", "--dt", "1e-4"], "--dt 0.0001",
+     "would be 600,000 controller steps; pygen bench runs at most 60,000 (dt >= 0.001 s"),
+], ids=["sim", "sim-gust", "bench"])
 def test_a_dt_asking_for_too_many_steps_is_refused_with_the_count_and_the_limit(cli, argv, source, needle):
     r = cli(*argv)
     r.assert_one_line_error(argv[0], f"error: {source}: the ")
@@ -148,6 +150,15 @@ def test_a_config_dt_asking_for_too_many_steps_names_the_key(cli, tmp_path):
     cfg.write_text("[discretisation]\ndt = 1e-5\n")
     r = cli("sim", "--config", cfg)
     r.assert_one_line_error("sim", "discretisation.dt 1e-05: the 'paper' scenario (60 s) would be 6,000,000")
+
+
+def test_fil_refuses_more_steps_than_it_flies_per_target(cli, tmp_path):
+    cfg = tmp_path / "fine.toml"
+    cfg.write_text("[discretisation]\ndt = 0.0005\n")
+    r = cli("fil", "--config", cfg, "--target", "lpc2148")
+    r.assert_one_line_error("fil", "the scenario is 120,000 steps at this dt; pygen fil flies at most 60,000")
+    r = cli("fil", "--config", cfg, "--target", "lpc2148", "--steps", "70000")
+    r.assert_one_line_error("fil", "--steps: pygen fil flies at most 60,000 steps per target over semihosting")
 
 
 def test_stage_log_prints_each_stage_and_repeats_a_long_one():

@@ -10,7 +10,7 @@ from __future__ import annotations
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 from host_sim.fil.run import run_fil
 from host_sim.scenarios import Scenario
@@ -19,7 +19,12 @@ from pygen.core.config import DesignConfig
 from pygen.core.output_dir import OutputDir, write_output_dir
 from pygen.design.pipeline import run_design
 
-__all__ = ["FilReport", "firmware_in_the_loop"]
+__all__ = ["FilReport", "MAX_STEPS", "firmware_in_the_loop"]
+
+#: Most controller steps one target may fly, per transport: semihosting runs about 2,000-4,000
+#: steps/s here (60,000: half a minute per target); over the UART QEMU sleeps in real time and
+#: cortex-m3 managed about 25 steps/s (6,000, the paper scenario at 10 ms: about 4 minutes).
+MAX_STEPS = {"semihosting": 60_000, "uart": 6_000}
 
 
 @dataclass(frozen=True)
@@ -39,7 +44,8 @@ def _keep_only_files(tree: Path) -> None:
 
 
 def firmware_in_the_loop(cfg: DesignConfig, scenario: Scenario, targets: list[str], *, transport: str,
-                         steps: int, keep: OutputDir | None = None) -> FilReport:
+                         steps: int, keep: OutputDir | None = None,
+                         log: Callable[[str], None] | None = None) -> FilReport:
     """Design ``cfg`` and fly ``steps`` steps of ``scenario`` on each target's firmware.
 
     Parameters
@@ -57,19 +63,25 @@ def firmware_in_the_loop(cfg: DesignConfig, scenario: Scenario, targets: list[st
     keep : OutputDir, optional
         Keep builds and logs here (from :func:`pygen.core.output_dir.prepare_output_dir`);
         a temporary folder otherwise.
+    log : callable, optional
+        Called with the name of each stage as it starts (the design, then each target).
 
     Returns
     -------
     FilReport
         Per target: steps, differing force bits, latency, frames, wall time.
     """
+    log = log or (lambda stage: None)
+    log("designing")
     design = run_design(cfg)
     code = generate(spec_from_design(design, name=cfg.target.name))
     results: list[dict[str, Any]] = []
 
     def fly(work: Path) -> None:
-        results.extend(run_fil(t, code, design, work, transport=transport, steps=steps,
-                               scenario=scenario.name).summary() for t in targets)
+        for t in targets:
+            log(f"{t}: building the image, booting it and flying {steps} steps over {transport}")
+            results.append(run_fil(t, code, design, work, transport=transport, steps=steps,
+                                   scenario=scenario.name).summary())
         _keep_only_files(work)
 
     if keep is not None:

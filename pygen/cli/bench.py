@@ -3,7 +3,9 @@
 Parses the sample times, targets and ``--keep``/``--qemu``, runs
 :func:`pygen.analysis.bench.measure` per sample time and prints
 :func:`pygen.analysis.bench.format_table` (or ``--json``). What each column
-means: :mod:`pygen.analysis.bench`.
+means: :mod:`pygen.analysis.bench`. A sample time whose paper scenario has more than
+:data:`pygen.analysis.bench.MAX_STEPS` steps is refused before any work; the stages of the
+run (minutes) are printed on stderr as they start, and again every few seconds.
 """
 from __future__ import annotations
 
@@ -12,8 +14,10 @@ import json
 import time
 from pathlib import Path
 
-from pygen.analysis.bench import DEFAULT_DTS, MAX_QEMU_STEPS, MCU_TARGETS, format_table, measure
-from pygen.cli.arguments import add_json, add_work_dir, choice, seconds
+from host_sim.scenarios import get_scenario, scenario_steps
+from pygen.analysis.bench import DEFAULT_DTS, MAX_QEMU_STEPS, MAX_STEPS, MCU_TARGETS, format_table, measure
+from pygen.cli.arguments import add_json, add_work_dir, bounded_steps, choice, seconds
+from pygen.cli.progress import StageLog
 from pygen.core.errors import ConfigError, shown
 from pygen.core.output_dir import prepare_output_dir, write_output_dir
 
@@ -35,6 +39,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Check the arguments, measure every sample time, print the tables."""
     dts = [seconds("--dt", text) for text in args.dt] if args.dt else list(DEFAULT_DTS)
+    paper = get_scenario("paper")  # the scenario whose inputs every realisation is fed
+    for dt in dts:
+        bounded_steps("--dt", dt, paper.name, paper.duration, scenario_steps(paper, dt), MAX_STEPS, "pygen bench")
     targets = tuple(choice(t, MCU_TARGETS, "target", flag="--target") for t in args.target or MCU_TARGETS)
     start = time.perf_counter()
     if not 0 <= args.qemu <= MAX_QEMU_STEPS:
@@ -44,12 +51,13 @@ def run(args: argparse.Namespace) -> int:
     results: list = []
 
     def measure_all(directory: Path | None) -> None:
-        results.extend(measure(dt, targets, directory, qemu_steps=args.qemu) for dt in dts)
+        results.extend(measure(dt, targets, directory, qemu_steps=args.qemu, log=log) for dt in dts)
 
-    if keep is not None:
-        write_output_dir(keep, measure_all)
-    else:
-        measure_all(None)
+    with StageLog("bench") as log:
+        if keep is not None:
+            write_output_dir(keep, measure_all)
+        else:
+            measure_all(None)
     if args.json:
         print(json.dumps({"results": results}, indent=1))
         return 0

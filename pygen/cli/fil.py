@@ -7,7 +7,9 @@ for lpc2148 -- and flies a scenario against the host nonlinear plant, the plant 
 the firmware's tick count. Per target it prints the steps run, the force bits that differ
 from the host C controller fed the same inputs, the boot time to the first frame, the
 tick-to-force-write latency, overruns, bad and missing frames and the wall time.
-Exit status 1 when any force bit or status differs. The work is
+Exit status 1 when any force bit or status differs. At most
+:data:`pygen.analysis.fil.MAX_STEPS` steps per target (per transport) are flown; the stages
+are printed on stderr as they start, and again every few seconds. The work is
 :func:`pygen.analysis.fil.firmware_in_the_loop`.
 """
 from __future__ import annotations
@@ -17,9 +19,10 @@ import json
 import sys
 
 from host_sim.fil.images import TRANSPORTS
-from host_sim.scenarios import get_scenario, scenario_signals
-from pygen.analysis.fil import FilReport, firmware_in_the_loop
+from host_sim.scenarios import get_scenario, scenario_steps
+from pygen.analysis.fil import MAX_STEPS, FilReport, firmware_in_the_loop
 from pygen.cli.arguments import add_config, add_json, add_work_dir, choice, whole_number
+from pygen.cli.progress import StageLog
 from pygen.core.config import load_config
 from pygen.core.errors import ConfigError
 from pygen.core.output_dir import prepare_output_dir
@@ -41,12 +44,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_json(p)
 
 
-def _steps(text: str | None, limit: int) -> int:
+def _steps(text: str | None, limit: int, transport: str) -> int:
+    most = MAX_STEPS[transport]
     if text is None:
+        if limit > most:
+            raise ConfigError(f"the scenario is {limit:,} steps at this dt; pygen fil flies at most {most:,} per "
+                              f"target over {transport}: give --steps N (N <= {most:,})")
         return limit
     steps = whole_number("--steps", text)
     if not 1 <= steps <= limit:
         raise ConfigError(f"--steps: must be 1..{limit} (the scenario's length at this dt), got {steps}")
+    if steps > most:
+        raise ConfigError(f"--steps: pygen fil flies at most {most:,} steps per target over {transport}, "
+                          f"got {steps:,}")
     return steps
 
 
@@ -83,10 +93,11 @@ def run(args: argparse.Namespace) -> int:
     transport = choice(args.transport, TRANSPORTS, "transport", flag="--transport")
     scenario = get_scenario(args.scenario)
     cfg = load_config(args.config)
-    steps = _steps(args.steps, scenario_signals(scenario, float(cfg.discretisation.dt)).n)
+    steps = _steps(args.steps, scenario_steps(scenario, float(cfg.discretisation.dt)), transport)
     # every argument, --work included, is checked before the design work
     keep = prepare_output_dir(args.work, "fil", force=args.force) if args.work is not None else None
-    report = firmware_in_the_loop(cfg, scenario, targets, transport=transport, steps=steps, keep=keep)
+    with StageLog("fil") as log:
+        report = firmware_in_the_loop(cfg, scenario, targets, transport=transport, steps=steps, keep=keep, log=log)
     if args.json:
         json.dump({"name": report.name, "scenario": scenario.name, "dt": report.dt,
                    "transport": transport, "targets": report.results}, sys.stdout, indent=1)

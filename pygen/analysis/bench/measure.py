@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -22,10 +22,10 @@ from pygen.analysis.bench.common import BenchError, dc_gain_error, host_outputs,
 from pygen.analysis.bench.q31 import closed_loop_accuracy, measure_q31
 from pygen.codegen.render import generate, spec_from_design
 from pygen.core.config import config_from_dict
-from pygen.core.targets import FIRMWARE_TARGETS
+from pygen.core.targets import FIRMWARE_TARGETS, FPU_LESS_TARGETS
 from pygen.design.pipeline import run_design
 
-__all__ = ["BASELINE", "CONFIGS", "MCU_TARGETS", "MAX_QEMU_STEPS", "DEFAULT_DTS",
+__all__ = ["BASELINE", "CONFIGS", "MCU_TARGETS", "MAX_QEMU_STEPS", "MAX_STEPS", "DEFAULT_DTS",
            "measure_code", "qemu_cross_check", "measure"]
 
 #: The (realisation, style) every ratio is against.
@@ -36,6 +36,9 @@ CONFIGS = tuple((r, s) for r in ("dense", "delta", "modal") for s in ("loops", "
 MCU_TARGETS = FIRMWARE_TARGETS
 #: The paper scenario has 6,000 steps at 10 ms and 60,000 at 1 ms; a QEMU check picks that many of them.
 MAX_QEMU_STEPS = 60_000
+#: Most steps of the paper scenario one sample time may emulate: 1 ms. Every realisation runs them on
+#: every target in unicorn (about 30 s of the machine here at 10 ms, 6,000 steps; ten times that at 1 ms).
+MAX_STEPS = 60_000
 #: s: the sample times measured when none are given.
 DEFAULT_DTS = (0.01, 0.001)
 
@@ -134,7 +137,7 @@ def _add_ratios(rows: list[dict[str, Any]]) -> None:
 
 
 def measure(dt: float, targets=MCU_TARGETS, work: Path | None = None, configs=CONFIGS,
-            qemu_steps: int = 0) -> dict[str, Any]:
+            qemu_steps: int = 0, log: Callable[[str], None] | None = None) -> dict[str, Any]:
     """The whole table at sample time ``dt`` (plain data, JSON-ready).
 
     Parameters
@@ -150,6 +153,8 @@ def measure(dt: float, targets=MCU_TARGETS, work: Path | None = None, configs=CO
     qemu_steps : int
         With ``qemu_steps > 0`` the default realisation's counts are also
         checked under QEMU on that many steps.
+    log : callable, optional
+        Called with the name of each stage as it starts.
 
     Returns
     -------
@@ -157,6 +162,7 @@ def measure(dt: float, targets=MCU_TARGETS, work: Path | None = None, configs=CO
         The rows (float32 then q31) with ratios, the closed-loop accuracy, the
         q31 formats, the timing tables used and the QEMU check.
     """
+    log = log or (lambda stage: None)
     if BASELINE not in configs:
         configs = (BASELINE, *configs)
     own = None
@@ -164,19 +170,27 @@ def measure(dt: float, targets=MCU_TARGETS, work: Path | None = None, configs=CO
         own = tempfile.TemporaryDirectory(prefix="pygen-bench-")
         work = Path(own.name)
     try:
+        log(f"dt {dt:g} s: designing")
         design = run_design(config_from_dict({"discretisation": {"dt": dt}}))
         default = generate(spec_from_design(design))
+        log(f"dt {dt:g} s: recording the paper scenario's inputs")
         rec = paper_inputs(design, default)
         rows = []
+        where = ", ".join(targets)
         for real, style in configs:
+            log(f"dt {dt:g} s: {real}/{style} on {where} ({len(rec.e)} steps)")
             code = generate(spec_from_design(design, realisation=real, style=style))
             rows.append(measure_code(code, rec.e, targets, Path(work) / f"dt{dt:g}" / f"{real}-{style}"))
+        q31_where = ", ".join(t for t in targets if t in FPU_LESS_TARGETS) or "no FPU-less target (skipped)"
+        log(f"dt {dt:g} s: modal/q31 on {q31_where} ({len(rec.e)} steps)")
         q31 = generate(dataclasses.replace(spec_from_design(design), arithmetic="q31"))
         rows += measure_q31(q31, rec.e, targets, Path(work) / f"dt{dt:g}" / "modal-q31")
         _add_ratios(rows)
+        log(f"dt {dt:g} s: closed-loop accuracy against the float64 design")
         accuracy = closed_loop_accuracy(design, default, q31)
         qemu = None
         if qemu_steps > 0:
+            log(f"dt {dt:g} s: QEMU cross-check ({qemu_steps} steps)")
             pick = np.linspace(0, len(rec.e) - 1, qemu_steps).round().astype(int)
             qemu = qemu_cross_check(default, rec.e[pick], targets, Path(work) / f"dt{dt:g}" / "qemu")
     finally:
