@@ -47,7 +47,7 @@ class _OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {one_line(message)} (see {self.prog} --help)\n")
 
 
-def help_text() -> str:
+def _help_text() -> str:
     """The body of ``pygen --help`` after its usage line: plain text, one line per command."""
     width = max(map(len, COMMANDS))
     rows = "\n".join(f"  {name:<{width}}  {text}" for name, text in COMMANDS.items())
@@ -63,7 +63,7 @@ def _chosen(argv: list[str]) -> str | None:
 
 def _parser(chosen: str | None) -> argparse.ArgumentParser:
     """The parser, with the flags of the ``chosen`` command only: only its module is imported."""
-    parser = _OneLineParser(prog="pygen", usage="pygen [-h] [--version] COMMAND ...", description=help_text(),
+    parser = _OneLineParser(prog="pygen", usage="pygen [-h] [--version] COMMAND ...", description=_help_text(),
                             epilog="Run 'pygen COMMAND --help' for the flags of one command.",
                             formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"pygen {__version__}")
