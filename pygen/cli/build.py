@@ -37,6 +37,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         f"q31 is for {', '.join(Q31_TARGETS)}")
     p.add_argument("--allow-unstable", action="store_true",
                    help="emit a controller whose discrete A is unstable or marginal (refused otherwise)")
+    p.add_argument("--allow-unstable-loop", action="store_true",
+                   help="emit a designed controller whose sampled loop through the config's [vehicle] "
+                        "(attitude loop, motor lag, delay) is unstable (refused otherwise)")
     p.add_argument("--lock", metavar="FILE", default=None,
                    help="generate from this design lock (pygen design --lock) instead of designing; "
                         "refused when it was made from another config")
@@ -49,7 +52,7 @@ def build(args: argparse.Namespace) -> Manifest:
     return run_build(BuildRequest(
         out=args.out, config=args.config, controller=args.controller, name=args.name, target=args.target,
         realisation=args.realisation, style=args.style, arithmetic=args.arithmetic,
-        allow_unstable=args.allow_unstable, lock=args.lock, redesign=args.redesign, force=args.force))
+        allow_unstable=args.allow_unstable, allow_unstable_loop=args.allow_unstable_loop, lock=args.lock, redesign=args.redesign, force=args.force))
 
 
 def run(args: argparse.Namespace) -> int:

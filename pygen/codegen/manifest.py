@@ -100,6 +100,9 @@ SCHEMA: dict[str, Any] = {
     "q31?": {str: object},
     "setpoint?": {str: float},
     "warnings?": [str],
+    "loop?": {"label": str, "stable": bool, "spectral_radius": float, "delay": float,
+              "axes": [{"axis": str, "stable": bool, "disk_phase_margin_deg": float, "disk_gain_margin": (float, None),
+                        "delay_margin": float, "critical_delay": float}]},
 }
 
 
@@ -223,7 +226,7 @@ class Generator:
 
 
 # Optional fields that are left out of the JSON when None (a null gamma stays: it is data).
-_OMITTED_WHEN_NONE = frozenset({"step_q31", "force_to_setpoint", "q31", "setpoint", "warnings"})
+_OMITTED_WHEN_NONE = frozenset({"step_q31", "force_to_setpoint", "q31", "setpoint", "warnings", "loop"})
 
 
 @dataclass(frozen=True)
@@ -260,6 +263,9 @@ class Manifest:
         The thrust and tilt limits of ``NAME_force_to_setpoint`` (3-output float32 controllers).
     warnings : list of str or None
         The design's warnings, as ``pygen build`` printed them.
+    loop : dict or None
+        The sampled loop through the configured ``[vehicle]`` that ``pygen build`` checked:
+        stability, largest |z| and per axis the disk and extra-delay margins (float32 precision).
     """
 
     generator: Generator
@@ -285,6 +291,7 @@ class Manifest:
     q31: dict[str, Any] | None = None
     setpoint: dict[str, float] | None = None
     warnings: list[str] | None = None
+    loop: dict[str, Any] | None = None
     manifest_version: int = MANIFEST_VERSION
 
     def to_dict(self) -> dict[str, Any]:

@@ -57,13 +57,14 @@ __all__ = [
     "decays",
     "disk_margin_from_alpha",
     "small_expm",
+    "MAX_EXTRA_DELAY",
 ]
 
 _N_GRID = 3000
 _N_GRID_SEARCH = 800  # the bandwidth search needs only the disk margins' peak, refined locally
 _W_MIN = 1e-3  # rad/s; the loops' integrators make |l| huge below this
 _SCAN_STEPS_PER_SAMPLE = 8
-_MAX_EXTRA_DELAY = 2.0  # s: a loop that takes more than this is not limited by delay
+MAX_EXTRA_DELAY = 2.0  # s: a loop that takes more than this is not limited by delay
 
 
 @dataclass(frozen=True)
@@ -260,7 +261,7 @@ def _delay_shift(plant: LinearPlant, dt: float, delay: float, axis: int, extra: 
 
 
 def critical_delay(plant: LinearPlant, Kd: SS, dt: float, delay: float, axis: int,
-                   limit: float = _MAX_EXTRA_DELAY) -> float:
+                   limit: float = MAX_EXTRA_DELAY) -> float:
     """Smallest extra delay on input ``axis`` that makes the exact sampled loop unstable
     (spectral radius >= 1), to 1e-6 s; ``inf`` if none up to ``limit`` s, 0 if already unstable."""
     def radius(extra: float) -> float:

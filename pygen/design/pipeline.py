@@ -278,8 +278,35 @@ def _vehicle_label(v) -> str:
 
 
 def _vehicle_margins(cfg: DesignConfig, plant: LinearPlant, disc: DiscreteController) -> LoopMargins:
+    return _through_vehicle(cfg, plant, disc.sys, disc.dt)
+
+
+def _through_vehicle(cfg: DesignConfig, plant: LinearPlant, Kd: SS, dt: float) -> LoopMargins:
     v = cfg.vehicle
-    return loop_margins(with_inner_loop(plant, v), disc.sys, disc.dt, v.delay, _vehicle_label(v), True)
+    return loop_margins(with_inner_loop(plant, v), Kd, dt, v.delay, _vehicle_label(v), True)
+
+
+def vehicle_loop_margins(cfg: DesignConfig, Kd: SS, dt: float) -> LoopMargins:
+    """The sampled loop of ``Kd`` through ``cfg``'s ``[vehicle]`` (attitude loop, motor lag, exact
+    delay) around the hover plant of ``cfg.plant``: what ``pygen build`` checks before it emits.
+
+    Parameters
+    ----------
+    cfg : DesignConfig
+    Kd : SS
+        The discrete controller.
+    dt : float
+        Its sample time [s].
+
+    Returns
+    -------
+    LoopMargins
+    """
+    with numerical_stage("hover linearisation", describe("plant", cfg.plant)):
+        A10, B10 = hover_linearisation(cfg.plant)
+        plant = reduce_to_velocity_model(A10, B10, cfg.plant)
+    with numerical_stage("margins", describe("vehicle", cfg.vehicle)):
+        return _through_vehicle(cfg, plant, Kd, dt)
 
 
 def _margins(cfg: DesignConfig, plant: LinearPlant, disc: DiscreteController,

@@ -11,6 +11,8 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+import numpy as np
+
 from pygen.codegen.manifest import Manifest
 from pygen.codegen.realise import REALISATIONS
 from pygen.codegen.render import STYLES, GeneratedCode, generate, spec_from_json
@@ -21,7 +23,8 @@ from pygen.core.errors import BuildError, choice, shown
 from pygen.core.names import name_problem
 from pygen.core.output_dir import prepare_output_dir, write_output_dir
 from pygen.design.lock import DesignLock, check_lock_path, lock_from_design, read_lock, write_lock
-from pygen.design.pipeline import run_design
+from pygen.design.margins import MAX_EXTRA_DELAY, LoopMargins
+from pygen.design.pipeline import run_design, vehicle_loop_margins
 from pygen.toolchain.compile import compile_host_object
 from pygen.toolchain.compiler import host_compiler
 from pygen.toolchain.firmware import build_firmware, cross_compiler, firmware_root
@@ -51,6 +54,8 @@ class BuildRequest:
         ``float32`` or ``q31`` (None: ``target.arithmetic`` of the config).
     allow_unstable : bool
         Emit a controller whose discrete A is unstable or marginal.
+    allow_unstable_loop : bool
+        Emit a designed controller whose sampled loop through the config's ``[vehicle]`` is unstable.
     lock : str or Path or None
         A design lock (:mod:`pygen.design.lock`): generate from its numbers instead of
         designing; refused when it was made from another config.
@@ -69,6 +74,7 @@ class BuildRequest:
     style: str = "straight"
     arithmetic: str | None = None
     allow_unstable: bool = False
+    allow_unstable_loop: bool = False
     lock: str | Path | None = None
     redesign: bool = False
     force: bool = False
@@ -203,16 +209,60 @@ def build(request: BuildRequest) -> Manifest:
     else:
         lock = _design_or_lock(cfg, request)
         warnings = list(lock.warnings)
+        loop = _checked_loop(cfg, lock, request.allow_unstable_loop)
+        if not loop.stable:
+            warnings.append(_unstable_loop_text(loop) + "; built anyway (--allow-unstable-loop)")
         spec = spec_from_lock(lock, cfg, name=name, realisation=request.realisation, style=request.style,
                               allow_unstable=request.allow_unstable)
     _check_firmware_shape(spec, mcus)
     code = generate(dataclasses.replace(spec, arithmetic=arithmetic))
+    if lock is not None:
+        code = dataclasses.replace(code, manifest=dataclasses.replace(code.manifest, loop=loop_record(loop)))
     written: list[Manifest] = []
     write_output_dir(out, lambda staging: written.append(build_artefacts(code, spec.dt, targets, staging,
                                                                           warnings)))
     if request.redesign and lock is not None:  # only once the build it locks has succeeded
         write_lock(lock, request.lock)
     return written[0]
+
+
+def _unstable_loop_text(loop: LoopMargins) -> str:
+    bad = ", ".join(a.axis for a in loop.axes if not a.stable)
+    return (f"the sampled loop through [vehicle] ({loop.label}) is unstable on {bad}: largest |z| "
+            f"{loop.spectral_radius:.6g}")
+
+
+def _checked_loop(cfg, lock: DesignLock, allow: bool) -> LoopMargins:
+    """The loop through ``cfg``'s vehicle; refused when unstable (a diverging flight is no firmware)."""
+    loop = vehicle_loop_margins(cfg, lock.controller, lock.dt)
+    if not loop.stable and not allow:
+        raise BuildError(_unstable_loop_text(loop) + "; design for it (synthesis.inner_loop = true) or build "
+                         "with --allow-unstable-loop")
+    return loop
+
+
+def _f32(v: float) -> float:
+    # margins come out of LAPACK a few ulps apart under different BLAS kernels: recorded at float32
+    # precision, so a build from a lock writes the same manifest on every machine
+    return float(np.float32(v))
+
+
+def loop_record(loop: LoopMargins) -> dict:
+    """The manifest's ``loop``: the sampled loop through the vehicle that the build checked.
+
+    An infinite disk gain margin is recorded as null. An axis with no crossover has no finite
+    delay margin; it is recorded as the largest
+    delay the check looks for (:data:`pygen.design.margins.MAX_EXTRA_DELAY`).
+    """
+    def capped(v: float) -> float:
+        return _f32(min(v, MAX_EXTRA_DELAY))
+
+    return {"label": loop.label, "stable": loop.stable, "spectral_radius": _f32(loop.spectral_radius),
+            "delay": float(loop.delay),
+            "axes": [{"axis": a.axis, "stable": a.stable, "disk_phase_margin_deg": _f32(a.disk_phase_margin_deg),
+                      "disk_gain_margin": _f32(a.disk_gain_margin) if np.isfinite(a.disk_gain_margin) else None,
+                      "delay_margin": capped(a.delay_margin),
+                      "critical_delay": capped(a.critical_delay)} for a in loop.axes]}
 
 
 def _design_or_lock(cfg, request: BuildRequest) -> DesignLock:
