@@ -1,12 +1,16 @@
-"""`pygen build` checks the sampled loop through the config's [vehicle] before it emits: an unstable
-one is refused (one line naming the axes and the largest |z|) unless --allow-unstable-loop, and the
-manifest records the loop it checked."""
+"""`pygen build` checks the sampled loop through the config's [vehicle] before it emits: for a
+quadrotor an unstable one is refused (one line naming the axes and the largest |z|) unless
+--allow-unstable-loop, for the paper's point mass it is a warning; the manifest records the loop."""
 import json
+from pathlib import Path
 
 import pytest
 
+REPO = Path(__file__).resolve().parents[1]
+
 # the ideal-plant design (point-mass synthesis) through a 5 rad/s attitude loop: x and y limit-cycle
-IDEAL_PLANT = '[weights]\npreset = "mission"\n[synthesis]\ninner_loop = false\n'
+IDEAL_PLANT = ('[weights]\npreset = "mission"\n[synthesis]\ninner_loop = false\n'
+               '[vehicle]\nmodel = "quadrotor"\n')
 # synthesised through the same vehicle: stable through it
 THROUGH_VEHICLE = '[weights]\npreset = "mission"\nw_bs = [0.012, 0.012, 0.162]\n[synthesis]\ninner_loop = true\n'
 
@@ -45,3 +49,18 @@ def test_manifest_records_the_margins_through_the_vehicle(config, tmp_path, cli)
     assert [a["axis"] for a in loop["axes"]] == ["x", "y", "z"]
     for a in loop["axes"]:
         assert a["stable"] and a["disk_phase_margin_deg"] >= 30.0 and 0.06 <= a["critical_delay"] <= 2.0
+
+
+def test_the_point_mass_model_warns_and_builds(config, tmp_path, cli):
+    text = IDEAL_PLANT.replace('model = "quadrotor"', 'model = "ideal"')
+    r = cli("build", "--config", config(text), "--target", "host", "--out", tmp_path / "o")
+    assert r.code == 0, r.err
+    assert "unstable on x, y" in r.err and "docs/quadrotor.toml" in r.err
+
+
+def test_the_shipped_quadrotor_config_builds_every_target(tmp_path, cli):
+    r = cli("build", "--config", REPO / "docs" / "quadrotor.toml", "--out", tmp_path / "o")
+    assert r.code == 0, r.err
+    assert "warning" not in r.err
+    m = json.loads((tmp_path / "o" / "hinf.json").read_text())
+    assert m["loop"]["stable"] and set(m["targets"]) == {"host", "lpc2148", "cortex-m3", "cortex-m4f"}

@@ -119,6 +119,11 @@ class WeightSpec:
 
 WEIGHT_PRESETS: dict[str, dict[str, Any]] = {
     "mission": {},
+    # for synthesis.inner_loop = true and disturbance_gain = 3.3 through the default [vehicle] (5 rad/s,
+    # zeta 0.7, 20 ms motor lag, 20 ms delay): docs/quadrotor.toml; searched for the margins, decay and
+    # wind figures of pygen.analysis.vehicle_corners over the payload and vehicle corners
+    "quadrotor": {"w_bs": (0.036, 0.036, 0.072), "M_s": 193.0, "M_c": 81.0, "w_bc": (981.0, 981.0, 5790.0),
+                  "w_bt": (154.0, 154.0, 1870.0), "M_t": 709.0},
     "paper": {"w_bs": (0.024, 0.024, 0.162)},
     "authors-code": {
         "w_bs": (0.021, 0.0264, 0.162),

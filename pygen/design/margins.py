@@ -58,6 +58,7 @@ __all__ = [
     "disk_margin_from_alpha",
     "small_expm",
     "MAX_EXTRA_DELAY",
+    "block_loop",
 ]
 
 _N_GRID = 3000
@@ -319,7 +320,7 @@ def _connected_states(K: SS, axes: tuple[int, ...]) -> list[int]:
     return sorted(keep)
 
 
-def _sub_loop(plant: LinearPlant, Kd: SS, block: Block) -> tuple[LinearPlant, SS]:
+def block_loop(plant: LinearPlant, Kd: SS, block: Block) -> tuple[LinearPlant, SS]:
     """The plant and controller of one decoupled block (its axes, and the states they reach)."""
     a = list(block.axes)
     k = _connected_states(Kd, block.axes)
@@ -377,7 +378,7 @@ def loop_margins(plant: LinearPlant, Kd: SS, dt: float, delay: float = 0.0, labe
     for block in plant_blocks(plant):
         if not set(block.axes) & set(wanted):
             continue
-        sub, Ks = _sub_loop(plant, Kd, block)
+        sub, Ks = block_loop(plant, Kd, block)
         r = _spectral_radius(sampled_plant(sub, dt, np.full(len(block.axes), delay)), Ks)
         radius = max(radius, r)
         for i, a in enumerate(block.axes):

@@ -211,7 +211,10 @@ def build(request: BuildRequest) -> Manifest:
         warnings = list(lock.warnings)
         loop = _checked_loop(cfg, lock, request.allow_unstable_loop)
         if not loop.stable:
-            warnings.append(_unstable_loop_text(loop) + "; built anyway (--allow-unstable-loop)")
+            warnings.append(_unstable_loop_text(loop) + (
+                "; built anyway (--allow-unstable-loop)" if cfg.vehicle.model == "quadrotor" else
+                "; [vehicle] model is 'ideal' (the paper's point mass), so it was built: for a quadrotor "
+                "with an attitude loop of its own, build docs/quadrotor.toml"))
         spec = spec_from_lock(lock, cfg, name=name, realisation=request.realisation, style=request.style,
                               allow_unstable=request.allow_unstable)
     _check_firmware_shape(spec, mcus)
@@ -233,9 +236,11 @@ def _unstable_loop_text(loop: LoopMargins) -> str:
 
 
 def _checked_loop(cfg, lock: DesignLock, allow: bool) -> LoopMargins:
-    """The loop through ``cfg``'s vehicle; refused when unstable (a diverging flight is no firmware)."""
+    """The loop through ``cfg``'s vehicle inner loop; refused when unstable and ``[vehicle] model`` is
+    ``quadrotor`` (a diverging flight is no firmware). With the paper's point mass (``ideal``) the
+    design's own check holds and an unstable inner loop is a warning."""
     loop = vehicle_loop_margins(cfg, lock.controller, lock.dt)
-    if not loop.stable and not allow:
+    if not loop.stable and not allow and cfg.vehicle.model == "quadrotor":
         raise BuildError(_unstable_loop_text(loop) + "; design for it (synthesis.inner_loop = true) or build "
                          "with --allow-unstable-loop")
     return loop

@@ -1,0 +1,55 @@
+"""The shipped quadrotor config flies its vehicle: stable on the 64 payload x vehicle corners, and at
+the configured vehicle and the worst payload corner it keeps the margins, the decay and the wind
+rejection a tuned PID reaches; the ideal-plant default does not."""
+import math
+from pathlib import Path
+
+import pytest
+
+from pygen.analysis.vehicle_corners import check_corners, format_check, main
+from pygen.core.config import config_from_dict, load_config
+from pygen.design.pipeline import run_design
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def quadrotor():
+    cfg = load_config(REPO / "docs" / "quadrotor.toml")
+    d = run_design(cfg)
+    return cfg, d, check_corners(cfg, d.discrete.sys, d.discrete.dt)
+
+
+def test_stable_on_every_payload_and_vehicle_corner(quadrotor):
+    _, _, c = quadrotor
+    assert c.corners == 64 and c.stable_corners == 64 and c.largest_radius < 1.0
+
+
+def test_margins_decay_and_wind_at_the_worst_payload_corner(quadrotor):
+    _, _, c = quadrotor
+    for a in "xy":
+        assert c.extra_delay[a] >= 0.250
+    assert c.extra_delay["z"] >= 0.100
+    for a in "xyz":
+        assert c.disk_phase_deg[a] >= 30.0
+        assert c.decay[a] >= 0.5
+    assert c.wind_error <= 1e-3
+    # x and y are one problem: the worst corners are the same ones
+    assert c.worst["decay x"] == c.worst["decay y"] == "m_L 0.4 kg, L 2.5 m, d x0.5"
+
+
+def test_the_ideal_plant_design_is_unstable_through_the_same_vehicle():
+    cfg = config_from_dict({"weights": {"preset": "mission"}, "synthesis": {"inner_loop": False}})
+    d = run_design(cfg)
+    c = check_corners(cfg, d.discrete.sys, d.discrete.dt)
+    assert c.stable_corners < c.corners and math.isinf(c.wind_error)
+    assert c.decay["x"] < 0  # |z| > 1 at the configured vehicle
+
+
+def test_the_printout_names_every_figure(quadrotor, capsys):
+    _, _, c = quadrotor
+    text = format_check(c)
+    assert "stable on 64 of 64" in text and text.count("extra delay") == 3
+    assert main(["--config", str(REPO / "nowhere.toml")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "nowhere.toml" in err
