@@ -57,13 +57,15 @@ __all__ = [
     "decays",
     "disk_margin_from_alpha",
     "small_expm",
+    "MAX_EXTRA_DELAY",
+    "block_loop",
 ]
 
 _N_GRID = 3000
 _N_GRID_SEARCH = 800  # the bandwidth search needs only the disk margins' peak, refined locally
 _W_MIN = 1e-3  # rad/s; the loops' integrators make |l| huge below this
 _SCAN_STEPS_PER_SAMPLE = 8
-_MAX_EXTRA_DELAY = 2.0  # s: a loop that takes more than this is not limited by delay
+MAX_EXTRA_DELAY = 2.0  # s: a loop that takes more than this is not limited by delay
 
 
 @dataclass(frozen=True)
@@ -260,7 +262,7 @@ def _delay_shift(plant: LinearPlant, dt: float, delay: float, axis: int, extra: 
 
 
 def critical_delay(plant: LinearPlant, Kd: SS, dt: float, delay: float, axis: int,
-                   limit: float = _MAX_EXTRA_DELAY) -> float:
+                   limit: float = MAX_EXTRA_DELAY) -> float:
     """Smallest extra delay on input ``axis`` that makes the exact sampled loop unstable
     (spectral radius >= 1), to 1e-6 s; ``inf`` if none up to ``limit`` s, 0 if already unstable."""
     def radius(extra: float) -> float:
@@ -318,7 +320,7 @@ def _connected_states(K: SS, axes: tuple[int, ...]) -> list[int]:
     return sorted(keep)
 
 
-def _sub_loop(plant: LinearPlant, Kd: SS, block: Block) -> tuple[LinearPlant, SS]:
+def block_loop(plant: LinearPlant, Kd: SS, block: Block) -> tuple[LinearPlant, SS]:
     """The plant and controller of one decoupled block (its axes, and the states they reach)."""
     a = list(block.axes)
     k = _connected_states(Kd, block.axes)
@@ -376,7 +378,7 @@ def loop_margins(plant: LinearPlant, Kd: SS, dt: float, delay: float = 0.0, labe
     for block in plant_blocks(plant):
         if not set(block.axes) & set(wanted):
             continue
-        sub, Ks = _sub_loop(plant, Kd, block)
+        sub, Ks = block_loop(plant, Kd, block)
         r = _spectral_radius(sampled_plant(sub, dt, np.full(len(block.axes), delay)), Ks)
         radius = max(radius, r)
         for i, a in enumerate(block.axes):
