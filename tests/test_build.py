@@ -224,7 +224,7 @@ def test_q31_for_all_targets_says_which_were_built_and_that_cortex_m4f_was_skipp
     assert "cortex-m4f" not in r.out and not (tmp_path / "q" / "cortex-m4f").exists()
 
 
-def test_float32_for_all_targets_skips_none_and_says_nothing(built):
+def test_float32_for_all_targets_builds_every_target(built):
     out, stdout = built
     assert all(f"  {t:<11} {t}/hinf_{t}.elf" in stdout for t in ("lpc2148", "cortex-m3", "cortex-m4f"))
 
