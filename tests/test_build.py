@@ -218,8 +218,9 @@ def test_toolchain_build_refuses_before_touching_the_output(tmp_path, request_ar
 def test_q31_for_all_targets_says_which_were_built_and_that_cortex_m4f_was_skipped(tmp_path, cli):
     r = cli("build", "--arithmetic", "q31", "--target", "all", "--out", tmp_path / "q")
     assert r.code == 0, r.err
-    assert r.err.splitlines() == ["pygen build: q31 arithmetic: built lpc2148, cortex-m3, host; skipped cortex-m4f: "
-                                  "it has an FPU and q31 is for the FPU-less parts (build it with --arithmetic float32)"]
+    lines = [line for line in r.err.splitlines() if "the sampled loop through [vehicle]" not in line]
+    assert lines == ["pygen build: q31 arithmetic: built lpc2148, cortex-m3, host; skipped cortex-m4f: "
+                     "it has an FPU and q31 is for the FPU-less parts (build it with --arithmetic float32)"]
     assert sorted(read_manifest(tmp_path / "q" / "hinf.json").targets) == ["cortex-m3", "host", "lpc2148"]
     assert "cortex-m4f" not in r.out and not (tmp_path / "q" / "cortex-m4f").exists()
 

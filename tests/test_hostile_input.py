@@ -288,9 +288,12 @@ def test_build_prints_the_design_warnings_on_stderr(tmp_path, cli):
     assert any("x the loop crossover" in w and "want >= 20x" in w for w in warnings), design.out
     r = cli("build", "--config", cfg, "--target", "host", "--out", tmp_path / "o")
     assert r.code == 0, r.err
-    assert r.err.splitlines() == [f"pygen build: warning: {w}" for w in warnings]
+    # and, after the design's, what its own check of the loop through [vehicle] found
+    loop = "the sampled loop through [vehicle]"
+    assert [line for line in r.err.splitlines() if loop not in line] == [f"pygen build: warning: {w}" for w in warnings]
     manifest = json.loads((tmp_path / "o" / "hinf.json").read_text())
-    assert manifest["warnings"] == warnings
+    assert manifest["warnings"][:len(warnings)] == warnings
+    assert all(loop in w for w in manifest["warnings"][len(warnings):])
 
 
 def test_long_error_values_are_cut_to_one_readable_line(tmp_path, cli):

@@ -167,7 +167,7 @@ def test_quoted_rows_are_labelled_and_every_variant_is_present(report):
     assert "(= 15.2 / 12.7 / 2.7 after the edges)" in quoted[0][6]
     combos = {(r[1], r[2].split()[0], r[3]) for r in rows if r[0] == "pygen"}
     # the default formulation for every weight preset, and the paper's own design beside it
-    assert combos == {(p, l, k) for p in ("mission", "paper", "authors-code", "paper, formulation 'paper'")
+    assert combos == {(p, l, k) for p in ("quadrotor", "mission", "paper", "authors-code", "paper, formulation 'paper'")
                       for l in ("on", "off") for k in ("linear", "nonlinear")}
 
 

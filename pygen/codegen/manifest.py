@@ -100,9 +100,7 @@ SCHEMA: dict[str, Any] = {
     "q31?": {str: object},
     "setpoint?": {str: float},
     "warnings?": [str],
-    "loop?": {"label": str, "stable": bool, "spectral_radius": float, "delay": float,
-              "axes": [{"axis": str, "stable": bool, "disk_phase_margin_deg": float, "disk_gain_margin": (float, None),
-                        "delay_margin": float, "critical_delay": float}]},
+    "loop?": {str: object},  # pygen.toolchain.build.loop_record
 }
 
 

@@ -441,16 +441,7 @@ def prepare_output_png(path: str | os.PathLike, *, force: bool = False) -> Path:
 
 
 def _prepare_output_png(path: str | os.PathLike, force: bool) -> Path:
-    """Check a ``--plot FILE.png`` before any work.
-
-    An existing file is replaced only when pygen drew it (its PNG ``Software``
-    text says so) or under ``force``.
-
-    Raises
-    ------
-    BuildError
-        The path is empty, a directory, not writable, or somebody else's file.
-    """
+    """:func:`prepare_output_png` without its catch of OSError."""
     text = os.fspath(path)
     if not text.strip() or "\x00" in text:
         raise BuildError("--plot: empty or malformed file name")
