@@ -158,10 +158,15 @@ def test_wheel_installs_and_builds_outside_the_repo(tmp_path):
     source = tmp_path / "source"
     shutil.copytree(REPO, source, ignore=shutil.ignore_patterns(
         ".git", ".venv", "build", "dist", "*.egg-info", "__pycache__", "_cache", ".pytest_cache", ".hypothesis"))
-    subprocess.run([sys.executable, "-m", "build", "--wheel", "--outdir", str(wheels), str(source)],
+    subprocess.run([sys.executable, "-m", "build", "--sdist", "--wheel", "--outdir", str(wheels), str(source)],
                    check=True, capture_output=True)
     assert not (REPO / "build").exists() or (REPO / "build" / ".pygen-output.json").exists()
-    wheel = next(wheels.glob("pygen-*.whl"))
+    # the distribution's name (the import package stays pygen), and metadata PyPI accepts
+    wheel = next(wheels.glob("pygen_hinf-*.whl"))
+    assert len(list(wheels.glob("pygen_hinf-*.tar.gz"))) == 1
+    check = subprocess.run([sys.executable, "-m", "twine", "check", "--strict", *map(str, wheels.iterdir())],
+                           capture_output=True, text=True)
+    assert check.returncode == 0, check.stdout + check.stderr
     env_dir = tmp_path / "venv"
     # The running environment's site-packages provide numpy/scipy/slycot (a plain path entry, so
     # its .pth files, pygen's editable hook among them, are not run); pygen comes from the wheel.
