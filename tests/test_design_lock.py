@@ -175,3 +175,95 @@ def test_lock_differences_name_the_largest_change(tmp_path):
     lines = dict(line.split(None, 1) for line in lock_differences(tmp_path / "a.lock", tmp_path / "b.lock"))
     assert lines["controller.D"].startswith("largest relative difference 1e-07 at [2][2]")
     assert lines["controller.A"] == "largest relative difference 0"
+
+
+@pytest.mark.parametrize("edit, needle", [
+    (lambda d: d["controller"].__setitem__("method", "tustin */\n#define X 1\n/*"), "controller.method"),
+    (lambda d: d["controller"].__setitem__("dt", (0.0625).hex()), "discretisation.dt is 0.01"),
+    (lambda d: d["controller"].update(B=[r[:2] for r in d["controller"]["B"]],
+                                      D=[r[:2] for r in d["controller"]["D"]]), "3 inputs and 3 outputs"),
+    (lambda d: d.__setitem__("warnings", ["x\npygen build: error: fake"]), "printable text"),
+    (lambda d: d.__setitem__("pygen_lock", True), "not a pygen lock of format"),
+    (lambda d: d["controller"].update(C=[[(-float.fromhex(v)).hex() for v in r] for r in d["controller"]["C"]],
+                                      D=[[(-float.fromhex(v)).hex() for v in r] for r in d["controller"]["D"]]),
+     "point-mass plant is unstable"),
+])
+def test_a_lock_edited_into_unsafe_numbers_or_text_is_refused(tmp_path, cli, edit, needle):
+    cfg = config_from_dict({})
+    write_lock(lock_from_design(run_design(cfg)), tmp_path / "d.lock")
+    data = json.loads((tmp_path / "d.lock").read_text())
+    edit(data)
+    (tmp_path / "d.lock").write_text(json.dumps(data))
+    r = cli("build", "--lock", tmp_path / "d.lock", "--target", "host", "--out", tmp_path / "o")
+    r.assert_one_line_error("build", needle)
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("edit, needle", [
+    (lambda d: d["shaper"]["predicted"].pop("peak_swing_deg"), "shaper.predicted: expected an object with the keys"),
+    (lambda d: d["shaper"]["predicted"].__setitem__("rise_s", ["0x1p0"]), "shaper.predicted.rise_s: expected float"),
+    (lambda d: d["shaper"].__setitem__("dt", "0x1p-1"), "shaper.dt: not the controller's dt"),
+    (lambda d: d["shaper"]["taps"][0].__setitem__(1, "0x1p+100"), "must sum to 1"),
+])
+def test_a_lock_with_a_bad_shaper_is_refused(locked, shaped_config, tmp_path, cli, edit, needle):
+    data = json.loads((locked / "d.lock").read_text())
+    edit(data)
+    (tmp_path / "d.lock").write_text(json.dumps(data))
+    r = cli("build", "--config", shaped_config, "--lock", tmp_path / "d.lock", "--target", "host",
+            "--out", tmp_path / "o")
+    r.assert_one_line_error("build", needle)
+
+
+def test_a_shaper_the_config_does_not_enable_is_refused(locked, tmp_path, cli):
+    shaped = json.loads((locked / "d.lock").read_text())
+    cfg = config_from_dict({})
+    write_lock(lock_from_design(run_design(cfg)), tmp_path / "d.lock")
+    data = json.loads((tmp_path / "d.lock").read_text())
+    data["shaper"] = shaped["shaper"]
+    (tmp_path / "d.lock").write_text(json.dumps(data))
+    r = cli("build", "--lock", tmp_path / "d.lock", "--target", "host", "--out", tmp_path / "o")
+    r.assert_one_line_error("build", "config disables [reference]")
+
+
+def test_a_redesign_whose_lock_cannot_be_written_touches_no_output(tmp_path, cli):
+    r = cli("build", "--lock", tmp_path / "nodir" / "x.lock", "--redesign", "--target", "host", "--out", tmp_path / "o")
+    r.assert_one_line_error("build", "is not a directory")
+    assert not (tmp_path / "o").exists()
+    r = cli("build", "--lock", tmp_path / "o" / "x.lock", "--redesign", "--target", "host", "--out", tmp_path / "o")
+    r.assert_one_line_error("build", "is inside --out")
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_lock_path_that_is_a_symbolic_link_is_not_replaced(tmp_path, cli):
+    (tmp_path / "real.lock").write_text("{}")
+    (tmp_path / "link.lock").symlink_to(tmp_path / "real.lock")
+    r = cli("design", "--lock", tmp_path / "link.lock")
+    r.assert_one_line_error("design", "is a symbolic link")
+    assert (tmp_path / "link.lock").is_symlink() and (tmp_path / "real.lock").read_text() == "{}"
+
+
+@pytest.mark.parametrize("name, text, command", [
+    ("big.json", '{"A": [[' + "9" * 5000 + ']], "B": [[1]], "C": [[1]], "D": [[0]], "dt": 0.01}', "build"),
+    ("big.toml", "[limits]\nfault_after = " + "9" * 5000 + "\n", "design"),
+])
+def test_an_integer_of_thousands_of_digits_is_one_line(tmp_path, cli, name, text, command):
+    path = tmp_path / name
+    path.write_text(text)
+    flag = "--controller" if name.endswith(".json") else "--config"
+    argv = [command, flag, path] + (["--target", "host", "--out", tmp_path / "o"] if command == "build" else [])
+    cli(*argv).assert_one_line_error(command, "invalid")
+
+
+def test_lock_differences_refuse_tables_of_other_shapes(tmp_path):
+    from pygen.design.lock import lock_differences
+    cfg = config_from_dict({})
+    write_lock(lock_from_design(run_design(cfg)), tmp_path / "a.lock")
+    data = json.loads((tmp_path / "a.lock").read_text())
+    data["controller"]["A"] = [r[:-1] for r in data["controller"]["A"]]
+    (tmp_path / "b.lock").write_text(json.dumps(data))
+    lines = dict(line.split(None, 1) for line in lock_differences(tmp_path / "a.lock", tmp_path / "b.lock"))
+    assert lines["controller.A"] == "shapes differ"
+    data["controller"]["A"] = "x"
+    (tmp_path / "b.lock").write_text(json.dumps({"config_hash": data["config_hash"]}))
+    with pytest.raises(BuildError, match="lacks its controller"):
+        lock_differences(tmp_path / "a.lock", tmp_path / "b.lock")

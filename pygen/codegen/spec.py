@@ -219,7 +219,9 @@ def spec_from_matrices(
     if not (_is_number(dt) and np.isfinite(dt) and dt > 0):
         raise BuildError(f"controller dt: must be a positive sample time in seconds, got {dt!r}")
     if not FLOAT32_TINY <= float(dt) <= FLOAT32_MAX:
-        raise BuildError(f"controller dt: {float(dt):.3g} s is not a normal float32 number (NAME_DT would be {float(np.float32(dt))!r})")
+        with np.errstate(over="ignore", under="ignore"):
+            as_f32 = float(np.float32(dt))
+        raise BuildError(f"controller dt: {float(dt):.3g} s is not a normal float32 number (NAME_DT would be {as_f32!r})")
     trim_arr = np.zeros(C.shape[0]) if trim is None else _float32_matrix("controller trim", trim).ravel()
     if trim_arr.shape != (C.shape[0],):
         raise BuildError(f"controller trim: expected {C.shape[0]} finite numbers, got shape {trim_arr.shape}")

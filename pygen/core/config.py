@@ -665,6 +665,8 @@ def load_config(path: str | Path | None = None) -> DesignConfig:
         raise ConfigError(f"{path}: invalid TOML ({exc})") from None
     except RecursionError:  # tomllib recurses once per nesting level
         raise ConfigError(f"{path}: invalid TOML (nested too deeply)") from None
+    except ValueError as exc:  # e.g. an integer of more than 4300 digits
+        raise ConfigError(f"{path}: invalid TOML ({str(exc).split(';')[0][:120]})") from None
     return config_from_dict(raw)
 
 

@@ -52,6 +52,8 @@ def read_json_object(path: str | Path, limit: int, what: str, limit_text: str,
         raise error(f"{path}: invalid JSON ({exc.msg} at line {exc.lineno})") from None
     except RecursionError:
         raise error(f"{path}: invalid JSON (nested too deeply)") from None
+    except ValueError as exc:  # e.g. an integer of more than 4300 digits
+        raise error(f"{path}: invalid JSON ({str(exc).split(';')[0][:120]})") from None
     if not isinstance(data, dict):
         raise error(f"{path}: expected a JSON object, got {type(data).__name__}")
     return data

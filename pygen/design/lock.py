@@ -21,6 +21,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import tempfile
 from dataclasses import dataclass
 from importlib import metadata
@@ -42,6 +43,11 @@ __all__ = ["LOCK_FORMAT", "DesignLock", "lock_from_design", "check_lock_path", "
 #: The lock file's format version (the ``pygen_lock`` key).
 LOCK_FORMAT = 1
 MAX_LOCK_BYTES = 4 << 20
+_METHOD = re.compile(r"[A-Za-z0-9_-]{1,32}\Z")  # as a --controller file's (it is printed into the C)
+_MAX_WARNINGS, _MAX_WARNING_CHARS = 64, 400
+#: What a designed shaper predicts (pygen.design.shaper.design_shaper), and each value's kind.
+_PREDICTED = {"peak_swing_deg": "float", "rise_s": "float", "overshoot": "float", "residual_deg": "floats",
+              "peak_force": "float", "taps": "int", "off_nominal_swing_deg": "float"}
 #: The libraries whose arithmetic the locked numbers come from.
 _LIBRARIES = ("numpy", "scipy", "slycot", "control")
 
@@ -173,8 +179,17 @@ def check_lock_path(path: str | Path) -> Path:
     BuildError
     """
     path = Path(path)
+    if not str(path).strip():
+        raise BuildError("--lock: empty file name")
+    if path.is_symlink():
+        raise BuildError(f"--lock: {shown(str(path), 60)} is a symbolic link; name the lock file itself")
     if path.is_dir():
         raise BuildError(f"--lock: {shown(str(path), 60)} is a directory; name the lock file")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise BuildError(f"--lock: {shown(str(parent), 60)} is not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise BuildError(f"--lock: cannot write in {shown(str(parent), 60)}")
     if path.exists() and not _is_lock_file(path):
         raise BuildError(f"--lock: {shown(str(path), 60)} exists and is not a pygen lock; pygen does not "
                          "replace a file it did not write (move it, or name another file)")
@@ -207,6 +222,9 @@ def write_lock(lock: DesignLock, path: str | Path) -> None:
             f.write(text)
             f.flush()
             os.fsync(f.fileno())
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # as any file the user writes, not mkstemp's 0600
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -256,9 +274,16 @@ def _predicted(path: Path, items: Any) -> dict[str, Any]:
             return v
         raise _bad(path, f"{where}: unexpected value {shown(v)}")
 
-    if not isinstance(items, dict):
-        raise _bad(path, "shaper.predicted: expected an object")
-    return {k: value(f"shaper.predicted.{k}", v) for k, v in items.items()}
+    if not isinstance(items, dict) or set(items) != set(_PREDICTED):
+        raise _bad(path, f"shaper.predicted: expected an object with the keys {', '.join(_PREDICTED)}")
+    out = {k: value(f"shaper.predicted.{k}", v) for k, v in items.items()}
+    for key, kind in _PREDICTED.items():
+        v = out[key]
+        good = {"float": isinstance(v, float), "int": isinstance(v, int) and 0 < v < 1 << 20,
+                "floats": isinstance(v, list) and len(v) == 2 and all(isinstance(u, float) for u in v)}[kind]
+        if not good:
+            raise _bad(path, f"shaper.predicted.{key}: expected {kind.replace('floats', 'two floats')}")
+    return out
 
 
 def read_lock(path: str | Path, cfg: DesignConfig) -> DesignLock:
@@ -283,7 +308,7 @@ def read_lock(path: str | Path, cfg: DesignConfig) -> DesignLock:
     if not path.exists():
         raise _bad(path, "no such file; write it with pygen design --lock FILE (same --config)")
     data = read_json_object(path, MAX_LOCK_BYTES, "pygen lock", f"{MAX_LOCK_BYTES >> 20} MB", BuildError)
-    if data.get("pygen_lock") != LOCK_FORMAT:
+    if type(data.get("pygen_lock")) is not int or data.get("pygen_lock") != LOCK_FORMAT:
         raise _bad(path, f"not a pygen lock of format {LOCK_FORMAT} (pygen_lock is {shown(data.get('pygen_lock'))})")
     want = config_hash(cfg)
     if data.get("config_hash") != want:
@@ -296,40 +321,54 @@ def read_lock(path: str | Path, cfg: DesignConfig) -> DesignLock:
     n = A.shape[0]
     if A.shape != (n, n) or B.shape[0] != n or C.shape[1] != n or D.shape != (C.shape[0], B.shape[1]):
         raise _bad(path, f"controller: inconsistent shapes A {A.shape}, B {B.shape}, C {C.shape}, D {D.shape}")
+    if B.shape[1] != 3 or C.shape[0] != 3:
+        raise _bad(path, f"controller: a design's controller has 3 inputs and 3 outputs, this one "
+                         f"{B.shape[1]} and {C.shape[0]}")
     dt = _float(path, "controller.dt", k.get("dt"))
     if not dt > 0:
         raise _bad(path, f"controller.dt: must be positive, got {dt!r}")
+    if dt != cfg.discretisation.dt:
+        raise _bad(path, f"controller.dt: {dt:g} s, but the config's discretisation.dt is {cfg.discretisation.dt:g} s")
     method = k.get("method")
-    if not isinstance(method, str):
-        raise _bad(path, "controller.method: expected text")
+    if not (isinstance(method, str) and _METHOD.match(method)):
+        raise _bad(path, "controller.method: expected 1-32 letters, digits, '_' or '-'")
     trim = _vector(path, "trim", data.get("trim"))
     if trim.shape != (C.shape[0],):
         raise _bad(path, f"trim: expected {C.shape[0]} values, got {trim.shape[0]}")
     warnings = data.get("warnings")
-    if not isinstance(warnings, list) or not all(isinstance(w, str) for w in warnings):
-        raise _bad(path, "warnings: expected a list of text")
+    if (not isinstance(warnings, list) or len(warnings) > _MAX_WARNINGS
+            or not all(isinstance(w, str) and w.isprintable() and len(w) <= _MAX_WARNING_CHARS for w in warnings)):
+        raise _bad(path, f"warnings: expected at most {_MAX_WARNINGS} lines of printable text, "
+                         f"each at most {_MAX_WARNING_CHARS} characters")
     versions = data.get("versions")
     if not isinstance(versions, dict) or not all(isinstance(v, str) for v in versions.values()):
         raise _bad(path, "versions: expected an object of version strings")
     return DesignLock(
         config_hash=want, controller=SS(A, B, C, D), dt=dt, method=method, trim=trim,
         gamma=_float(path, "gamma", data.get("gamma")), warnings=tuple(warnings),
-        shaper=_shaper(path, data.get("shaper"), cfg), versions=dict(versions),
+        shaper=_shaper(path, data.get("shaper"), cfg, dt), versions=dict(versions),
     )
 
 
-def _shaper(path: Path, data: Any, cfg: DesignConfig) -> Shaper | None:
+def _shaper(path: Path, data: Any, cfg: DesignConfig, dt: float) -> Shaper | None:
     if data is None:
         if cfg.reference.enabled:
             raise _bad(path, "shaper: missing, but the config enables [reference]")
         return None
+    if not cfg.reference.enabled:
+        raise _bad(path, "shaper: present, but the config disables [reference]")
     if not isinstance(data, dict):
         raise _bad(path, "shaper: expected an object or null")
     taps = [_vector(path, f"shaper.taps[{i}]", t) for i, t in enumerate(_three(path, "taps", data.get("taps")))]
     ff = [_vector(path, f"shaper.ff_taps[{i}]", t) for i, t in enumerate(_three(path, "ff_taps", data.get("ff_taps")))]
-    if any(len(a) != len(b) for a, b in zip(taps, ff)):
-        raise _bad(path, "shaper: taps and ff_taps differ in length on an axis")
-    return Shaper(taps=tuple(taps), ff_taps=tuple(ff), dt=_float(path, "shaper.dt", data.get("dt")),
+    if any(len(a) != len(b) for a, b in zip(taps, ff)) or len({len(t) for t in taps[:2]}) != 1:
+        raise _bad(path, "shaper: taps and ff_taps differ in length on an axis, or x and y differ")
+    if any(abs(t.sum() - 1.0) > 1e-9 for t in taps) or any(abs(f.sum()) > 1e-9 * max(1.0, np.abs(f).max())
+                                                           for f in ff):
+        raise _bad(path, "shaper: every axis's taps must sum to 1 and its ff_taps to 0")
+    if _float(path, "shaper.dt", data.get("dt")) != dt:
+        raise _bad(path, "shaper.dt: not the controller's dt")
+    return Shaper(taps=tuple(taps), ff_taps=tuple(ff), dt=dt,
                   spec=spec_from_config(cfg), predicted=_predicted(path, data.get("predicted", {})))
 
 
@@ -366,12 +405,25 @@ def lock_differences(first: str | Path, second: str | Path) -> list[str]:
             out["shaper.ff_taps"] = d["shaper"]["ff_taps"]
         return out
 
+    try:
+        ta, tb = tables(a), tables(b)
+    except (KeyError, TypeError):
+        raise BuildError("a lock lacks its controller or trim tables") from None
     lines = []
-    for key, rows in tables(a).items():
+    for key, rows in ta.items():
+        other = tb.get(key)
+        if other is None or [len(r) for r in rows] != [len(r) for r in other]:
+            lines.append(f"{key:<16} shapes differ")
+            continue
         worst, where = 0.0, ""
-        for i, (ra, rb) in enumerate(zip(rows, tables(b)[key])):
+        for i, (ra, rb) in enumerate(zip(rows, other)):
             for j, (x, y) in enumerate(zip(ra, rb)):
-                x, y = float.fromhex(x), float.fromhex(y)
+                try:
+                    x, y = float.fromhex(x), float.fromhex(y)
+                except (TypeError, ValueError, OverflowError):
+                    raise BuildError(f"{key}[{i}][{j}]: not a hex float") from None
+                if not (math.isfinite(x) and math.isfinite(y)):
+                    raise BuildError(f"{key}[{i}][{j}]: not finite")
                 rel = abs(x - y) / max(abs(x), abs(y)) if x != y else 0.0
                 if rel > worst:
                     worst, where = rel, f" at [{i}][{j}] ({x:.10g})"

@@ -286,6 +286,16 @@ def _through_vehicle(cfg: DesignConfig, plant: LinearPlant, Kd: SS, dt: float) -
     return loop_margins(with_inner_loop(plant, v), Kd, dt, v.delay, _vehicle_label(v), True)
 
 
+def point_mass_loop_margins(cfg: DesignConfig, Kd: SS, dt: float) -> LoopMargins:
+    """The sampled loop of ``Kd`` around the hover plant of ``cfg.plant``, no inner loop, no delay
+    (what a design checks before it returns; ``pygen build`` re-checks it for a lock's numbers)."""
+    with numerical_stage("hover linearisation", describe("plant", cfg.plant)):
+        A10, B10 = hover_linearisation(cfg.plant)
+        plant = reduce_to_velocity_model(A10, B10, cfg.plant)
+    with numerical_stage("margins", describe("plant", cfg.plant)):
+        return loop_margins(plant, Kd, dt, 0.0, "ideal plant, no delay", False)
+
+
 def vehicle_loop_margins(cfg: DesignConfig, Kd: SS, dt: float) -> LoopMargins:
     """The sampled loop of ``Kd`` through ``cfg``'s ``[vehicle]`` (attitude loop, motor lag, exact
     delay) around the hover plant of ``cfg.plant``: what ``pygen build`` checks before it emits.

@@ -24,7 +24,7 @@ from pygen.core.names import name_problem
 from pygen.core.output_dir import prepare_output_dir, write_output_dir
 from pygen.design.lock import DesignLock, check_lock_path, lock_from_design, read_lock, write_lock
 from pygen.design.margins import MAX_EXTRA_DELAY, LoopMargins
-from pygen.design.pipeline import run_design, vehicle_loop_margins
+from pygen.design.pipeline import point_mass_loop_margins, run_design, vehicle_loop_margins
 from pygen.toolchain.compile import compile_host_object
 from pygen.toolchain.compiler import host_compiler
 from pygen.toolchain.firmware import build_firmware, cross_compiler, firmware_root
@@ -206,6 +206,8 @@ def build(request: BuildRequest, notes: list[str] | None = None) -> Manifest:
     if request.redesign and request.lock is None:
         raise BuildError("--redesign rewrites a lock: give it with --lock FILE")
     cfg = None if request.controller is not None else load_config(request.config)
+    if request.lock is not None:
+        _check_lock_beside(request.lock, request.out, request.redesign)
     if request.target is not None:
         target, source = request.target, "--target"
     else:
@@ -291,10 +293,26 @@ def loop_record(loop: LoopMargins) -> dict:
                       "critical_delay": capped(a.critical_delay)} for a in loop.axes]}
 
 
+def _check_lock_beside(lock: str | Path, out: str | Path, redesign: bool) -> None:
+    """Before any output is touched: a lock to rewrite must be writable, and never inside ``--out``
+    (pygen replaces that directory's files; the lock is the user's)."""
+    lock_path, out_path = Path(lock).absolute(), Path(out).absolute()
+    if lock_path == out_path or out_path in lock_path.parents:
+        raise BuildError(f"--lock: {shown(str(lock), 60)} is inside --out {shown(str(out), 60)}; keep the lock "
+                         "beside the config, not among the files pygen build replaces")
+    if redesign:
+        check_lock_path(lock)
+
+
 def _design_or_lock(cfg, request: BuildRequest) -> DesignLock:
     """The numbers to generate from: the request's lock, checked against ``cfg``, or a new design."""
     if request.lock is not None and not request.redesign:
-        return read_lock(request.lock, cfg)
-    if request.lock is not None:
-        check_lock_path(request.lock)  # refused before the design's work, not after
+        lock = read_lock(request.lock, cfg)
+        # no design ran on these numbers here: the check a design makes of its own loop, again
+        ideal = point_mass_loop_margins(cfg, lock.controller, lock.dt)
+        if not ideal.stable and not request.allow_unstable_loop:
+            raise BuildError(f"lock {shown(str(request.lock), 60)}: its controller's sampled loop with the point-mass "
+                             f"plant is unstable (largest |z| {ideal.spectral_radius:.6g}); re-run pygen design "
+                             "--lock, or build with --allow-unstable-loop")
+        return lock
     return lock_from_design(run_design(cfg))
