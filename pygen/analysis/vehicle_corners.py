@@ -27,7 +27,7 @@ import numpy as np
 from pygen.analysis.robustness import VEHICLE_RANGES
 from pygen.core.config import DesignConfig, load_config
 from pygen.core.errors import PygenError
-from pygen.core.linearise import LinearPlant, hover_linearisation, reduce_to_velocity_model
+from pygen.core.linearise import LinearPlant, velocity_plant
 from pygen.core.model import PlantParams
 from pygen.core.ss import SS
 from pygen.design.inner_loop import point_mass_input, with_inner_loop
@@ -67,11 +67,6 @@ class CornerCheck:
     disk_phase_deg: dict[str, float]
     wind_error: float
     worst: dict[str, str]
-
-
-def _velocity_plant(p: PlantParams) -> LinearPlant:
-    A10, B10 = hover_linearisation(p)
-    return reduce_to_velocity_model(A10, B10, p)
 
 
 def _label(p: PlantParams, nominal: PlantParams) -> str:
@@ -156,7 +151,7 @@ def check_corners(cfg: DesignConfig, Kd: SS, dt: float) -> CornerCheck:
             worst[f"{key} {axis}"] = label
 
     for p in payloads:
-        point = _velocity_plant(p)
+        point = velocity_plant(p)
         veh = with_inner_loop(point, v)
         label = _label(p, nominal)
         for axes, sub, Ks in _block_loops(veh, Kd):
@@ -174,7 +169,7 @@ def check_corners(cfg: DesignConfig, Kd: SS, dt: float) -> CornerCheck:
     stable, largest = 0, 0.0
     ranges = VEHICLE_RANGES
     for p in corners:
-        point = _velocity_plant(p)
+        point = velocity_plant(p)
         for bw, lag, delay in itertools.product(ranges["attitude_bandwidth"], ranges["motor_tau"], ranges["delay"]):
             vv = dataclasses.replace(v, attitude_bandwidth=bw, motor_tau=lag, delay=delay)
             rho = max(_radius(sub, Ks, dt, delay) for _, sub, Ks in _block_loops(with_inner_loop(point, vv), Kd))

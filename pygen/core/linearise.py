@@ -21,6 +21,7 @@ __all__ = [
     "hover_linearisation",
     "numeric_jacobians",
     "reduce_to_velocity_model",
+    "velocity_plant",
     "check_minimal",
 ]
 
@@ -126,6 +127,20 @@ def reduce_to_velocity_model(A10: np.ndarray, B10: np.ndarray, p: PlantParams) -
     C = np.zeros((3, 7))
     C[:, 2:5] = np.eye(3)
     return LinearPlant(A=A, B=B, C=C, D=np.zeros((3, 3)), trim_force=hover_force(p))
+
+
+def velocity_plant(p: PlantParams) -> LinearPlant:
+    """The 7-state hover model of ``p``: :func:`reduce_to_velocity_model` of :func:`hover_linearisation`.
+
+    Parameters
+    ----------
+    p : PlantParams
+
+    Returns
+    -------
+    LinearPlant
+    """
+    return reduce_to_velocity_model(*hover_linearisation(p), p)
 
 
 def check_minimal(plant: LinearPlant, tol: float = 1e-9) -> None:

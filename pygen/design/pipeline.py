@@ -16,7 +16,7 @@ import numpy as np
 
 from pygen.core.config import DesignConfig
 from pygen.design.discretise import DiscreteController, discretise
-from pygen.core.linearise import LinearPlant, check_minimal, hover_linearisation, reduce_to_velocity_model
+from pygen.core.linearise import LinearPlant, check_minimal, hover_linearisation, reduce_to_velocity_model, velocity_plant
 from pygen.design.block_reduction import reduce_blocks_symmetric
 from pygen.core.config import SynthesisSpec
 from pygen.core.errors import DesignError
@@ -286,12 +286,15 @@ def _through_vehicle(cfg: DesignConfig, plant: LinearPlant, Kd: SS, dt: float) -
     return loop_margins(with_inner_loop(plant, v), Kd, dt, v.delay, _vehicle_label(v), True)
 
 
+def _hover_plant(cfg: DesignConfig) -> LinearPlant:
+    with numerical_stage("hover linearisation", describe("plant", cfg.plant)):
+        return velocity_plant(cfg.plant)
+
+
 def point_mass_loop_margins(cfg: DesignConfig, Kd: SS, dt: float) -> LoopMargins:
     """The sampled loop of ``Kd`` around the hover plant of ``cfg.plant``, no inner loop, no delay
     (what a design checks before it returns; ``pygen build`` re-checks it for a lock's numbers)."""
-    with numerical_stage("hover linearisation", describe("plant", cfg.plant)):
-        A10, B10 = hover_linearisation(cfg.plant)
-        plant = reduce_to_velocity_model(A10, B10, cfg.plant)
+    plant = _hover_plant(cfg)
     with numerical_stage("margins", describe("plant", cfg.plant)):
         return loop_margins(plant, Kd, dt, 0.0, "ideal plant, no delay", False)
 
@@ -312,9 +315,7 @@ def vehicle_loop_margins(cfg: DesignConfig, Kd: SS, dt: float) -> LoopMargins:
     -------
     LoopMargins
     """
-    with numerical_stage("hover linearisation", describe("plant", cfg.plant)):
-        A10, B10 = hover_linearisation(cfg.plant)
-        plant = reduce_to_velocity_model(A10, B10, cfg.plant)
+    plant = _hover_plant(cfg)
     with numerical_stage("margins", describe("vehicle", cfg.vehicle)):
         return _through_vehicle(cfg, plant, Kd, dt)
 
