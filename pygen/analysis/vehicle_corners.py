@@ -31,7 +31,7 @@ from pygen.core.linearise import LinearPlant, velocity_plant
 from pygen.core.model import PlantParams
 from pygen.core.ss import SS
 from pygen.design.inner_loop import point_mass_input, with_inner_loop
-from pygen.design.margins import block_loop, loop_margins, sampled_loop, sampled_plant
+from pygen.design.margins import block_loop, loop_margins, sampled_loop, sampled_plant, sampled_radius
 from pygen.design.pipeline import run_design
 from pygen.design.shaper import box_corners
 from pygen.design.structure import plant_blocks
@@ -78,11 +78,6 @@ def _label(p: PlantParams, nominal: PlantParams) -> str:
 def _block_loops(plant: LinearPlant, Kd: SS):
     """(axes, sub-plant, sub-controller) per block the plant leaves decoupled."""
     return [(block.axes, *block_loop(plant, Kd, block)) for block in plant_blocks(plant)]
-
-
-def _radius(sub: LinearPlant, Ks: SS, dt: float, delay: float) -> float:
-    Gd = sampled_plant(sub, dt, np.full(sub.B.shape[1], delay))
-    return float(np.abs(np.linalg.eigvals(sampled_loop(Gd, Ks))).max())
 
 
 def wind_error(point: LinearPlant, vehicle, Kd: SS, dt: float, start: float = 5.0, at: float = 20.0) -> float:
@@ -155,7 +150,7 @@ def check_corners(cfg: DesignConfig, Kd: SS, dt: float) -> CornerCheck:
         veh = with_inner_loop(point, v)
         label = _label(p, nominal)
         for axes, sub, Ks in _block_loops(veh, Kd):
-            rho = _radius(sub, Ks, dt, v.delay)
+            rho = sampled_radius(sub, Ks, dt, v.delay)
             for a in axes:
                 keep(decay, "decay", _NAMES[a], -math.log(rho) / dt if rho > 0 else math.inf, label)
         m = loop_margins(veh, Kd, dt, v.delay, inner_loop=True)
@@ -172,7 +167,7 @@ def check_corners(cfg: DesignConfig, Kd: SS, dt: float) -> CornerCheck:
         point = velocity_plant(p)
         for bw, lag, delay in itertools.product(ranges["attitude_bandwidth"], ranges["motor_tau"], ranges["delay"]):
             vv = dataclasses.replace(v, attitude_bandwidth=bw, motor_tau=lag, delay=delay)
-            rho = max(_radius(sub, Ks, dt, delay) for _, sub, Ks in _block_loops(with_inner_loop(point, vv), Kd))
+            rho = max(sampled_radius(sub, Ks, dt, delay) for _, sub, Ks in _block_loops(with_inner_loop(point, vv), Kd))
             largest = max(largest, rho)
             stable += rho < 1.0
     n = len(corners) * 8

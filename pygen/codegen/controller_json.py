@@ -17,12 +17,12 @@ from typing import Any
 from pygen.codegen.safety import FLOAT32_MAX
 from pygen.core.errors import BuildError, shown
 from pygen.core.jsonfile import read_json_object
+from pygen.core.names import METHOD_NAME
 
 __all__ = ["MAX_CONTROLLER_BYTES", "ControllerFile", "read_controller_json"]
 
 # A 200-state controller written by ``pygen design --json`` is under 2 MB.
 MAX_CONTROLLER_BYTES = 8 << 20
-_METHOD = re.compile(r"[A-Za-z0-9_-]{1,32}\Z")
 _HASH = re.compile(r"[0-9a-f]{1,64}\Z")
 
 
@@ -141,7 +141,7 @@ def read_controller_json(path: Path) -> ControllerFile:
                 raise BuildError(f"{path}: {key}: expected a list of numbers, got {shown(value)}")
             checked[key] = [_json_number(f"{path}: {key}[{i}]", v) for i, v in enumerate(value)]
     method = data.get("method", "unknown")
-    if not (isinstance(method, str) and _METHOD.match(method)):
+    if not (isinstance(method, str) and METHOD_NAME.match(method)):
         raise BuildError(f"{path}: method: expected a short name such as 'tustin', got {shown(method)}")
     checked["method"] = method
     return ControllerFile(checked, provenance, checked.get("trim"), design_config)

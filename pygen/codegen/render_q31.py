@@ -9,11 +9,11 @@ from __future__ import annotations
 from typing import Any
 
 import jinja2
-import numpy as np
 
 from pygen.core.config import ARITHMETICS
 from pygen.core.targets import Q31_TARGETS  # the FPU-less parts and the host (cortex-m4f: use float32)
 from pygen.codegen.c_printer import signed_sum
+from pygen.codegen.float32 import to_f32
 from pygen.codegen.q31 import Q31Program, QSum, q31_program
 from pygen.codegen.realise import Realisation
 from pygen.codegen.safety import Safety
@@ -191,12 +191,6 @@ def render_q31(env: jinja2.Environment, ctx: dict[str, Any], r: Realisation, saf
     return files, prog
 
 
-def _f32(v: float) -> float:
-    """A derived number at float32 precision: the manifest of the same C is then the same on every
-    machine (the float64 values come out of LAPACK a few ulps apart under different BLAS kernels)."""
-    return float(np.float32(v))
-
-
 def _sum_record(s: QSum) -> dict[str, Any]:
     return {
         "index": s.index,
@@ -205,12 +199,16 @@ def _sum_record(s: QSum) -> dict[str, Any]:
         "bound": s.bound,
         "bound_bits": s.bound.bit_length(),
         "constant": s.constant,
-        "terms": [{"var": t.var, "index": t.index, "mantissa": t.mantissa, "value": _f32(t.value)} for t in s.terms],
+        "terms": [{"var": t.var, "index": t.index, "mantissa": t.mantissa, "value": to_f32(t.value)} for t in s.terms],
     }
 
 
 def q31_manifest(prog: Q31Program) -> dict[str, Any]:
-    """The formats, the bound each came from and every sum's scale and bound (JSON-ready)."""
+    """The formats, the bound each came from and every sum's scale and bound (JSON-ready).
+
+    Derived numbers (term values, reaches) at float32 precision: the float64 values come out of
+    LAPACK a few ulps apart under different BLAS kernels, and the manifest of the same C must be
+    the same on every machine."""
     return {
         "e": {"frac_bits": prog.e_frac, "max_q": prog.max_error_q,
               "from": f"input guard |e| <= {prog.max_error_q / 2 ** prog.e_frac:g}"},
@@ -218,7 +216,7 @@ def q31_manifest(prog: Q31Program) -> dict[str, Any]:
               "from": "force limits"},
         "states": [
             {"index": i, "frac_bits": f, "view_frac_bits": g, "x_bound": b, "x_bound_q": bq, "reset_above_high_word": bh,
-             "reach": _f32(rch), "set_output_reach": _f32(sr), "stored_as_x_plus": rest,
+             "reach": to_f32(rch), "set_output_reach": to_f32(sr), "stored_as_x_plus": rest,
              "from": src}
             for i, (f, g, b, bq, bh, rch, sr, src, rest) in enumerate(zip(
                 prog.state_frac, prog.view_frac, prog.x_bound, prog.x_bound_q, prog.bound_hi, prog.reach, prog.set_reach,

@@ -32,6 +32,7 @@ import re
 from pathlib import Path
 
 __all__ = [
+    "METHOD_NAME",
     "MAX_NAME_LENGTH",
     "FUNCTION_SUFFIXES",
     "MACRO_SUFFIXES",
@@ -39,6 +40,10 @@ __all__ = [
     "firmware_identifiers",
     "name_problem",
 ]
+
+#: A discretisation method's name as a controller file or a lock may give it: it is printed into
+#: the C preamble, so nothing that could end a comment or start a directive.
+METHOD_NAME = re.compile(r"[A-Za-z0-9_-]{1,32}\Z")
 
 # N_set_output and N_status_str (11 characters) must fit C99's 31 significant characters.
 MAX_NAME_LENGTH = 20

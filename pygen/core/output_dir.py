@@ -39,7 +39,7 @@ from pygen.core import interrupts
 from pygen.core.errors import BuildError, shown
 
 __all__ = ["MARKER", "OutputDir", "prepare_output_dir", "write_output_dir", "PNG_SOFTWARE",
-           "prepare_output_png", "write_output_png"]
+           "prepare_output_png", "write_output_png", "write_text_atomically"]
 
 MARKER = ".pygen-output.json"
 _FORMAT = 1
@@ -270,13 +270,19 @@ def _write_marker(directory: Path, command: str, files: dict[str, str], pending:
                   "files": dict(sorted(files.items()))}
     if pending:
         data["pending"] = dict(sorted(pending.items()))
-    text = json.dumps(data, indent=1) + "\n"
-    fd, tmp_name = tempfile.mkstemp(prefix=f"{MARKER}.", dir=directory)
+    write_text_atomically(directory / MARKER, json.dumps(data, indent=1) + "\n", prefix=f"{MARKER}.")
+
+
+def write_text_atomically(path: Path, text: str, prefix: str | None = None) -> None:
+    """``text`` into ``path`` by a temporary file beside it and a rename (usual mode; none left on failure)."""
+    fd, tmp_name = tempfile.mkstemp(prefix=prefix or f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
         os.chmod(tmp_name, 0o666 & ~_umask())
-        os.replace(tmp_name, directory / MARKER)
+        os.replace(tmp_name, path)
     except BaseException:
         with _ignored_os_errors():
             os.unlink(tmp_name)

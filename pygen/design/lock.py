@@ -21,8 +21,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import re
-import tempfile
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
@@ -34,6 +32,8 @@ from pygen import __version__
 from pygen.core.config import DesignConfig, config_hash
 from pygen.core.errors import BuildError, shown
 from pygen.core.jsonfile import read_json_object
+from pygen.core.names import METHOD_NAME
+from pygen.core.output_dir import write_text_atomically
 from pygen.core.ss import SS
 from pygen.design.pipeline import Design
 from pygen.design.shaper import Shaper, spec_from_config
@@ -43,7 +43,6 @@ __all__ = ["LOCK_FORMAT", "DesignLock", "lock_from_design", "check_lock_path", "
 #: The lock file's format version (the ``pygen_lock`` key).
 LOCK_FORMAT = 1
 MAX_LOCK_BYTES = 4 << 20
-_METHOD = re.compile(r"[A-Za-z0-9_-]{1,32}\Z")  # as a --controller file's (it is printed into the C)
 _MAX_WARNINGS, _MAX_WARNING_CHARS = 64, 400
 #: What a designed shaper predicts (pygen.design.shaper.design_shaper), and each value's kind.
 _PREDICTED = {"peak_swing_deg": "float", "rise_s": "float", "overshoot": "float", "residual_deg": "floats",
@@ -185,7 +184,7 @@ def check_lock_path(path: str | Path) -> Path:
         raise BuildError(f"--lock: {shown(str(path), 60)} is a symbolic link; name the lock file itself")
     if path.is_dir():
         raise BuildError(f"--lock: {shown(str(path), 60)} is a directory; name the lock file")
-    parent = path.parent if str(path.parent) else Path(".")
+    parent = path.parent
     if not parent.is_dir():
         raise BuildError(f"--lock: {shown(str(parent), 60)} is not a directory")
     if not os.access(parent, os.W_OK | os.X_OK):
@@ -211,24 +210,10 @@ def write_lock(lock: DesignLock, path: str | Path) -> None:
         When ``path`` is a directory, a file that is not a pygen lock, or cannot be written.
     """
     path = check_lock_path(path)
-    text = json.dumps(_lock_dict(lock), indent=1) + "\n"
-    directory = path.parent if str(path.parent) else Path(".")
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=directory)
+        write_text_atomically(path, json.dumps(_lock_dict(lock), indent=1) + "\n")
     except OSError as exc:
         raise BuildError(f"--lock: cannot write {shown(str(path), 60)}: {exc.strerror}") from None
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # as any file the user writes, not mkstemp's 0600
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 # ---- reading ----------------------------------------------------------------------------------
@@ -330,7 +315,7 @@ def read_lock(path: str | Path, cfg: DesignConfig) -> DesignLock:
     if dt != cfg.discretisation.dt:
         raise _bad(path, f"controller.dt: {dt:g} s, but the config's discretisation.dt is {cfg.discretisation.dt:g} s")
     method = k.get("method")
-    if not (isinstance(method, str) and _METHOD.match(method)):
+    if not (isinstance(method, str) and METHOD_NAME.match(method)):
         raise _bad(path, "controller.method: expected 1-32 letters, digits, '_' or '-'")
     trim = _vector(path, "trim", data.get("trim"))
     if trim.shape != (C.shape[0],):
@@ -418,12 +403,7 @@ def lock_differences(first: str | Path, second: str | Path) -> list[str]:
         worst, where = 0.0, ""
         for i, (ra, rb) in enumerate(zip(rows, other)):
             for j, (x, y) in enumerate(zip(ra, rb)):
-                try:
-                    x, y = float.fromhex(x), float.fromhex(y)
-                except (TypeError, ValueError, OverflowError):
-                    raise BuildError(f"{key}[{i}][{j}]: not a hex float") from None
-                if not (math.isfinite(x) and math.isfinite(y)):
-                    raise BuildError(f"{key}[{i}][{j}]: not finite")
+                x, y = (_float(Path(p), f"{key}[{i}][{j}]", v) for p, v in ((first, x), (second, y)))
                 rel = abs(x - y) / max(abs(x), abs(y)) if x != y else 0.0
                 if rel > worst:
                     worst, where = rel, f" at [{i}][{j}] ({x:.10g})"

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pygen.codegen.float32 import to_f32
 from pygen.codegen.manifest import Manifest
 from pygen.codegen.realise import REALISATIONS
 from pygen.codegen.render import STYLES, GeneratedCode, generate, spec_from_json
@@ -269,26 +270,22 @@ def _checked_loop(cfg, lock: DesignLock, allow: bool) -> LoopMargins:
     return loop
 
 
-def _f32(v: float) -> float:
-    # margins come out of LAPACK a few ulps apart under different BLAS kernels: recorded at float32
-    # precision, so a build from a lock writes the same manifest on every machine
-    return float(np.float32(v))
-
-
 def loop_record(loop: LoopMargins) -> dict:
     """The manifest's ``loop``: the sampled loop through the vehicle that the build checked.
 
+    Margins come out of LAPACK a few ulps apart under different BLAS kernels, so they are recorded
+    at float32 precision and a build from a lock writes the same manifest on every machine.
     An infinite disk gain margin is recorded as null. An axis with no crossover has no finite
     delay margin; it is recorded as the largest
     delay the check looks for (:data:`pygen.design.margins.MAX_EXTRA_DELAY`).
     """
     def capped(v: float) -> float:
-        return _f32(min(v, MAX_EXTRA_DELAY))
+        return to_f32(min(v, MAX_EXTRA_DELAY))
 
-    return {"label": loop.label, "stable": loop.stable, "spectral_radius": _f32(loop.spectral_radius),
+    return {"label": loop.label, "stable": loop.stable, "spectral_radius": to_f32(loop.spectral_radius),
             "delay": float(loop.delay),
-            "axes": [{"axis": a.axis, "stable": a.stable, "disk_phase_margin_deg": _f32(a.disk_phase_margin_deg),
-                      "disk_gain_margin": _f32(a.disk_gain_margin) if np.isfinite(a.disk_gain_margin) else None,
+            "axes": [{"axis": a.axis, "stable": a.stable, "disk_phase_margin_deg": to_f32(a.disk_phase_margin_deg),
+                      "disk_gain_margin": to_f32(a.disk_gain_margin) if np.isfinite(a.disk_gain_margin) else None,
                       "delay_margin": capped(a.delay_margin),
                       "critical_delay": capped(a.critical_delay)} for a in loop.axes]}
 
