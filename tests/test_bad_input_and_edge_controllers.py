@@ -1,4 +1,5 @@
-"""Hostile-input review of the issue-10 fixes: each test reproduced one failure found in review.
+"""Bad input and edge controllers: malformed output markers, paths and settings give one line
+before any work, edge-case controllers build strict-clean, and the q31 twin catches wrapping.
 
 Every test here failed on the code it was written against; each carries a one-line
 comment saying what is expected (and what happened before the fix).

@@ -165,7 +165,11 @@ def test_stage_log_prints_each_stage_and_repeats_a_long_one():
     out = io.StringIO()
     with StageLog("sim", every=0.05, stream=out) as log:
         log("designing")
-        time.sleep(0.3)
+        # wait for the repeat (on a loaded machine the thread may be late), not a fixed time
+        for _ in range(400):
+            if "still running" in out.getvalue():
+                break
+            time.sleep(0.05)
         log("flying")
     lines = out.getvalue().splitlines()
     assert lines[0].startswith("pygen sim: designing (") and lines[-1].startswith("pygen sim: flying (")
