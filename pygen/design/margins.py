@@ -26,7 +26,8 @@ loop ``K_ii G_ii``. Reported per axis:
   where a delay is ``z^-m``;
 - the critical extra delay: the smallest added input delay (whole or
   fractional samples) for which the exact sampled loop has a pole on or outside
-  the unit circle, by scan and bisection of its eigenvalues.
+  the unit circle, by bisection of its eigenvalues in a bracket around the
+  delay margin (by scan when the bracket does not hold).
 """
 from __future__ import annotations
 
@@ -262,25 +263,52 @@ def _delay_shift(plant: LinearPlant, dt: float, delay: float, axis: int, extra: 
 
 
 def critical_delay(plant: LinearPlant, Kd: SS, dt: float, delay: float, axis: int,
-                   limit: float = MAX_EXTRA_DELAY) -> float:
+                   limit: float = MAX_EXTRA_DELAY, estimate: float | None = None) -> float:
     """Smallest extra delay on input ``axis`` that makes the exact sampled loop unstable
-    (spectral radius >= 1), to 1e-6 s; ``inf`` if none up to ``limit`` s, 0 if already unstable."""
+    (spectral radius >= 1), to 1e-6 s; ``inf`` if none up to ``limit`` s, 0 if already unstable.
+
+    ``estimate`` (the crossovers' delay margin ``min PM_k / w_k``) replaces the scan when
+    its bracket holds: a pole reaches the unit circle only where the loop broken at
+    ``axis`` meets -1, which for whole samples of delay is exactly a crossover rotated by
+    ``w tau`` and for fractional ones differs by the hold's interpolation (second order
+    in ``w dt``). So the exact radius is checked below the estimate (at it minus a sample
+    or 0.5 %, and half of that) and above it; the scan's step is found in that bracket by
+    bisection and bisected as the scan would (same result); when the bracket does not
+    hold, the scan runs as without an estimate. The scan costs one eigenvalue problem
+    of a loop that grows by a state per sample of delay, per eighth of a sample: minutes
+    at 1 ms.
+    """
     def radius(extra: float) -> float:
         return _spectral_radius(_delay_shift(plant, dt, delay, axis, extra), Kd)
 
     if radius(0.0) >= 1.0:
         return 0.0
+    if estimate is not None and estimate == math.inf:
+        return math.inf
     step = dt / _SCAN_STEPS_PER_SAMPLE
+    if estimate is not None and 0.0 < estimate < limit:
+        width = max(dt, 0.005 * estimate)
+        i, j = int(max(0.0, estimate - width) // step), int(math.ceil(min(limit, estimate + width) / step))
+        if radius(i * step) < 1.0 and radius(0.5 * i * step) < 1.0 and radius(j * step) >= 1.0:
+            while j - i > 1:  # the scan's step, found by bisection: the same result as the scan
+                k = (i + j) // 2
+                i, j = (k, j) if radius(k * step) < 1.0 else (i, k)
+            return _bisect_radius(radius, i * step, j * step)
     lo = 0.0
     while lo < limit:
         hi = lo + step
         if radius(hi) >= 1.0:
-            while hi - lo > 1e-6:
-                mid = 0.5 * (lo + hi)
-                lo, hi = (mid, hi) if radius(mid) < 1.0 else (lo, mid)
-            return 0.5 * (lo + hi)
+            return _bisect_radius(radius, lo, hi)
         lo = hi
     return math.inf
+
+
+def _bisect_radius(radius, lo: float, hi: float) -> float:
+    """Bisect between a stable ``lo`` and an unstable ``hi`` extra delay to 1e-6 s."""
+    while hi - lo > 1e-6:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if radius(mid) < 1.0 else (lo, mid)
+    return 0.5 * (lo + hi)
 
 
 def delay_response(plant: LinearPlant, Kd: SS, dt: float, delay: float, axis: int,
@@ -347,7 +375,8 @@ def _axis_margins(plant: LinearPlant, Kd: SS, dt: float, delay: float, axis: int
         crossovers=tuple(wc),
         phase_margins_deg=tuple(pms),
         delay_margin=(min(dms) if dms else math.inf) if exact else math.nan,
-        critical_delay=critical_delay(plant, Kd, dt, delay, axis) if exact else math.nan,
+        critical_delay=critical_delay(plant, Kd, dt, delay, axis,
+                                      estimate=min(dms) if dms else math.inf) if exact else math.nan,
     )
 
 
