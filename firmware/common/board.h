@@ -2,8 +2,8 @@
  * board.h - board hooks called by the pygen firmware main loop.
  *
  * firmware/common/main.c calls these functions.  firmware/common/
- * board_link.c defines each one as a weak symbol that speaks the framed
- * UART protocol of link.h (velocity and reference in, force and status
+ * board_link.c defines each one as a weak symbol that speaks MAVLink 2
+ * on the UART (link.h; velocity and reference in, attitude target and status
  * out; firmware/README.md), so an image runs with a companion computer
  * and no board code.  To connect your own sensors and actuators, link a
  * board source file that defines the hooks you need as ordinary (strong)
@@ -15,9 +15,17 @@
  *   board_init()                        once, before the controller is
  *                                       initialised and before the tick
  *                                       timer starts (interrupts are off)
+ *   board_set_hover_thrust(t)           once after it, float32 builds with
+ *                                       NAME_force_to_setpoint: the hover
+ *                                       thrust, N (its safe set-point)
  *   per controller tick, in thread mode (not in the interrupt):
  *     board_read_velocity(v)            measured velocity, m/s, NED
  *     board_read_reference(r)           reference velocity, m/s, NED
+ *     board_read_mode()                 PYGEN_MODE_* bits (link.h): RESET
+ *                                       re-initialises the controller
+ *                                       before this step, NO_SHAPER runs
+ *                                       NAME_step without the reference
+ *                                       shaper (shaper builds only)
  *     NAME_step(e = r - v) -> u
  *     board_on_fault(status)            only if NAME_step did not return
  *                                       NAME_OK; called BEFORE the force
@@ -63,6 +71,8 @@
 void board_init(void);
 void board_read_velocity(float v[3]);
 void board_read_reference(float r[3]);
+uint32_t board_read_mode(void);
+void board_set_hover_thrust(float thrust);
 void board_write_force(const float f[3]);
 float board_read_yaw(void);
 void board_write_attitude(float thrust, float roll, float pitch);

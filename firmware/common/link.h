@@ -1,52 +1,78 @@
 /*
- * link.h - the framed binary protocol of the board link (board_link.c)
- * and the byte transport it runs on (a target's uart.c, or
- * link_semihost.c in firmware-in-the-loop builds).
+ * link.h - the board link: MAVLink 2 over a byte transport (UART or, in
+ * firmware-in-the-loop builds, semihosting).  board_link.c speaks the
+ * protocol with the MAVLink C library that pymavlink's mavgen generates at
+ * build time (pygen/toolchain/mavlink.py, the "common" dialect);
+ * firmware/README.md lists the messages.
  *
- * Frame (all multi-byte fields little-endian, floats IEEE-754 binary32):
- *   0      0xA5              sync
- *   1      0x5A              sync
- *   2      type              PYGEN_LINK_*
- *   3      n                 payload length in bytes
- *   4      payload[n]
- *   4+n    crc16             CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF,
- *                            no reflection, no final xor) over bytes 2..3+n
- * firmware/README.md lists the payload of each frame type.
+ * Build-time settings (pygen passes them from the config's [mavlink]; the
+ * defaults below are that section's defaults at a 10 ms period):
+ *   PYGEN_MAV_SYSTEM_ID      system id of the board and of the vehicle
+ *                            (a companion shares the vehicle's system id)
+ *   PYGEN_MAV_COMPONENT_ID   the board's own component id
+ *   PYGEN_MAV_AUTOPILOT_ID   component id of the autopilot (targets of
+ *                            SET_ATTITUDE_TARGET, accepted senders)
+ *   PYGEN_MAV_HOVER_THRUST   normalised thrust (0..1) at which the vehicle
+ *                            hovers, e.g. PX4 MPC_THR_HOVER
+ *   PYGEN_MAV_TIMEOUT_TICKS  steps without a velocity message after which
+ *                            the board commands level at hover thrust
+ *   PYGEN_MAV_HEARTBEAT_TICKS steps between HEARTBEATs (1 s)
+ *   PYGEN_MAV_PERIOD_US      controller period, us (message time stamps)
  */
 #ifndef PYGEN_LINK_H
 #define PYGEN_LINK_H
 
 #include <stdint.h>
 
-#define PYGEN_LINK_SYNC0 0xA5u
-#define PYGEN_LINK_SYNC1 0x5Au
-#define PYGEN_LINK_VERSION 1u
-
-#define PYGEN_LINK_SETPOINT 0x01u /* host -> board: velocity, reference */
-#define PYGEN_LINK_BOOT     0x80u /* board -> host: once, after board_init */
-#define PYGEN_LINK_FORCE    0x81u /* board -> host: every controller step */
-
-#define PYGEN_LINK_SETPOINT_BYTES 28u
-#define PYGEN_LINK_BOOT_BYTES     8u
-#define PYGEN_LINK_FORCE_BYTES    48u
-#define PYGEN_LINK_OVERHEAD       6u /* sync, sync, type, n, crc16 */
-#define PYGEN_LINK_MAX_FRAME (PYGEN_LINK_OVERHEAD + PYGEN_LINK_FORCE_BYTES)
-
-/* Force frame flags. */
-#define PYGEN_LINK_FLAG_HELD (1u << 0) /* no new setpoint: last one held */
-#define PYGEN_LINK_CLOCK_FAULT_SHIFT 8u /* pygen_clock_fault in bits 15:8 */
+#ifndef PYGEN_MAV_SYSTEM_ID
+#define PYGEN_MAV_SYSTEM_ID 1u
+#endif
+#ifndef PYGEN_MAV_COMPONENT_ID
+#define PYGEN_MAV_COMPONENT_ID 191u
+#endif
+#ifndef PYGEN_MAV_AUTOPILOT_ID
+#define PYGEN_MAV_AUTOPILOT_ID 1u
+#endif
+#ifndef PYGEN_MAV_HOVER_THRUST
+#define PYGEN_MAV_HOVER_THRUST 0.5f
+#endif
+#ifndef PYGEN_MAV_TIMEOUT_TICKS
+#define PYGEN_MAV_TIMEOUT_TICKS 50u
+#endif
+#ifndef PYGEN_MAV_HEARTBEAT_TICKS
+#define PYGEN_MAV_HEARTBEAT_TICKS 100u
+#endif
+#ifndef PYGEN_MAV_PERIOD_US
+#define PYGEN_MAV_PERIOD_US 10000u
+#endif
 
 #define PYGEN_LINK_BAUD 115200u
 
-/* Frames with a bad checksum, length or type (ignored), and controller
- * steps that found no new setpoint frame (the last one was held). */
-extern volatile uint32_t pygen_link_bad_frames;
-extern volatile uint32_t pygen_link_missing_frames;
-/* Last set-point of board_write_attitude: thrust [N], roll, pitch [rad]. */
-extern volatile float pygen_link_attitude[3];
+/* Rejected frames, by class (pygen_link_rejected[]); their sum is
+ * pygen_link_bad_frames.  None of them reaches the controller. */
+#define PYGEN_LINK_REJECT_CRC       0u /* checksum wrong */
+#define PYGEN_LINK_REJECT_TRUNCATED 1u /* frame stopped before its end */
+#define PYGEN_LINK_REJECT_UNKNOWN   2u /* message id not in the dialect */
+#define PYGEN_LINK_REJECT_MAVLINK1  3u /* a MAVLink 1 frame (0xFE) */
+#define PYGEN_LINK_REJECT_FOREIGN   4u /* from or for another system */
+#define PYGEN_LINK_REJECT_FIELDS    5u /* velocity ignored by the type mask,
+                                          another frame, a bad command */
+#define PYGEN_LINK_REJECT_CLASSES   6u
 
-/* CRC-16/CCITT-FALSE of n bytes. */
-uint16_t pygen_link_crc16(const uint8_t *p, uint32_t n);
+/* Board modes of board_read_mode() (board.h). */
+#define PYGEN_MODE_RESET     (1u << 0) /* re-initialise the controller now */
+#define PYGEN_MODE_NO_SHAPER (1u << 1) /* bypass the reference shaper */
+
+extern volatile uint32_t pygen_link_bad_frames;
+extern volatile uint32_t pygen_link_rejected[PYGEN_LINK_REJECT_CLASSES];
+/* Controller steps that found no new velocity message (the last one was
+ * held); steps since the last velocity message (0: fresh this step). */
+extern volatile uint32_t pygen_link_missing_frames;
+extern volatile uint32_t pygen_link_stale_steps;
+/* Last set-point of board_write_attitude: thrust [N], roll, pitch [rad],
+ * and the SET_ATTITUDE_TARGET sent for it: q (w, x, y, z), thrust 0..1. */
+extern volatile float pygen_link_attitude[3];
+extern volatile float pygen_link_target[5];
 
 /* ---- transport: what uart.c / link_semihost.c provide ------------------ */
 
@@ -62,12 +88,19 @@ void pygen_link_hw_send(const uint8_t *p, uint32_t n);
  * Returns the number of bytes moved. */
 uint32_t pygen_link_hw_receive(uint8_t *p, uint32_t cap);
 
-/* 1: board_read_velocity may wait for a setpoint frame until half a tick
- * period after the tick; 0: it takes what pygen_link_hw_receive gives. */
+/* 1: board_read_velocity may wait for a velocity message until half a
+ * tick period after the tick; 0: it takes what pygen_link_hw_receive
+ * gives (one whole answer per call). */
 extern const uint32_t pygen_link_rx_waits;
 
 /* Receive ring filled by a UART receive interrupt (board_link.c). */
 void pygen_link_ring_put(uint8_t byte);
 uint32_t pygen_link_ring_take(uint8_t *p, uint32_t cap);
+
+/* Feed received bytes to the MAVLink parser (what board_read_velocity
+ * does with each transport chunk).  Returns 1 if a new velocity message
+ * was accepted.  end_of_input: the transport has nothing more for this
+ * step, so a frame still incomplete is dropped as truncated. */
+uint32_t pygen_link_feed(const uint8_t *p, uint32_t n, uint32_t end_of_input);
 
 #endif /* PYGEN_LINK_H */

@@ -9,7 +9,7 @@
  * The firmware opens "fil_rx" (read) and "fil_tx" (write) in the
  * emulator's working directory.  Frames go out unchanged; each
  * pygen_link_hw_receive() call reads one chunk from the host: a length
- * byte (0..63) and that many bytes (a frame, a damaged frame, or nothing
+ * byte (0..255) and that many bytes (a frame, a damaged frame, or nothing
  * for a dropped frame).  There is no receive window
  * (pygen_link_rx_waits = 0): the chunk is the host's whole answer for the
  * step.

@@ -31,6 +31,7 @@
 #include <stdint.h>
 
 #include "board.h"
+#include "link.h"
 #include "port.h"
 
 #ifndef PYGEN_NAME
@@ -97,6 +98,16 @@ static pygen_ctrl_state_t pygen_ctrl_state;
 
 int pygen_service_tick(void);
 
+/* The controller in its initial state (at boot and on a PYGEN_MODE_RESET). */
+static void pygen_controller_init(void)
+{
+#ifdef PYGEN_CONTROLLER_HAS_TRACK
+    PYGEN_FN(_track_init)(&pygen_track_state);
+#else
+    PYGEN_FN(_init)(&pygen_ctrl_state);
+#endif
+}
+
 /* ---- tick interrupt side ---------------------------------------------- */
 
 void pygen_on_tick(void)
@@ -118,11 +129,10 @@ int pygen_service_tick(void)
 {
     float v[3];
     float r[3];
-#ifndef PYGEN_CONTROLLER_HAS_TRACK
     float e[PYGEN_NE];
     unsigned i;
-#endif
     float u[PYGEN_NU];
+    uint32_t mode;
     pygen_ctrl_status_t status;
 
     /* Check and claim the pending tick with interrupts masked, so that an
@@ -138,8 +148,19 @@ int pygen_service_tick(void)
 
     board_read_velocity(v);
     board_read_reference(r);
+    mode = board_read_mode();
+    if ((mode & PYGEN_MODE_RESET) != 0u) {
+        pygen_controller_init();
+    }
 #ifdef PYGEN_CONTROLLER_HAS_TRACK
-    status = PYGEN_FN(_track)(&pygen_track_state, r, v, u);
+    if ((mode & PYGEN_MODE_NO_SHAPER) != 0u) {
+        for (i = 0u; i < 3u; ++i) {
+            e[i] = r[i] - v[i];
+        }
+        status = PYGEN_FN(_step)(&pygen_track_state.ctl, e, u); /* the feedback controller alone */
+    } else {
+        status = PYGEN_FN(_track)(&pygen_track_state, r, v, u);
+    }
 #else
     for (i = 0u; i < 3u; ++i) {
         e[i] = r[i] - v[i];
@@ -181,10 +202,17 @@ void pygen_fatal(int code)
 int main(void)
 {
     board_init();
-#ifdef PYGEN_CONTROLLER_HAS_TRACK
-    PYGEN_FN(_track_init)(&pygen_track_state);
-#else
-    PYGEN_FN(_init)(&pygen_ctrl_state);
+    pygen_controller_init();
+#if PYGEN_HAS_SETPOINT
+    {
+        float hover;
+        float roll;
+        float pitch;
+        const float nan_force[3] = {__builtin_nanf(""), 0.0f, 0.0f};
+        /* a NaN force gives the safe set-point: level at the hover thrust (NAME.h) */
+        (void)PYGEN_FN(_force_to_setpoint)(nan_force, 0.0f, &hover, &roll, &pitch);
+        board_set_hover_thrust(hover);
+    }
 #endif
     if (pygen_port_start_tick(PYGEN_TIMER_COUNTS) != 0) {
         pygen_fatal(PYGEN_FAULT_TICK_CONFIG);

@@ -26,6 +26,7 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
+from pygen.core.config import MavlinkSpec
 from pygen.core.errors import ConfigError, choice
 from pygen.toolchain.firmware import FirmwareImage, build_firmware
 from pygen.toolchain.targets import BoardSpec, load_target
@@ -107,7 +108,8 @@ def _objects_by_role(image: FirmwareImage) -> dict[str, Path]:
 
 
 def build_fil_image(target: str, controller_dir: Path, name: str, dt: float, out_dir: Path,
-                    transport: str = "semihosting", slow: SlowStep | None = None) -> FilImage:
+                    transport: str = "semihosting", slow: SlowStep | None = None, *,
+                    mavlink: MavlinkSpec = MavlinkSpec()) -> FilImage:
     """Build the shipped image and the FIL image of ``target`` from the same sources.
 
     Parameters
@@ -126,6 +128,8 @@ def build_fil_image(target: str, controller_dir: Path, name: str, dt: float, out
         ``semihosting`` or ``uart``.
     slow : SlowStep, optional
         Build the deliberately slow board link (overrun test).
+    mavlink : MavlinkSpec, optional
+        The board link's ``[mavlink]`` settings (both images get them).
 
     Returns
     -------
@@ -138,7 +142,7 @@ def build_fil_image(target: str, controller_dir: Path, name: str, dt: float, out
         If the controller or main-loop object differs from the shipped one.
     """
     out_dir = Path(out_dir)
-    shipped = build_firmware(target, controller_dir, name, out_dir / "shipped", dt)
+    shipped = build_firmware(target, controller_dir, name, out_dir / "shipped", dt, mavlink=mavlink)
     spec, differences = fil_spec(target, transport)
     extra: list[Path] = []
     if slow is not None:
@@ -152,7 +156,7 @@ def build_fil_image(target: str, controller_dir: Path, name: str, dt: float, out
             '#include "board_link.c"\n', encoding="utf-8")
         extra.append(wrapper)
         differences += f"; board_link.o -> board_link_slow.o (every {slow.every}th step {slow.ticks} ticks late)"
-    image = build_firmware(spec, controller_dir, name, out_dir / "fil", dt, extra_sources=extra)
+    image = build_firmware(spec, controller_dir, name, out_dir / "fil", dt, extra_sources=extra, mavlink=mavlink)
     ours, theirs = _objects_by_role(image), _objects_by_role(shipped)
     same = tuple(sorted(k for k, p in ours.items() if k in theirs and p.read_bytes() == theirs[k].read_bytes()))
     for must in (f"controller/{name}.o", "common/main.o"):

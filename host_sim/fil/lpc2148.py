@@ -34,7 +34,7 @@ from typing import Any
 
 from host_sim.pil import read_elf
 from host_sim.fil.plant import HostLoop
-from host_sim.fil.protocol import BootFrame, ForceFrame, FrameParser
+from host_sim.fil.protocol import BootFrame, ForceFrame
 from host_sim.fil.qemu import EmulatorRun, FilRunError
 from pygen.toolchain.cache import native_module
 
@@ -60,7 +60,7 @@ class _Board:
         self.transport = transport
         self.clock = clock
         self.pll_locks = pll_locks
-        self.parser = FrameParser()
+        self.parser = loop.parser()
         self.regs: dict[int, int] = {}
         self.pll_fed = {"con": 0, "cfg": 0}
         self.feed_state = 0

@@ -16,12 +16,13 @@ import numpy as np
 from host_sim.plant_fast import FastPlant, LoopState, load_plant_module
 from host_sim.scenarios import Scenario, ScenarioSignals
 from host_sim.simulate import SimulationError, default_substeps, initial_state, sensor_for
-from host_sim.fil.protocol import ForceFrame, setpoint_frame
+from host_sim.fil.protocol import BAD_FRAMES, FLAG_HELD, ForceFrame, FrameParser, HostLink
 
 __all__ = ["LinkFault", "HostLoop", "LoopRecord"]
 
-#: What the host does to the setpoint frame of a row (tests of the link).
-LinkFault = str  # "corrupt" (one payload byte flipped) or "drop" (not sent)
+#: What the host does to the velocity frame of a row (tests of the link): "drop" (not sent) or
+#: one of :data:`host_sim.fil.protocol.BAD_FRAMES` (sent in its place).
+LinkFault = str
 
 
 @dataclass
@@ -42,6 +43,8 @@ class LoopRecord:
     v: np.ndarray  # float32 (n, 3): the setpoint the firmware used
     r: np.ndarray
     state: np.ndarray  # (n, 10) plant state at the row of the step
+    reported: np.ndarray  # (n,) str: the status-round item the board sent with the step
+    target: np.ndarray  # (n, 5) SET_ATTITUDE_TARGET q (w, x, y, z) and thrust
     clock_fault: int = 0
     host_bad_frames: int = 0
     faults: dict = field(default_factory=dict)
@@ -75,7 +78,8 @@ class HostLoop:
     steps : int
         Force frames to take (1 .. ``signals.n``).
     faults : dict of int to str, optional
-        Row -> ``"corrupt"`` or ``"drop"`` for that row's setpoint (not row 0).
+        Row -> ``"drop"`` or a :data:`~host_sim.fil.protocol.BAD_FRAMES` class for that row's
+        velocity frame (not row 0).
     substeps : int, optional
         RK4 steps per period (default :func:`host_sim.simulate.default_substeps`).
     scenario : Scenario, optional
@@ -85,7 +89,7 @@ class HostLoop:
 
     def __init__(self, plant: FastPlant, signals: ScenarioSignals, steps: int,
                  faults: dict[int, LinkFault] | None = None, substeps: int | None = None,
-                 scenario: Scenario | None = None) -> None:
+                 scenario: Scenario | None = None, link: HostLink | None = None) -> None:
         if not 1 <= steps <= signals.n:
             raise SimulationError(f"steps must be 1..{signals.n} for this scenario, got {steps}")
         self.signals = signals
@@ -93,6 +97,13 @@ class HostLoop:
         self.faults = dict(faults or {})
         if 0 in self.faults:
             raise SimulationError("the first setpoint cannot be faulted (the board has no earlier one)")
+        for kind in self.faults.values():
+            if kind != "drop" and kind not in BAD_FRAMES:
+                raise SimulationError(f"unknown link fault {kind!r}; one of drop, {', '.join(BAD_FRAMES)}")
+        self.link = link or HostLink()
+        self.period_us = max(1, round(signals.dt * 1e6))
+        self.rows_by_ms: dict[int, int] = {}
+        self._last_r: np.ndarray | None = None
         self.module = load_plant_module()
         self._plant = plant.struct(self.module)
         self.nsub = default_substeps(signals.dt) if substeps is None else int(substeps)
@@ -138,24 +149,32 @@ class HostLoop:
             self.meas = self._measure()
 
     # -- link ------------------------------------------------------------------------
+    def parser(self) -> FrameParser:
+        """A parser of the board's frames that names the rows of this loop's velocity stamps."""
+        return FrameParser(self.period_us, self.rows_by_ms)
+
     def _setpoint(self) -> bytes | None:
-        """Frame for the current row, after any fault; ``None`` if it is dropped."""
+        """MAVLink frames for the current row (a new reference, then the velocity), after any
+        fault; ``None`` if nothing is sent."""
         row = self.row
         v = self.meas.astype(np.float32)
         r = self.signals.reference[row].astype(np.float32)
-        self.sent[row & 0xFFFF] = (v, r)
-        frame = setpoint_frame(row, v, r)
+        time_ms = round(row * self.period_us / 1000)
+        self.rows_by_ms[time_ms & 0xFFFFFFFF] = row
+        self.sent[row] = (v, r)
+        out = b""
+        if self._last_r is None or not np.array_equal(r, self._last_r):
+            out += self.link.reference(time_ms, r)
+            self._last_r = r
         fault = self.faults.get(row)
-        if fault == "drop":
-            return None
-        if fault == "corrupt":
-            frame = bytearray(frame)
-            frame[10] ^= 0x40  # a velocity byte: only the CRC can tell
-            return bytes(frame)
-        return frame
+        if fault is None:
+            out += self.link.velocity(time_ms, v)
+        elif fault != "drop":
+            out += self.link.bad_velocity(fault, time_ms, v)
+        return out or None
 
-    def first_setpoint(self, clock_fault: int) -> bytes | None:
-        """The setpoint frame of row 0 (after the boot frame reported ``clock_fault``)."""
+    def first_setpoint(self, clock_fault: int = 0) -> bytes | None:
+        """The frames of row 0 (after the board's first HEARTBEAT)."""
         self.clock_fault = clock_fault
         return self._setpoint()
 
@@ -164,6 +183,8 @@ class HostLoop:
         Sets :attr:`done` after ``steps`` frames."""
         if self.t0 is None:
             self.t0 = frame.tick
+        if frame.reported == "st" and not any(f.reported == "st" for f in self.frames):
+            self.clock_fault = frame.clock_fault
         row = frame.tick - self.t0
         if row < self.row:
             raise SimulationError(f"firmware served tick {frame.tick} after row {self.row} (ticks went backwards)")
@@ -193,15 +214,24 @@ class HostLoop:
         used = []
         for f in fr:
             if f.in_seq not in self.sent:
-                raise SimulationError(f"firmware used setpoint {f.in_seq}, which the host never sent")
+                raise SimulationError(f"firmware used velocity sample {f.in_seq}, which the host never sent")
             used.append(self.sent[f.in_seq])
         col = lambda attr, dt=np.int64: np.array([getattr(f, attr) for f in fr], dtype=dt)  # noqa: E731
+        in_seq = col("in_seq")
+        # held: the sample was the previous step's (the board's own flag comes with its "st" item)
+        held = np.concatenate([[False], in_seq[1:] == in_seq[:-1]])
+        for k, f in enumerate(fr):
+            if f.reported == "st" and bool(f.flags & FLAG_HELD) != bool(held[k]):
+                raise SimulationError(f"step {k}: the board's held flag disagrees with the sample it used")
+        flags = (col("flags") & ~FLAG_HELD) | held.astype(np.int64)
         return LoopRecord(
-            tick=col("tick"), tick_now=col("tick_now"), row=np.array(self.rows), in_seq=col("in_seq"),
+            tick=col("tick"), tick_now=col("tick_now"), row=np.array(self.rows), in_seq=in_seq,
             force=np.array([f.force for f in fr], dtype=np.float32), status=col("status", np.int32),
-            flags=col("flags"), tick_age=col("tick_age"), overruns=col("overruns"),
+            flags=flags, tick_age=col("tick_age"), overruns=col("overruns"),
             bad_frames=col("bad_frames"), missing_frames=col("missing_frames"),
             v=np.array([u[0] for u in used], dtype=np.float32), r=np.array([u[1] for u in used], dtype=np.float32),
-            state=np.array(self.states), clock_fault=self.clock_fault, host_bad_frames=host_bad_frames,
+            state=np.array(self.states), reported=np.array([f.reported for f in fr]),
+            target=np.array([[*f.q, f.thrust] for f in fr], dtype=np.float32),
+            clock_fault=self.clock_fault, host_bad_frames=host_bad_frames,
             faults=dict(self.faults),
         )

@@ -144,7 +144,7 @@ def run_qemu(target: str, elf: Path, transport: str, loop: HostLoop, workdir: Pa
             os.set_blocking(rx, True)
             os.write(rx, data)
 
-    parser = FrameParser()
+    parser = loop.parser()
     log = (workdir / "qemu.log").open("wb")
     start = time.perf_counter()
     proc = subprocess.Popen(cmd, cwd=workdir, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT)

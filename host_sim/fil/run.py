@@ -22,6 +22,7 @@ from host_sim.simulate import CController
 from host_sim.fil.lpc2148 import run_unicorn
 from host_sim.fil.images import TRANSPORTS, FilImage, SlowStep, build_fil_image
 from host_sim.fil.plant import HostLoop, LinkFault, LoopRecord
+from host_sim.fil.protocol import HostLink
 from host_sim.fil.qemu import EmulatorRun, run_qemu
 
 __all__ = ["FilResult", "run_fil", "write_controller", "trace_digest", "host_forces"]
@@ -83,8 +84,8 @@ def write_controller(code: Any, directory: Path) -> Path:
 def trace_digest(rec: LoopRecord) -> str:
     """SHA-256 of forces, statuses, tick numbers and latencies: equal digests, equal runs."""
     h = hashlib.sha256()
-    for arr in (rec.force.view(np.uint32), rec.status, rec.tick, rec.tick_now, rec.tick_age, rec.in_seq,
-                rec.flags, rec.overruns, rec.bad_frames, rec.missing_frames):
+    for arr in (rec.force.view(np.uint32), rec.target.view(np.uint32), rec.status, rec.tick, rec.tick_now,
+                rec.tick_age, rec.in_seq, rec.flags, rec.overruns, rec.bad_frames, rec.missing_frames):
         h.update(np.ascontiguousarray(arr, dtype=np.int64).tobytes())
     return h.hexdigest()
 
@@ -129,7 +130,8 @@ def run_fil(target: str, code: Any, design: Any, workdir: Path, *, transport: st
     scenario : str
         A :data:`host_sim.scenarios.SCENARIOS` name.
     faults : dict, optional
-        Row -> ``"corrupt"`` or ``"drop"`` for that row's setpoint frame.
+        Row -> ``"drop"`` or a bad-frame class (:data:`host_sim.fil.protocol.BAD_FRAMES`) for
+        that row's velocity frame.
     slow : SlowStep, optional
         Build the deliberately slow variant (overrun test).
     pll_locks : bool
@@ -148,20 +150,27 @@ def run_fil(target: str, code: Any, design: Any, workdir: Path, *, transport: st
     flown = get_scenario(scenario)
     signals = scenario_signals(flown, dt)
     steps = signals.n if steps is None else int(steps)
-    loop = HostLoop(nonlinear_plant(design.config.plant), signals, steps, faults, scenario=flown)
+    link = design.config.mavlink
+    loop = HostLoop(nonlinear_plant(design.config.plant), signals, steps, faults, scenario=flown,
+                    link=HostLink(link.system_id, link.autopilot_component, link.component_id))
     controller_dir = write_controller(code, workdir / "controller")
-    image = build_fil_image(target, controller_dir, name, dt, workdir / target / transport, transport, slow)
+    image = build_fil_image(target, controller_dir, name, dt, workdir / target / transport, transport, slow,
+                            mavlink=link)
     run = _run_emulator(target, image, loop, workdir / target / transport / "run", pll_locks)
     rec = loop.record(run.host_bad_frames)
     u, st = host_forces(code, rec.e)
     xor = u.view(np.uint32) ^ rec.force.view(np.uint32)
     bits = int(np.unpackbits(xor.view(np.uint8)).sum())
-    age = rec.tick_age
+    # status and latency come with the board's status round, one item per step
+    known = rec.reported == "st"
+    age = rec.tick_age[rec.reported == "lat"]
+    if age.size == 0:
+        age = np.zeros(1, dtype=np.int64)
     lat = (int(age.min()), int(np.median(age)), int(age.max()))
     return FilResult(
         target=target, transport=transport, emulator=run.command.split()[0] if run.command else "",
         steps=len(rec.tick), differing_force_bits=bits, differing_steps=int(np.count_nonzero(xor.any(axis=1))),
-        status_mismatches=int(np.count_nonzero(st != rec.status)), boot_wall_s=run.boot_wall_s,
+        status_mismatches=int(np.count_nonzero((st != rec.status) & known)), boot_wall_s=run.boot_wall_s,
         boot_instructions=run.boot_instructions, latency_counts=lat,
         latency_instructions=tuple(int(round(v / run.counts_per_instruction)) for v in lat),
         overruns=int(rec.overruns[-1]), late_ticks=rec.late_ticks, bad_frames=int(rec.bad_frames[-1]),

@@ -35,6 +35,7 @@ __all__ = [
     "LimitsSpec",
     "TargetSpec",
     "VehicleSpec",
+    "MavlinkSpec",
     "ReferenceSpec",
     "DesignConfig",
     "WEIGHT_PRESETS",
@@ -313,6 +314,27 @@ class ReferenceSpec:
     max_rise_s: float = 1.52  # s; 0: no rise bound (robust mode)
 
 
+@dataclass(frozen=True)
+class MavlinkSpec:
+    """The firmware's MAVLink 2 board link (``[mavlink]``; firmware/common/link.h, docs/offboard.md).
+
+    ``system_id`` is the vehicle's (PX4 ``MAV_SYS_ID``, ArduPilot ``SYSID_THISMAV``): the board
+    shares it, as a companion computer does, and accepts frames only from it. ``component_id``
+    is the board's own (191, ``MAV_COMP_ID_ONBOARD_COMPUTER``); ``autopilot_component`` the
+    autopilot's (1). ``hover_thrust`` is the normalised thrust (0..1) at which the vehicle
+    hovers (PX4 ``MPC_THR_HOVER``, ArduPilot ``MOT_THST_HOVER``): ``SET_ATTITUDE_TARGET.thrust``
+    is the controller's thrust over its hover thrust times this. After ``velocity_timeout`` s
+    without a velocity message the board holds no longer: it commands level at ``hover_thrust``.
+    None of these changes the controller's C (they are not in its config hash).
+    """
+
+    system_id: int = 1
+    component_id: int = 191
+    autopilot_component: int = 1
+    hover_thrust: float = 0.5
+    velocity_timeout: float = 0.5  # s
+
+
 #: Starting values of ``[reference]``: ``fast`` meets the nominal rise (1.52 s), ``robust`` keeps
 #: 17 deg on the corners of the ranges and minimises the rise (``pygen report`` section 7 flies both).
 REFERENCE_PRESETS: dict[str, dict[str, Any]] = {
@@ -338,6 +360,7 @@ class DesignConfig:
     target: TargetSpec = field(default_factory=TargetSpec)
     vehicle: VehicleSpec = field(default_factory=VehicleSpec)
     reference: ReferenceSpec = field(default_factory=ReferenceSpec)
+    mavlink: MavlinkSpec = field(default_factory=MavlinkSpec)
 
 
 _SECTIONS = {
@@ -350,7 +373,10 @@ _SECTIONS = {
     "target": TargetSpec,
     "vehicle": VehicleSpec,
     "reference": ReferenceSpec,
+    "mavlink": MavlinkSpec,
 }
+#: Sections that do not change the controller's C, so not in :func:`config_hash`.
+_UNHASHED = ("mavlink",)
 
 
 def _positive(key: str, value: float) -> None:
@@ -416,6 +442,19 @@ def _validate(cfg: DesignConfig) -> None:
     _validate_target(cfg.target)
     _validate_vehicle(cfg.vehicle)
     _validate_reference(cfg.reference, cfg.discretisation.dt)
+    _validate_mavlink(cfg.mavlink, cfg.discretisation.dt)
+
+
+def _validate_mavlink(m: MavlinkSpec, dt: float) -> None:
+    """mavlink: ids 1..255, hover thrust in (0, 1), a timeout of at least one period."""
+    for key in ("system_id", "component_id", "autopilot_component"):
+        value = getattr(m, key)
+        if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 255:
+            raise ConfigError(f"mavlink.{key}: must be a whole number 1..255, got {shown(value)}")
+    if not 0.0 < m.hover_thrust < 1.0:
+        raise ConfigError(f"mavlink.hover_thrust: must be in (0, 1) (normalised thrust), got {shown(m.hover_thrust)}")
+    if not dt <= m.velocity_timeout <= 60.0:
+        raise ConfigError(f"mavlink.velocity_timeout: must be {dt:g} (one period) .. 60 s, got {shown(m.velocity_timeout)}")
 
 
 
@@ -738,5 +777,5 @@ def config_hash(cfg: DesignConfig) -> str:
     str
         The first 16 hex digits of the SHA-256 of :func:`config_to_dict`, keys sorted.
     """
-    blob = json.dumps(config_to_dict(cfg), sort_keys=True, separators=(",", ":"))
+    blob = json.dumps({k: v for k, v in config_to_dict(cfg).items() if k not in _UNHASHED}, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(blob.encode()).hexdigest()[:16]

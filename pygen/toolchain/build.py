@@ -19,7 +19,7 @@ from pygen.codegen.realise import REALISATIONS
 from pygen.codegen.render import STYLES, GeneratedCode, generate, spec_from_json
 from pygen.codegen.render_q31 import Q31_TARGETS
 from pygen.codegen.spec import ControllerSpec, spec_from_lock
-from pygen.core.config import ARITHMETICS, MCU_TARGETS, load_config
+from pygen.core.config import ARITHMETICS, MCU_TARGETS, MavlinkSpec, load_config
 from pygen.core.errors import BuildError, choice, shown
 from pygen.core.names import name_problem
 from pygen.core.output_dir import prepare_output_dir, write_output_dir
@@ -122,7 +122,7 @@ def _check_firmware_shape(spec: ControllerSpec, mcus: list[str]) -> None:
 
 
 def build_artefacts(code: GeneratedCode, dt: float, targets: list[str], staging: Path,
-                    warnings: list[str]) -> Manifest:
+                    warnings: list[str], mavlink: MavlinkSpec = MavlinkSpec()) -> Manifest:
     """Write the generated C, its host object and firmware images into ``staging``.
 
     Parameters
@@ -137,6 +137,8 @@ def build_artefacts(code: GeneratedCode, dt: float, targets: list[str], staging:
         An existing, empty directory.
     warnings : list of str
         The design's warnings, recorded in the manifest.
+    mavlink : MavlinkSpec, optional
+        The firmware's MAVLink board link settings (the config's ``[mavlink]``).
 
     Returns
     -------
@@ -150,7 +152,7 @@ def build_artefacts(code: GeneratedCode, dt: float, targets: list[str], staging:
     if "host" in targets:
         built["host"] = _host_compile(staging, name)
     for target in (t for t in targets if t != "host"):
-        image = build_firmware(target, staging, name, staging / target, dt)
+        image = build_firmware(target, staging, name, staging / target, dt, mavlink=mavlink)
         built[target] = image.manifest_entry(staging)
     manifest = dataclasses.replace(code.manifest, warnings=warnings, targets=built)
     (staging / f"{name}.json").write_text(manifest.to_json(), encoding="utf-8")
@@ -246,8 +248,9 @@ def build(request: BuildRequest, notes: list[str] | None = None) -> Manifest:
     if lock is not None:
         code = dataclasses.replace(code, manifest=dataclasses.replace(code.manifest, loop=loop_record(loop)))
     written: list[Manifest] = []
+    link = cfg.mavlink if cfg is not None else MavlinkSpec()
     write_output_dir(out, lambda staging: written.append(build_artefacts(code, spec.dt, targets, staging,
-                                                                          warnings)))
+                                                                          warnings, link)))
     if request.redesign and lock is not None:  # only once the build it locks has succeeded
         write_lock(lock, request.lock)
     return written[0]

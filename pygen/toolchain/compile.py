@@ -83,6 +83,7 @@ def compile_object(
     defines: Mapping[str, str | int | None] | None = None,
     *,
     prefix_map: Mapping[Path, str] | None = None,
+    system_include_dirs: Iterable[Path] = (),
 ) -> Path:
     """Compile one C or assembly (``.S``) file for a target.
 
@@ -110,6 +111,10 @@ def compile_object(
         default the firmware tree maps to ``firmware``, `out_dir` to
         ``build``, the source's folder to ``src`` and each include folder
         outside the firmware tree to ``include<i>``.
+    system_include_dirs : iterable of pathlib.Path, optional
+        ``-isystem`` directories, after the ``-I`` ones: third-party headers (the generated
+        MAVLink library) whose own warnings GCC does not report, while pygen's code keeps
+        every strict warning as an error.
 
     Returns
     -------
@@ -142,6 +147,8 @@ def compile_object(
     cmd += [*STRICT_WARNINGS, *ARM_CFLAGS] if suffix == ".c" else list(ARM_ASFLAGS)
     cmd += _prefix_map_flags(prefix_map, assembler=suffix == ".S")
     cmd += [f"-I{inc}" for inc in includes]
+    for inc in system_include_dirs:
+        cmd += ["-isystem", str(Path(inc).resolve())]
     cmd += define_flags(defines)
     cmd += ["-c", str(source), "-o", str(obj)]
     run_tool(cmd, out_dir, f"{spec.name}: compiling {source.name}")

@@ -35,10 +35,14 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
+from pygen.core.config import MavlinkSpec
 from pygen.core.errors import BuildError, ConfigError
 from pygen.toolchain.compile import IDENTIFIER, compile_object
 from pygen.toolchain.compiler import cross_compiler
 from pygen.toolchain.link import link_image, objcopy
+from pygen.toolchain.mavlink import mavlink_c_dir
 from pygen.toolchain.measure import image_size, stack_usage
 from pygen.toolchain.targets import (FIRMWARE_LDFLAGS, FIRMWARE_LIBS, TARGETS, BoardSpec, board_of,
                                      firmware_root, load_target)
@@ -54,6 +58,7 @@ __all__ = [
     "cross_compiler",
     "compile_object",
     "timer_counts",
+    "link_defines",
     "build_firmware",
 ]
 
@@ -187,6 +192,34 @@ def timer_counts(board: BoardSpec, dt: float) -> int:
     return counts
 
 
+def link_defines(mavlink: MavlinkSpec, dt: float) -> dict[str, str]:
+    """The ``-D`` settings of the MAVLink board link (``firmware/common/link.h``) from ``[mavlink]``.
+
+    Parameters
+    ----------
+    mavlink : MavlinkSpec
+        The config's ``[mavlink]``.
+    dt : float
+        Controller period, s.
+
+    Returns
+    -------
+    dict of str to str
+        ``PYGEN_MAV_*`` macros: ids, hover thrust (a float32 literal), the velocity timeout
+        and the heartbeat interval in steps (rounded up, at least 1), the period in us.
+    """
+    steps = max(1, math.ceil(mavlink.velocity_timeout / dt - 1e-9))
+    return {
+        "PYGEN_MAV_SYSTEM_ID": f"{mavlink.system_id}u",
+        "PYGEN_MAV_COMPONENT_ID": f"{mavlink.component_id}u",
+        "PYGEN_MAV_AUTOPILOT_ID": f"{mavlink.autopilot_component}u",
+        "PYGEN_MAV_HOVER_THRUST": f"{float(np.float32(mavlink.hover_thrust)):.9g}f",
+        "PYGEN_MAV_TIMEOUT_TICKS": f"{steps}u",
+        "PYGEN_MAV_HEARTBEAT_TICKS": f"{max(1, round(1.0 / dt))}u",
+        "PYGEN_MAV_PERIOD_US": f"{max(1, round(dt * 1e6))}u",
+    }
+
+
 def build_firmware(
     target: str | BoardSpec,
     controller_dir: Path,
@@ -196,6 +229,7 @@ def build_firmware(
     *,
     extra_sources: Sequence[Path] = (),
     extra_include_dirs: Sequence[Path] = (),
+    mavlink: MavlinkSpec = MavlinkSpec(),
 ) -> FirmwareImage:
     """Compile and link a firmware image for one target.
 
@@ -223,6 +257,8 @@ def build_firmware(
         More ``.c`` or ``.S`` files to compile and link.
     extra_include_dirs : sequence of pathlib.Path, optional
         More ``-I`` folders for every firmware source.
+    mavlink : MavlinkSpec, optional
+        The board link's settings (``[mavlink]``; :func:`link_defines`).
 
     Returns
     -------
@@ -250,7 +286,7 @@ def build_firmware(
     out_dir = out_dir.resolve()
     objects = _compile_sources(spec, controller_dir, name, out_dir, counts,
                                [Path(s).resolve() for s in extra_sources],
-                               [Path(d).resolve() for d in extra_include_dirs])
+                               [Path(d).resolve() for d in extra_include_dirs], link_defines(mavlink, dt))
 
     stem = f"{name}_{spec.name}"
     elf, bin_path, hex_path = (out_dir / f"{stem}{ext}" for ext in (".elf", ".bin", ".hex"))
@@ -277,11 +313,13 @@ def build_firmware(
 
 
 def _compile_sources(spec: BoardSpec, controller_dir: Path, name: str, out_dir: Path, counts: int,
-                     extras: list[Path], extra_incs: list[Path]) -> list[Path]:
+                     extras: list[Path], extra_incs: list[Path], link: dict[str, str]) -> list[Path]:
     """Compile the controller, main.c, the target's sources and the extras, in link order."""
     root = firmware_root().resolve()
     common_dir = root / "common"
-    prefix_map: dict[Path, str] = {root: "firmware", out_dir: "build", controller_dir: "controller"}
+    mavlink_dir = mavlink_c_dir().resolve()
+    prefix_map: dict[Path, str] = {root: "firmware", out_dir: "build", controller_dir: "controller",
+                                   mavlink_dir: "mavlink"}
     for i, inc in enumerate(extra_incs):
         prefix_map.setdefault(inc, f"include{i}")
     for i, src in enumerate(extras):
@@ -292,6 +330,7 @@ def _compile_sources(spec: BoardSpec, controller_dir: Path, name: str, out_dir: 
         "PYGEN_HEADER": f'"{name}.h"',
         "PYGEN_TIMER_CLOCK_HZ": f"{spec.timer_clock_hz}u",
         "PYGEN_TIMER_COUNTS": f"{counts}u",
+        **link,
     }
     fw_includes = [controller_dir, common_dir, spec.directory.resolve(), *extra_incs]
     obj_root = out_dir / "obj"
@@ -299,10 +338,11 @@ def _compile_sources(spec: BoardSpec, controller_dir: Path, name: str, out_dir: 
         compile_object(spec, controller_dir / f"{name}.c", obj_root / "controller",
                        [controller_dir, *extra_incs], None, prefix_map=prefix_map),
         compile_object(spec, common_dir / "main.c", obj_root / "common", fw_includes, defines,
-                       prefix_map=prefix_map),
+                       prefix_map=prefix_map, system_include_dirs=[mavlink_dir]),
     ]
     for folder, sources in (("target", spec.source_paths), ("extra", extras)):
-        objects += [compile_object(spec, src, obj_root / folder, fw_includes, defines, prefix_map=prefix_map)
+        objects += [compile_object(spec, src, obj_root / folder, fw_includes, defines, prefix_map=prefix_map,
+                                   system_include_dirs=[mavlink_dir])
                     for src in sources]
     stems = [o.stem for o in objects[2:]]
     if len(set(stems)) != len(stems):
