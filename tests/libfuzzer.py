@@ -19,9 +19,10 @@ SANITIZERS = "fuzzer,address,undefined"
 
 def run_harness(work: Path, harness: str, files: dict[str, str], defines: list[str], *, runs: int, marker: str,
                 seed: int = 1, sanitizers: str = SANITIZERS, extra_flags: tuple[str, ...] = (),
-                libs: tuple[str, ...] = (), counts: int = 2) -> list[int]:
+                libs: tuple[str, ...] = (), counts: int = 2, seeds: tuple[bytes, ...] = (),
+                max_time: int = 300) -> list[int]:
     """Write ``files`` (the generated C) into ``work``, build ``harness`` with ``defines`` and
-    run ``runs`` inputs; return the first ``counts`` integers the harness printed after the
+    run ``runs`` inputs (from a corpus of ``seeds``, if given); return the first ``counts`` integers the harness printed after the
     last ``marker``, labels between them (``"<marker>N label M"`` gives ``[N, M]``)."""
     clang = shutil.which("clang")
     if clang is None:
@@ -38,9 +39,11 @@ def run_harness(work: Path, harness: str, files: dict[str, str], defines: list[s
     )
     corpus = work / "corpus"
     corpus.mkdir()
+    for i, seed_input in enumerate(seeds):
+        (corpus / f"seed{i}").write_bytes(seed_input)
     r = subprocess.run([str(exe), f"-seed={seed}", f"-runs={runs}", "-max_len=4801", "-len_control=0",
-                        "-max_total_time=300", "-print_final_stats=1", str(corpus)],
-                       capture_output=True, text=True, timeout=600)
+                        f"-max_total_time={max_time}", "-print_final_stats=1", str(corpus)],
+                       capture_output=True, text=True, timeout=max_time + 300)
     log = r.stdout + r.stderr
     assert r.returncode == 0, log[-3000:]
     assert "AddressSanitizer" not in log and "runtime error" not in log, log[-3000:]

@@ -531,6 +531,8 @@ static int fault_status = -100;
 static float last_u[3];
 void board_read_velocity(float v[3]) { v[0] = 1.0f; v[1] = 2.0f; v[2] = 3.0f; }
 void board_read_reference(float r[3]) { r[0] = 10.0f; r[1] = 20.0f; r[2] = 30.0f; }
+uint32_t board_read_mode(void) { return 0u; }
+void board_set_hover_thrust(float thrust) { (void)thrust; }
 void board_write_force(const float f[3])
 {
     last_u[0] = f[0]; last_u[1] = f[1]; last_u[2] = f[2];

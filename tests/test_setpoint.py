@@ -278,6 +278,8 @@ static float attitude[3];
 void board_init(void) {}
 void board_read_velocity(float v[3]) { v[0] = -3.0f; v[1] = 1.5f; v[2] = 0.5f; }
 void board_read_reference(float r[3]) { r[0] = 0.0f; r[1] = 0.0f; r[2] = 0.0f; }
+uint32_t board_read_mode(void) { return 0u; }
+void board_set_hover_thrust(float thrust) { (void)thrust; }
 void board_write_force(const float f[3])
 {
     force[0] = f[0]; force[1] = f[1]; force[2] = f[2];

@@ -97,6 +97,7 @@ static pygen_ctrl_state_t pygen_ctrl_state;
 #endif
 
 int pygen_service_tick(void);
+void pygen_start(void);
 
 /* The controller in its initial state (at boot and on a PYGEN_MODE_RESET). */
 static void pygen_controller_init(void)
@@ -199,7 +200,10 @@ void pygen_fatal(int code)
     }
 }
 
-int main(void)
+/* Everything before the loop: board, controller, tick timer, interrupts on.
+ * (A host test harness calls it and then drives pygen_on_tick() and
+ * pygen_service_tick() itself.) */
+void pygen_start(void)
 {
     board_init();
     pygen_controller_init();
@@ -218,7 +222,11 @@ int main(void)
         pygen_fatal(PYGEN_FAULT_TICK_CONFIG);
     }
     pygen_port_irq_enable();
+}
 
+int main(void)
+{
+    pygen_start();
     for (;;) {
         /* Sleep until a new tick.  Interrupts are masked around the test
          * so a tick cannot slip in between the test and the wait; the

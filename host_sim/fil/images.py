@@ -7,11 +7,11 @@ target's own ``target.json``):
 ========== ============ ==================================================================
 target     transport    difference
 ========== ============ ==================================================================
-lpc2148    uart         none: the shipped image
+lpc2148    mavlink      none: the shipped image
 lpc2148    semihosting  ``uart.o`` replaced by ``link_semihost.o``
-cortex-m4f uart         none: the shipped image
+cortex-m4f mavlink      none: the shipped image
 cortex-m4f semihosting  ``uart.o`` replaced by ``link_semihost.o``
-cortex-m3  uart         relinked with ``fil_mps2_an385.ld`` (RAM at 0x20000000, as no QEMU
+cortex-m3  mavlink      relinked with ``fil_mps2_an385.ld`` (RAM at 0x20000000, as no QEMU
                         machine has RAM at 0x10000000); ``uart.o`` replaced by
                         ``uart_cmsdk.o`` (mps2-an385 has a CMSDK UART, not the LPC1768's)
 cortex-m3  semihosting  the same relink; ``uart.o`` replaced by ``link_semihost.o``
@@ -33,7 +33,9 @@ from pygen.toolchain.targets import BoardSpec, load_target
 
 __all__ = ["TRANSPORTS", "SlowStep", "FilImage", "fil_spec", "build_fil_image"]
 
-TRANSPORTS = ("semihosting", "uart")
+#: ``semihosting``: MAVLink frames through semihosting files (deterministic, FIL build);
+#: ``mavlink``: MAVLink on the shipped image's UART driver.
+TRANSPORTS = ("semihosting", "mavlink")
 
 _SEMIHOST = "../common/link_semihost.c"
 _BOARD_LINK = "../common/board_link.c"
@@ -125,7 +127,7 @@ def build_fil_image(target: str, controller_dir: Path, name: str, dt: float, out
     out_dir : pathlib.Path
         ``shipped/`` and ``fil/`` (and ``slow/``) are built below it.
     transport : str
-        ``semihosting`` or ``uart``.
+        ``semihosting`` or ``mavlink`` (the UART).
     slow : SlowStep, optional
         Build the deliberately slow board link (overrun test).
     mavlink : MavlinkSpec, optional

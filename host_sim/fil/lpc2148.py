@@ -232,7 +232,7 @@ def run_unicorn(elf: Path, transport: str, loop: HostLoop, *, pll_locks: bool = 
     elf : pathlib.Path
         The FIL image (``pygen_port_wait`` is looked up in its symbols).
     transport : str
-        ``semihosting`` or ``uart`` (the UART0 model).
+        ``semihosting`` or ``mavlink`` (the UART) (the UART0 model).
     loop : HostLoop
         The host side; it answers each frame.
     pll_locks : bool

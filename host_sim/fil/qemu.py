@@ -114,7 +114,7 @@ def run_qemu(target: str, elf: Path, transport: str, loop: HostLoop, workdir: Pa
     elf : pathlib.Path
         The FIL image.
     transport : str
-        ``semihosting`` (FIFOs ``fil_rx`` / ``fil_tx`` in ``workdir``) or ``uart``
+        ``semihosting`` (FIFOs ``fil_rx`` / ``fil_tx`` in ``workdir``) or ``mavlink``
         (``-serial pipe:``, FIFOs ``serial.in`` / ``serial.out``).
     loop : HostLoop
         The host side; it answers each frame.

@@ -124,7 +124,7 @@ def run_fil(target: str, code: Any, design: Any, workdir: Path, *, transport: st
     workdir : pathlib.Path
         Build and run folder.
     transport : str
-        ``semihosting`` (deterministic) or ``uart`` (the shipped driver).
+        ``semihosting`` (deterministic) or ``mavlink`` (MAVLink on the shipped UART driver).
     steps : int, optional
         Controller steps to run (default: the whole scenario).
     scenario : str

@@ -24,7 +24,7 @@ __all__ = ["FilReport", "MAX_STEPS", "firmware_in_the_loop"]
 #: Most controller steps one target may fly, per transport: semihosting runs about 2,000-4,000
 #: steps/s here (60,000: half a minute per target); over the UART QEMU sleeps in real time and
 #: cortex-m3 managed about 25 steps/s (6,000, the paper scenario at 10 ms: about 4 minutes).
-MAX_STEPS = {"semihosting": 60_000, "uart": 6_000}
+MAX_STEPS = {"semihosting": 60_000, "mavlink": 6_000}
 
 
 @dataclass(frozen=True)
@@ -57,7 +57,7 @@ def firmware_in_the_loop(cfg: DesignConfig, scenario: Scenario, targets: list[st
     targets : list of str
         Firmware targets (:data:`pygen.toolchain.firmware.TARGETS`).
     transport : str
-        ``semihosting`` or ``uart``.
+        ``semihosting`` or ``mavlink`` (the UART).
     steps : int
         Controller steps per target.
     keep : OutputDir, optional

@@ -38,7 +38,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", default="paper", help="host_sim scenario (default: paper)")
     p.add_argument("--steps", default=None, help="controller steps to run (default: the whole scenario)")
     p.add_argument("--transport", default="semihosting",
-                   help="semihosting (deterministic, FIL build) or uart (the shipped driver) (default: semihosting)")
+                   help="semihosting (MAVLink frames through semihosting: deterministic, FIL build) or mavlink (MAVLink 2 on the shipped UART driver) (default: semihosting)")
     add_work_dir(p, "--work", "keep builds and logs here, as pygen build --out keeps its output "
                               "(default: a temporary folder)")
     add_json(p)
