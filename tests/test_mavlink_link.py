@@ -27,6 +27,7 @@ from pygen.core.errors import ConfigError
 from pygen.design.pipeline import run_design
 from pygen.toolchain import firmware as fw
 from pygen.toolchain import mavlink as mv
+from pygen.toolchain.link_size import link_table
 from pygen.toolchain.targets import STRICT_WARNINGS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -314,3 +315,33 @@ def test_cortex_m4f_image_in_qemu_heartbeats_then_levels_at_hover_thrust(paper, 
     # one SET_ATTITUDE_TARGET per 10 ms tick, stamped with the tick
     stamps = [m.time_boot_ms for m in att]
     assert stamps == list(range(stamps[0], stamps[0] + 10 * len(stamps), 10))
+
+
+# ---- the README's sizes ---------------------------------------------------------------------
+
+def test_readme_quotes_the_measured_flash_and_ram(tmp_path):
+    rows = {r.target: r for r in link_table(tmp_path)}
+    readme = (ROOT / "README.md").read_text()
+    for r in rows.values():
+        line = (f"| {r.target} | {r.flash} B | {r.ram} B | {r.link_flash} B ({100 * r.link_flash / r.flash:.0f} %) "
+                f"| {r.link_ram} B ({100 * r.link_ram / r.ram:.0f} %) |")
+        assert line in readme, f"README's size row for {r.target} is not the measured {line}"
+        assert re.search(rf"\| {r.target} \| [^|]+ \| {r.flash} B \| {r.ram} B \| \d+ B \|", readme), r.target
+        assert 0 < r.link_flash < r.flash and 0 < r.link_ram < r.ram
+
+
+def test_offboard_doc_quotes_the_per_step_bytes_the_board_sends(tmp_path):
+    host = HostLink()
+    rows, sent = _run_driver(tmp_path, [host.velocity(10 * k, [0.1 * k, 0.0, 0.0]) for k in range(8)])
+    sizes: dict[str, set[int]] = {}
+    for m in sent:
+        sizes.setdefault(m.get_type(), set()).add(len(m.get_msgbuf()))
+    debug, att = max(sizes["DEBUG_VECT"]), max(sizes["SET_ATTITUDE_TARGET"])
+    third = max(sizes["NAMED_VALUE_INT"] | sizes["HEARTBEAT"])
+    per_step = debug + third + att
+    doc = (ROOT / "docs" / "offboard.md").read_text()
+    assert f"`DEBUG_VECT` ({debug} bytes" in doc and f"(up to {third} bytes)" in doc
+    assert f"`SET_ATTITUDE_TARGET` ({att} bytes)" in doc
+    ms = per_step * 10 / 115200 * 1000  # 8N1: 10 bits a byte
+    assert f"{per_step} bytes, about {ms:.1f} ms of the 10 ms period" in doc
+    assert per_step <= 115200 / 10 * 0.01  # inside one 10 ms step at 115200 baud
