@@ -19,6 +19,7 @@ import pytest
 
 from pygen.core.errors import BuildError, ConfigError
 from pygen.toolchain import firmware as fw
+from pygen.toolchain.mavlink import mavlink_c_dir
 from pygen.toolchain.targets import STRICT_WARNINGS
 
 FIXTURE = Path(__file__).resolve().parent / "fixtures" / "dummy_ctrl"
@@ -314,9 +315,9 @@ def test_float_code(builds, target):
 @needs_gcc
 @pytest.mark.parametrize("target", fw.TARGETS)
 def test_tick_period_reaches_the_timer(builds, target):
-    """main() passes PYGEN_TIMER_COUNTS to pygen_port_start_tick."""
+    """pygen_start() (main.c, before the loop) passes PYGEN_TIMER_COUNTS to pygen_port_start_tick."""
     img = builds[target]
-    main_dis = _tool("objdump", "-d", "--disassemble=main", img.elf)
+    main_dis = _tool("objdump", "-d", "--disassemble=pygen_start", img.elf)
     counts = EXPECTED_COUNTS[target]
     assert re.search(rf"\.word\s+0x{counts:08x}", main_dis) or f"#{counts}" in main_dis
 
@@ -335,8 +336,9 @@ def test_firmware_sources_compile_clean(target, tmp_path):
         "PYGEN_NAME_UPPER": "HINF",
         "PYGEN_TIMER_CLOCK_HZ": f"{spec.timer_clock_hz}u",  # counts from HINF_DT
     }
-    for src in (root / "common" / "main.c", *spec.source_paths):
-        obj = fw.compile_object(spec, src, tmp_path / src.stem, incs, defines)
+    for src in (root / "common" / "main.c", root / "common" / "board_none.c", *spec.source_paths):
+        obj = fw.compile_object(spec, src, tmp_path / src.stem, incs, defines,
+                                system_include_dirs=[mavlink_c_dir()])
         assert obj.is_file()
         if src.suffix == ".c":
             assert obj.with_suffix(".su").is_file()
@@ -445,7 +447,7 @@ def test_slow_tick_builds_where_the_timer_reaches(tmp_path):
     with pytest.raises(ConfigError, match="tick timer"):
         fw.build_firmware("cortex-m4f", ctrl, "slow", tmp_path / "m4", 1.0)
     img = fw.build_firmware("lpc2148", ctrl, "slow", tmp_path / "arm7", 1.0)
-    main_dis = _tool("objdump", "-d", "--disassemble=main", img.elf)
+    main_dis = _tool("objdump", "-d", "--disassemble=pygen_start", img.elf)
     assert re.search(rf"\.word\s+0x{60_000_000:08x}", main_dis)
 
 

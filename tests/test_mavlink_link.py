@@ -76,9 +76,11 @@ def test_mavlink_settings_are_checked():
     assert config_from_dict({"mavlink": {"hover_thrust": 0.42}}).mavlink.hover_thrust == 0.42
     for bad, text in [({"hover_thrust": 1.0}, "mavlink.hover_thrust"), ({"system_id": 0}, "mavlink.system_id"),
                       ({"component_id": 256}, "mavlink.component_id"),
-                      ({"velocity_timeout": 0.001}, "mavlink.velocity_timeout")]:
+                      ({"velocity_timeout": 0.0}, "mavlink.velocity_timeout"),
+                      ({"velocity_timeout": 61.0}, "mavlink.velocity_timeout")]:
         with pytest.raises(ConfigError, match=text):
             config_from_dict({"mavlink": bad})
+    assert fw.link_defines(MavlinkSpec(velocity_timeout=0.001), 0.01)["PYGEN_MAV_TIMEOUT_TICKS"] == "1u"
     d = fw.link_defines(MavlinkSpec(velocity_timeout=0.25, hover_thrust=0.3), 0.01)
     assert (d["PYGEN_MAV_TIMEOUT_TICKS"], d["PYGEN_MAV_HEARTBEAT_TICKS"], d["PYGEN_MAV_PERIOD_US"]) == (
         "25u", "100u", "10000u")
@@ -184,17 +186,17 @@ def test_each_bad_frame_class_is_counted_and_never_reaches_the_controller(tmp_pa
     chunks: list[bytes | None] = [host.reference(0, [4.0, 5.0, 6.0]) + good]
     for kind in BAD_FRAMES:
         chunks.append(host.bad_velocity(kind, 20, [9.0, 9.0, 9.0]))
-        if kind == "truncate":
-            chunks.append(None)  # a whole step without a byte: the open frame was cut short
+        if kind == "truncate":  # steps without a byte: the open frame was cut short at the 5th
+            chunks += [None] * 5
     chunks.append(host.velocity(30, [-1.0, -2.0, -3.0]))
     rows, sent = _run_driver(tmp_path, chunks)
     assert rows[0]["v"] == (1, 2, 3) and rows[0]["r"] == (4, 5, 6) and rows[0]["rej"] == (0,) * 6
     # classes in link.h's order: crc, truncated, unknown, mavlink1, foreign (fields untouched)
-    expected = [(1, 0, 0, 0, 0, 0), (1, 0, 0, 0, 0, 0), (1, 1, 0, 0, 0, 0), (1, 1, 1, 0, 0, 0),
-                (1, 1, 1, 1, 0, 0), (1, 1, 1, 1, 1, 0)]
-    assert [r["rej"] for r in rows[1:7]] == expected
-    assert all(r["v"] == (1, 2, 3) for r in rows[1:7])  # the last good velocity was held
-    assert rows[-1]["v"] == (-1, -2, -3) and rows[-1]["missing"] == 6
+    crc, cut = (1, 0, 0, 0, 0, 0), (1, 1, 0, 0, 0, 0)
+    expected = [crc, crc, crc, crc, crc, crc, cut, (1, 1, 1, 0, 0, 0), (1, 1, 1, 1, 0, 0), (1, 1, 1, 1, 1, 0)]
+    assert [r["rej"] for r in rows[1:11]] == expected
+    assert all(r["v"] == (1, 2, 3) for r in rows[1:11])  # the last good velocity was held
+    assert rows[-1]["v"] == (-1, -2, -3) and rows[-1]["missing"] == 10
     # everything the board sent parses in pymavlink, CRC good, from its own component
     assert sent and not [m for m in sent if m.get_type() == "BAD_DATA"]
     assert {m.get_srcSystem() for m in sent} == {1} and {m.get_srcComponent() for m in sent} == {191}

@@ -19,9 +19,11 @@
  *                                 on; answered by COMMAND_ACK
  *   out  every step: DEBUG_VECT "u" (the force, N NED; time_usec: the
  *        time stamp of the velocity sample it answers), one NAMED_VALUE_INT
- *        of the status round (below) or, every PYGEN_MAV_HEARTBEAT_TICKS
- *        steps, HEARTBEAT instead, then SET_ATTITUDE_TARGET (quaternion of
- *        roll, pitch and the measured yaw, normalised thrust)
+ *        of the status round ("st", "ovr", "bad", "mis", "lat", "now") or,
+ *        on the step that took a new reference, NAMED_VALUE_INT "ref" (its
+ *        time_boot_ms), or, every PYGEN_MAV_HEARTBEAT_TICKS steps, HEARTBEAT,
+ *        then SET_ATTITUDE_TARGET (quaternion of roll, pitch and the
+ *        measured yaw, normalised thrust)
  *        STATUSTEXT on a controller fault, a clock fault (at boot) and a
  *        velocity timeout
  *
@@ -51,6 +53,12 @@
 
 #define PYGEN_LINK_RING 256u /* power of two */
 #define LINK_STATUS_ROUND 6u
+/* UART: a frame left open for this many steps without a byte is truncated.
+ * Five 10 ms steps are longer than a USB serial adapter's latency timer
+ * (16 ms on FTDI parts), so a frame that is only slow is not cut. */
+#ifndef PYGEN_LINK_RX_GAP_STEPS
+#define PYGEN_LINK_RX_GAP_STEPS 5u
+#endif
 
 /* type mask bits of SET_POSITION_TARGET_LOCAL_NED that ignore vx, vy, vz */
 #define LINK_VEL_IGNORED \
@@ -73,12 +81,16 @@ static float link_v[3];
 static float link_r[3];
 static float link_yaw;
 static uint32_t link_v_ms;        /* time stamp of the velocity in use */
+static uint32_t link_r_ms;        /* time stamp of the reference in use */
+static uint32_t link_r_new;       /* a new reference: report its stamp */
+static uint32_t link_hb_due;      /* a HEARTBEAT deferred by a reference report */
 static float link_hover_n;        /* hover thrust, N (board_set_hover_thrust) */
 static uint32_t link_standby;     /* disarmed: level at hover thrust */
 static uint32_t link_mode;        /* PYGEN_MODE_* for board_read_mode */
 static uint32_t link_timed_out;   /* the timeout text was sent */
 static int32_t link_last_fault;   /* status of the last STATUSTEXT */
 static uint32_t link_round;       /* next item of the status round */
+static uint32_t link_quiet_steps; /* steps in a row without a received byte */
 
 static mavlink_message_t link_rx_msg;
 static mavlink_status_t link_rx_status;
@@ -160,6 +172,7 @@ static const link_text_t link_text_timeout = "pygen: no velocity, level at hover
 static const link_text_t link_text_fault = "pygen: controller fault, safe output";
 static const link_text_t link_text_fatal = "pygen: firmware fault, stopped";
 static const link_name_t link_force_name = "u";
+static const link_name_t link_ref_name = "ref";
 static const link_name_t link_round_names[LINK_STATUS_ROUND] = {"st", "ovr", "bad", "mis", "lat", "now"};
 
 static void link_text(uint8_t severity, const char *text)
@@ -266,6 +279,8 @@ static uint32_t on_message(const mavlink_message_t *m)
             link_r[0] = t.vx;
             link_r[1] = t.vy;
             link_r[2] = t.vz;
+            link_r_ms = t.time_boot_ms;
+            link_r_new = 1u;
         }
         break;
     }
@@ -344,8 +359,9 @@ __attribute__((weak)) void board_read_velocity(float v[3])
         fresh = link_poll(&got);
         total += got;
     }
-    if ((total == 0u) && (pygen_link_rx_waits != 0u)) {
-        /* a whole step without a byte: a frame still open was cut short */
+    link_quiet_steps = (total == 0u) ? (link_quiet_steps + 1u) : 0u;
+    if ((link_quiet_steps == PYGEN_LINK_RX_GAP_STEPS) && (pygen_link_rx_waits != 0u)) {
+        /* PYGEN_LINK_RX_GAP_STEPS steps without a byte: a frame still open was cut short */
         (void)pygen_link_feed(NULL, 0u, 1u);
     }
     if (fresh == 0u) {
@@ -407,7 +423,16 @@ __attribute__((weak)) void board_write_force(const float f[3])
     if (pygen_last_status == 0) {
         link_last_fault = 0; /* a later fault is news again */
     }
-    if ((pygen_step_count % PYGEN_MAV_HEARTBEAT_TICKS) == 0u) { /* steps N, 2N, ... (and at boot) */
+    if ((pygen_step_count % PYGEN_MAV_HEARTBEAT_TICKS) == 0u) {
+        link_hb_due = 1u; /* steps N, 2N, ... (and at boot) */
+    }
+    if (link_r_new != 0u) { /* the step that took a new reference names it */
+        link_r_new = 0u;
+        (void)mavlink_msg_named_value_int_pack_status((uint8_t)PYGEN_MAV_SYSTEM_ID, (uint8_t)PYGEN_MAV_COMPONENT_ID,
+                                                      &link_tx_status, &link_tx_msg, link_time_ms(), link_ref_name,
+                                                      (int32_t)link_r_ms);
+    } else if (link_hb_due != 0u) {
+        link_hb_due = 0u;
         link_heartbeat();
     } else {
         switch (link_round) {

@@ -103,6 +103,7 @@ class HostLoop:
         self.link = link or HostLink()
         self.period_us = max(1, round(signals.dt * 1e6))
         self.rows_by_ms: dict[int, int] = {}
+        self.sent_ref: dict[int, np.ndarray] = {}  # row -> the reference sent with it (on changes)
         self._last_r: np.ndarray | None = None
         self.module = load_plant_module()
         self._plant = plant.struct(self.module)
@@ -117,7 +118,7 @@ class HostLoop:
         self.meas = self._measure()
         self.force = None
         self.t0 = None
-        self.sent: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self.sent: dict[int, np.ndarray] = {}  # row -> the velocity sent with it
         self.frames: list[ForceFrame] = []
         self.rows: list[int] = []
         self.states: list[np.ndarray] = []
@@ -161,10 +162,11 @@ class HostLoop:
         r = self.signals.reference[row].astype(np.float32)
         time_ms = round(row * self.period_us / 1000)
         self.rows_by_ms[time_ms & 0xFFFFFFFF] = row
-        self.sent[row] = (v, r)
+        self.sent[row] = v
         out = b""
         if self._last_r is None or not np.array_equal(r, self._last_r):
             out += self.link.reference(time_ms, r)
+            self.sent_ref[row] = r
             self._last_r = r
         fault = self.faults.get(row)
         if fault is None:
@@ -212,10 +214,15 @@ class HostLoop:
         if not fr:
             raise SimulationError("the firmware sent no force frame")
         used = []
+        ref = np.zeros(3, dtype=np.float32)  # the board's reference before it took one
         for f in fr:
             if f.in_seq not in self.sent:
                 raise SimulationError(f"firmware used velocity sample {f.in_seq}, which the host never sent")
-            used.append(self.sent[f.in_seq])
+            if f.ref_seq >= 0:  # the board names the reference it took, by its stamp
+                if f.ref_seq not in self.sent_ref:
+                    raise SimulationError(f"firmware took reference {f.ref_seq}, which the host never sent")
+                ref = self.sent_ref[f.ref_seq]
+            used.append((self.sent[f.in_seq], ref))
         col = lambda attr, dt=np.int64: np.array([getattr(f, attr) for f in fr], dtype=dt)  # noqa: E731
         in_seq = col("in_seq")
         # held: the sample was the previous step's (the board's own flag comes with its "st" item)

@@ -5,8 +5,8 @@ The host plays the vehicle (system 1, the autopilot's component 1): per row it p
 ``LOCAL_POSITION_NED`` (the measured velocity; ``time_boot_ms`` stamps the row) and, when the
 reference changes, ``SET_POSITION_TARGET_LOCAL_NED`` (velocity only, by the type mask). The
 board sends per step ``DEBUG_VECT "u"`` (the force; its ``time_usec`` is the stamp of the
-velocity sample it answers), one ``NAMED_VALUE_INT`` of its status round or a
-``HEARTBEAT``, then ``SET_ATTITUDE_TARGET`` (whose ``time_boot_ms`` is the tick it served);
+velocity sample it answers), one ``NAMED_VALUE_INT`` of its status round, ``"ref"`` (the
+stamp of a reference it has just taken) or a ``HEARTBEAT``, then ``SET_ATTITUDE_TARGET`` (whose ``time_boot_ms`` is the tick it served);
 :class:`FrameParser` turns them into one :class:`ForceFrame` per step. The bad frames of the
 link tests are pymavlink's too: a MAVLink 1 packer, another system's packer, and a message
 of the ``ardupilotmega`` dialect that ``common`` does not have; only the CRC corruption and
@@ -68,6 +68,7 @@ class ForceFrame:
     thrust: float = 0.0
     reported: str = ""
     heartbeat: bool = False
+    ref_seq: int = -1  # the row of the reference the board took this step (-1: none new)
 
     @property
     def held(self) -> bool:
@@ -85,6 +86,7 @@ class _Latest:
     values: dict[str, int] = field(default_factory=lambda: dict.fromkeys(ROUND, 0))
     force: np.ndarray | None = None
     in_ms: int = -1
+    ref_ms: int = -1
     reported: str = ""
     heartbeat: bool = False
 
@@ -134,6 +136,8 @@ class FrameParser:
             elif kind == "DEBUG_VECT" and msg.name == "u":
                 self._now.force = np.array([msg.x, msg.y, msg.z], dtype=np.float32)
                 self._now.in_ms = int(msg.time_usec // 1000)
+            elif kind == "NAMED_VALUE_INT" and msg.name == "ref":
+                self._now.ref_ms = int(msg.value) & 0xFFFFFFFF
             elif kind == "NAMED_VALUE_INT" and msg.name in ROUND:
                 self._now.values[msg.name] = int(msg.value)
                 self._now.reported = msg.name
@@ -153,7 +157,8 @@ class FrameParser:
             tick_now=vals["now"] if now.reported == "now" else tick, tick_age=vals["lat"],
             status=status, flags=flags, force=now.force, overruns=vals["ovr"], bad_frames=vals["bad"],
             missing_frames=vals["mis"], q=tuple(float(x) for x in msg.q), thrust=float(msg.thrust),
-            reported=now.reported, heartbeat=now.heartbeat)
+            reported=now.reported, heartbeat=now.heartbeat,
+            ref_seq=self.rows_by_ms.get(now.ref_ms, -1) if now.ref_ms >= 0 else -1)
         self._seq += 1
         self._now = _Latest(values=dict(vals))
         return frame

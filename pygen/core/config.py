@@ -442,19 +442,20 @@ def _validate(cfg: DesignConfig) -> None:
     _validate_target(cfg.target)
     _validate_vehicle(cfg.vehicle)
     _validate_reference(cfg.reference, cfg.discretisation.dt)
-    _validate_mavlink(cfg.mavlink, cfg.discretisation.dt)
+    _validate_mavlink(cfg.mavlink)
 
 
-def _validate_mavlink(m: MavlinkSpec, dt: float) -> None:
-    """mavlink: ids 1..255, hover thrust in (0, 1), a timeout of at least one period."""
+def _validate_mavlink(m: MavlinkSpec) -> None:
+    """mavlink: ids 1..255, hover thrust in (0, 1), a timeout in (0, 60] s (at least one step in the
+    firmware: it counts whole steps, rounded up)."""
     for key in ("system_id", "component_id", "autopilot_component"):
         value = getattr(m, key)
         if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 255:
             raise ConfigError(f"mavlink.{key}: must be a whole number 1..255, got {shown(value)}")
     if not 0.0 < m.hover_thrust < 1.0:
         raise ConfigError(f"mavlink.hover_thrust: must be in (0, 1) (normalised thrust), got {shown(m.hover_thrust)}")
-    if not dt <= m.velocity_timeout <= 60.0:
-        raise ConfigError(f"mavlink.velocity_timeout: must be {dt:g} (one period) .. 60 s, got {shown(m.velocity_timeout)}")
+    if not 0.0 < m.velocity_timeout <= 60.0:
+        raise ConfigError(f"mavlink.velocity_timeout: must be > 0 and at most 60 s, got {shown(m.velocity_timeout)}")
 
 
 
