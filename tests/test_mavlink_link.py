@@ -135,7 +135,11 @@ int main(int argc, char **argv)
     board_set_hover_thrust(25.0f);
     for (i = 2; i < argc; ++i) {
         uint32_t mode;
-        if (strcmp(argv[i], "-") != 0) put(argv[i]);
+        pygen_last_status = 0;
+        if (strcmp(argv[i], "fault") == 0) {  /* the step reports FAULT (3) */
+            pygen_last_status = 3;
+            board_on_fault(3);
+        } else if (strcmp(argv[i], "-") != 0) put(argv[i]);
         elapsed = 0u;
         pygen_tick_count++;
         pygen_served_tick = pygen_tick_count;
@@ -158,7 +162,7 @@ int main(int argc, char **argv)
 """
 
 
-def _run_driver(tmp_path: Path, chunks: list[bytes | None]) -> tuple[list[dict], list]:
+def _run_driver(tmp_path: Path, chunks: list[bytes | str | None]) -> tuple[list[dict], list]:
     cc = shutil.which("cc") or shutil.which("gcc")
     assert cc is not None, "no host C compiler"
     (tmp_path / "driver.c").write_text(LINK_DRIVER_C)
@@ -168,7 +172,7 @@ def _run_driver(tmp_path: Path, chunks: list[bytes | None]) -> tuple[list[dict],
                     str(mv.mavlink_c_dir()), "-DPYGEN_MAV_TIMEOUT_TICKS=3u", "-DPYGEN_MAV_HOVER_THRUST=0.4f",
                     str(tmp_path / "driver.c"), str(COMMON / "board_link.c"), "-o", str(exe), "-lm"],
                    check=True, capture_output=True, text=True)
-    args = [c.hex() if c else "-" for c in chunks]
+    args = [c if isinstance(c, str) else c.hex() if c else "-" for c in chunks]
     out = subprocess.run([str(exe), str(tmp_path / "tx.bin"), *args], capture_output=True, text=True,
                          check=True).stdout.splitlines()
     rows = []
@@ -347,3 +351,12 @@ def test_offboard_doc_quotes_the_per_step_bytes_the_board_sends(tmp_path):
     ms = per_step * 10 / 115200 * 1000  # 8N1: 10 bits a byte
     assert f"{per_step} bytes, about {ms:.1f} ms of the 10 ms period" in doc
     assert per_step <= 115200 / 10 * 0.01  # inside one 10 ms step at 115200 baud
+
+
+def test_a_controller_fault_is_reported_once_per_episode(tmp_path):
+    host = HostLink()
+    v = host.velocity(0, [0.0, 0.0, 0.0])
+    _, sent = _run_driver(tmp_path, [v, "fault", "fault", v, "fault"])
+    texts = [m.text for m in sent if m.get_type() == "STATUSTEXT"]
+    severities = {m.severity for m in sent if m.get_type() == "STATUSTEXT"}
+    assert texts.count("pygen: controller fault, safe output") == 2 and severities == {mavlink2.MAV_SEVERITY_CRITICAL}

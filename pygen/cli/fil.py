@@ -4,7 +4,9 @@ Builds each firmware image as ``pygen build`` does (plus the few changes an emul
 needs, printed per target), boots it -- QEMU ``netduinoplus2`` for cortex-m4f, QEMU
 ``mps2-an385`` for the relinked cortex-m3 objects, unicorn with LPC2148 register models
 for lpc2148 -- and flies a scenario against the host nonlinear plant, the plant following
-the firmware's tick count. Per target it prints the steps run, the force bits that differ
+the firmware's tick count. The link is MAVLink 2 on both transports (``mavlink``: the shipped
+UART driver; ``semihosting``: the same frames through semihosting files, deterministic), every
+byte packed and parsed on the host by pymavlink. Per target it prints the steps run, the force bits that differ
 from the host C controller fed the same inputs, the boot time to the first frame, the
 tick-to-force-write latency, overruns, bad and missing frames and the wall time.
 Exit status 1 when any force bit or status differs. At most
