@@ -506,7 +506,8 @@ static float last_e[3];
 static unsigned ticks_during_step;
 static spy_status_t next_status = SPY_OK;
 static int step_calls;
-void spy_init(spy_state_t *s) { s->x[0] = 0.0f; }
+static int init_calls;
+void spy_init(spy_state_t *s) { s->x[0] = 0.0f; init_calls++; }
 void spy_reset(spy_state_t *s) { s->x[0] = 0.0f; }
 spy_status_t spy_step(spy_state_t *s, const float e[SPY_NE], float u[SPY_NU])
 {
@@ -533,7 +534,8 @@ static int fault_status = -100;
 static float last_u[3];
 void board_read_velocity(float v[3]) { v[0] = 1.0f; v[1] = 2.0f; v[2] = 3.0f; }
 void board_read_reference(float r[3]) { r[0] = 10.0f; r[1] = 20.0f; r[2] = 30.0f; }
-uint32_t board_read_mode(void) { return 0u; }
+static uint32_t next_mode;
+uint32_t board_read_mode(void) { return next_mode; }
 void board_set_hover_thrust(float thrust) { (void)thrust; }
 void board_write_force(const float f[3])
 {
@@ -598,6 +600,16 @@ int main(void)
     CHECK(pygen_service_tick() == 1);
     CHECK(pygen_fault_count == 1u && pygen_last_status == 0);
     CHECK(irq_masked == 0);
+
+    init_calls = 0;                               /* PYGEN_MODE_RESET: init before the step */
+    next_mode = 1u;
+    pygen_on_tick();
+    CHECK(pygen_service_tick() == 1);
+    CHECK(init_calls == 1 && step_calls > 0);
+    next_mode = 0u;
+    pygen_on_tick();
+    CHECK(pygen_service_tick() == 1);
+    CHECK(init_calls == 1);
 
     if (failures == 0) {
         printf("OK\n");
