@@ -19,6 +19,7 @@ import pytest
 
 from pygen.core.errors import BuildError, ConfigError
 from pygen.toolchain import firmware as fw
+from pygen.toolchain.mavlink import mavlink_c_dir
 from pygen.toolchain.targets import STRICT_WARNINGS
 
 FIXTURE = Path(__file__).resolve().parent / "fixtures" / "dummy_ctrl"
@@ -314,9 +315,9 @@ def test_float_code(builds, target):
 @needs_gcc
 @pytest.mark.parametrize("target", fw.TARGETS)
 def test_tick_period_reaches_the_timer(builds, target):
-    """main() passes PYGEN_TIMER_COUNTS to pygen_port_start_tick."""
+    """pygen_start() (main.c, before the loop) passes PYGEN_TIMER_COUNTS to pygen_port_start_tick."""
     img = builds[target]
-    main_dis = _tool("objdump", "-d", "--disassemble=main", img.elf)
+    main_dis = _tool("objdump", "-d", "--disassemble=pygen_start", img.elf)
     counts = EXPECTED_COUNTS[target]
     assert re.search(rf"\.word\s+0x{counts:08x}", main_dis) or f"#{counts}" in main_dis
 
@@ -335,8 +336,9 @@ def test_firmware_sources_compile_clean(target, tmp_path):
         "PYGEN_NAME_UPPER": "HINF",
         "PYGEN_TIMER_CLOCK_HZ": f"{spec.timer_clock_hz}u",  # counts from HINF_DT
     }
-    for src in (root / "common" / "main.c", *spec.source_paths):
-        obj = fw.compile_object(spec, src, tmp_path / src.stem, incs, defines)
+    for src in (root / "common" / "main.c", root / "common" / "board_none.c", *spec.source_paths):
+        obj = fw.compile_object(spec, src, tmp_path / src.stem, incs, defines,
+                                system_include_dirs=[mavlink_c_dir()])
         assert obj.is_file()
         if src.suffix == ".c":
             assert obj.with_suffix(".su").is_file()
@@ -445,7 +447,7 @@ def test_slow_tick_builds_where_the_timer_reaches(tmp_path):
     with pytest.raises(ConfigError, match="tick timer"):
         fw.build_firmware("cortex-m4f", ctrl, "slow", tmp_path / "m4", 1.0)
     img = fw.build_firmware("lpc2148", ctrl, "slow", tmp_path / "arm7", 1.0)
-    main_dis = _tool("objdump", "-d", "--disassemble=main", img.elf)
+    main_dis = _tool("objdump", "-d", "--disassemble=pygen_start", img.elf)
     assert re.search(rf"\.word\s+0x{60_000_000:08x}", main_dis)
 
 
@@ -504,7 +506,8 @@ static float last_e[3];
 static unsigned ticks_during_step;
 static spy_status_t next_status = SPY_OK;
 static int step_calls;
-void spy_init(spy_state_t *s) { s->x[0] = 0.0f; }
+static int init_calls;
+void spy_init(spy_state_t *s) { s->x[0] = 0.0f; init_calls++; }
 void spy_reset(spy_state_t *s) { s->x[0] = 0.0f; }
 spy_status_t spy_step(spy_state_t *s, const float e[SPY_NE], float u[SPY_NU])
 {
@@ -531,6 +534,9 @@ static int fault_status = -100;
 static float last_u[3];
 void board_read_velocity(float v[3]) { v[0] = 1.0f; v[1] = 2.0f; v[2] = 3.0f; }
 void board_read_reference(float r[3]) { r[0] = 10.0f; r[1] = 20.0f; r[2] = 30.0f; }
+static uint32_t next_mode;
+uint32_t board_read_mode(void) { return next_mode; }
+void board_set_hover_thrust(float thrust) { (void)thrust; }
 void board_write_force(const float f[3])
 {
     last_u[0] = f[0]; last_u[1] = f[1]; last_u[2] = f[2];
@@ -594,6 +600,16 @@ int main(void)
     CHECK(pygen_service_tick() == 1);
     CHECK(pygen_fault_count == 1u && pygen_last_status == 0);
     CHECK(irq_masked == 0);
+
+    init_calls = 0;                               /* PYGEN_MODE_RESET: init before the step */
+    next_mode = 1u;
+    pygen_on_tick();
+    CHECK(pygen_service_tick() == 1);
+    CHECK(init_calls == 1 && step_calls > 0);
+    next_mode = 0u;
+    pygen_on_tick();
+    CHECK(pygen_service_tick() == 1);
+    CHECK(init_calls == 1);
 
     if (failures == 0) {
         printf("OK\n");

@@ -7,11 +7,11 @@ target's own ``target.json``):
 ========== ============ ==================================================================
 target     transport    difference
 ========== ============ ==================================================================
-lpc2148    uart         none: the shipped image
+lpc2148    mavlink      none: the shipped image
 lpc2148    semihosting  ``uart.o`` replaced by ``link_semihost.o``
-cortex-m4f uart         none: the shipped image
+cortex-m4f mavlink      none: the shipped image
 cortex-m4f semihosting  ``uart.o`` replaced by ``link_semihost.o``
-cortex-m3  uart         relinked with ``fil_mps2_an385.ld`` (RAM at 0x20000000, as no QEMU
+cortex-m3  mavlink      relinked with ``fil_mps2_an385.ld`` (RAM at 0x20000000, as no QEMU
                         machine has RAM at 0x10000000); ``uart.o`` replaced by
                         ``uart_cmsdk.o`` (mps2-an385 has a CMSDK UART, not the LPC1768's)
 cortex-m3  semihosting  the same relink; ``uart.o`` replaced by ``link_semihost.o``
@@ -26,13 +26,16 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
+from pygen.core.config import MavlinkSpec
 from pygen.core.errors import ConfigError, choice
 from pygen.toolchain.firmware import FirmwareImage, build_firmware
 from pygen.toolchain.targets import BoardSpec, load_target
 
 __all__ = ["TRANSPORTS", "SlowStep", "FilImage", "fil_spec", "build_fil_image"]
 
-TRANSPORTS = ("semihosting", "uart")
+#: ``semihosting``: MAVLink frames through semihosting files (deterministic, FIL build);
+#: ``mavlink``: MAVLink on the shipped image's UART driver.
+TRANSPORTS = ("semihosting", "mavlink")
 
 _SEMIHOST = "../common/link_semihost.c"
 _BOARD_LINK = "../common/board_link.c"
@@ -107,7 +110,8 @@ def _objects_by_role(image: FirmwareImage) -> dict[str, Path]:
 
 
 def build_fil_image(target: str, controller_dir: Path, name: str, dt: float, out_dir: Path,
-                    transport: str = "semihosting", slow: SlowStep | None = None) -> FilImage:
+                    transport: str = "semihosting", slow: SlowStep | None = None, *,
+                    mavlink: MavlinkSpec = MavlinkSpec()) -> FilImage:
     """Build the shipped image and the FIL image of ``target`` from the same sources.
 
     Parameters
@@ -123,9 +127,11 @@ def build_fil_image(target: str, controller_dir: Path, name: str, dt: float, out
     out_dir : pathlib.Path
         ``shipped/`` and ``fil/`` (and ``slow/``) are built below it.
     transport : str
-        ``semihosting`` or ``uart``.
+        ``semihosting`` or ``mavlink`` (the UART).
     slow : SlowStep, optional
         Build the deliberately slow board link (overrun test).
+    mavlink : MavlinkSpec, optional
+        The board link's ``[mavlink]`` settings (both images get them).
 
     Returns
     -------
@@ -138,7 +144,7 @@ def build_fil_image(target: str, controller_dir: Path, name: str, dt: float, out
         If the controller or main-loop object differs from the shipped one.
     """
     out_dir = Path(out_dir)
-    shipped = build_firmware(target, controller_dir, name, out_dir / "shipped", dt)
+    shipped = build_firmware(target, controller_dir, name, out_dir / "shipped", dt, mavlink=mavlink)
     spec, differences = fil_spec(target, transport)
     extra: list[Path] = []
     if slow is not None:
@@ -152,7 +158,7 @@ def build_fil_image(target: str, controller_dir: Path, name: str, dt: float, out
             '#include "board_link.c"\n', encoding="utf-8")
         extra.append(wrapper)
         differences += f"; board_link.o -> board_link_slow.o (every {slow.every}th step {slow.ticks} ticks late)"
-    image = build_firmware(spec, controller_dir, name, out_dir / "fil", dt, extra_sources=extra)
+    image = build_firmware(spec, controller_dir, name, out_dir / "fil", dt, extra_sources=extra, mavlink=mavlink)
     ours, theirs = _objects_by_role(image), _objects_by_role(shipped)
     same = tuple(sorted(k for k, p in ours.items() if k in theirs and p.read_bytes() == theirs[k].read_bytes()))
     for must in (f"controller/{name}.o", "common/main.o"):

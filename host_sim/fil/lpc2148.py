@@ -34,7 +34,7 @@ from typing import Any
 
 from host_sim.pil import read_elf
 from host_sim.fil.plant import HostLoop
-from host_sim.fil.protocol import BootFrame, ForceFrame, FrameParser
+from host_sim.fil.protocol import BootFrame, ForceFrame
 from host_sim.fil.qemu import EmulatorRun, FilRunError
 from pygen.toolchain.cache import native_module
 
@@ -60,7 +60,7 @@ class _Board:
         self.transport = transport
         self.clock = clock
         self.pll_locks = pll_locks
-        self.parser = FrameParser()
+        self.parser = loop.parser()
         self.regs: dict[int, int] = {}
         self.pll_fed = {"con": 0, "cfg": 0}
         self.feed_state = 0
@@ -232,7 +232,7 @@ def run_unicorn(elf: Path, transport: str, loop: HostLoop, *, pll_locks: bool = 
     elf : pathlib.Path
         The FIL image (``pygen_port_wait`` is looked up in its symbols).
     transport : str
-        ``semihosting`` or ``uart`` (the UART0 model).
+        ``semihosting`` or ``mavlink`` (the UART) (the UART0 model).
     loop : HostLoop
         The host side; it answers each frame.
     pll_locks : bool

@@ -114,7 +114,7 @@ def run_qemu(target: str, elf: Path, transport: str, loop: HostLoop, workdir: Pa
     elf : pathlib.Path
         The FIL image.
     transport : str
-        ``semihosting`` (FIFOs ``fil_rx`` / ``fil_tx`` in ``workdir``) or ``uart``
+        ``semihosting`` (FIFOs ``fil_rx`` / ``fil_tx`` in ``workdir``) or ``mavlink``
         (``-serial pipe:``, FIFOs ``serial.in`` / ``serial.out``).
     loop : HostLoop
         The host side; it answers each frame.
@@ -144,7 +144,7 @@ def run_qemu(target: str, elf: Path, transport: str, loop: HostLoop, workdir: Pa
             os.set_blocking(rx, True)
             os.write(rx, data)
 
-    parser = FrameParser()
+    parser = loop.parser()
     log = (workdir / "qemu.log").open("wb")
     start = time.perf_counter()
     proc = subprocess.Popen(cmd, cwd=workdir, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT)
