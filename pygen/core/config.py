@@ -48,6 +48,7 @@ __all__ = [
     "MCU_TARGETS",
     "ARITHMETICS",
     "VEHICLE_MODELS",
+    "CABLE_DAMPING",
     "MAX_CONFIG_BYTES",
     "FAULT_AFTER_MAX",
     "MAX_ERROR_RANGE",
@@ -68,6 +69,9 @@ ANTI_WINDUP = ("conditional", "none")
 MCU_TARGETS = BUILD_TARGETS
 ARITHMETICS = ("float32", "q31")
 VEHICLE_MODELS = ("ideal", "quadrotor")
+# Where the MuJoCo model puts the cable damping d (docs/mujoco.md): a force pair on the
+# load and the hook (the paper's equations), or ball-joint damping (its reaction on the vehicle).
+CABLE_DAMPING = ("load", "joint")
 
 Triple = tuple[float, float, float]
 
@@ -267,6 +271,8 @@ class VehicleSpec:
     the motors lag the thrust by ``motor_tau``; the velocity fed back arrives
     ``delay`` late, with white noise of standard deviation ``noise`` (m/s),
     sampled at ``measurement_rate`` Hz and held (0: every controller step).
+    The keys from ``arm_length`` on shape only the rigid-body quadrotor of
+    ``pygen sim --engine mujoco`` (``docs/mujoco.md``).
     """
 
     model: str = "ideal"
@@ -277,6 +283,13 @@ class VehicleSpec:
     delay: float = 0.02  # s
     noise: float = 0.0  # m/s
     measurement_rate: float = 0.0  # Hz; 0 = every controller step
+    # The rigid-body vehicle of the MuJoCo engine only (pygen sim --engine mujoco, docs/mujoco.md):
+    arm_length: float = 0.25  # m, rotor hub to centre of mass (X configuration)
+    inertia: Triple = (0.03, 0.03, 0.05)  # kg m^2, body x, y, z
+    rotor_torque_ratio: float = 0.016  # m: rotor drag torque per newton of thrust (k_m / k_f)
+    max_rate_deg: float = 220.0  # deg/s, body-rate set-point limit of the attitude controller
+    attach_offset: float = 0.0  # m, cable hook below the centre of mass
+    cable_damping: str = "load"  # or "joint" (CABLE_DAMPING)
 
 
 @dataclass(frozen=True)
@@ -567,6 +580,22 @@ def _validate_vehicle(v: VehicleSpec) -> None:
         raise ConfigError(f"vehicle.noise: must be in [0, 10] m/s, got {shown(v.noise)}")
     if not 0.0 <= v.measurement_rate <= 1e5:
         raise ConfigError(f"vehicle.measurement_rate: must be in [0, 1e5] Hz, got {shown(v.measurement_rate)}")
+    if not 0.01 <= v.arm_length <= 10.0:
+        raise ConfigError(f"vehicle.arm_length: must be in [0.01, 10] m, got {shown(v.arm_length)}")
+    for i, j in enumerate(v.inertia):
+        if not 1e-5 <= j <= 1e3:
+            raise ConfigError(f"vehicle.inertia[{i}]: must be in [1e-5, 1e3] kg m^2, got {shown(j)}")
+    ixx, iyy, izz = v.inertia
+    if ixx + iyy < izz or iyy + izz < ixx or izz + ixx < iyy:
+        raise ConfigError(f"vehicle.inertia: no rigid body has these (each must be <= the sum of the others), "
+                          f"got {shown(list(v.inertia))}")
+    if not 0.0 < v.rotor_torque_ratio <= 1.0:
+        raise ConfigError(f"vehicle.rotor_torque_ratio: must be in (0, 1] m, got {shown(v.rotor_torque_ratio)}")
+    if not 1.0 <= v.max_rate_deg <= 3600.0:
+        raise ConfigError(f"vehicle.max_rate_deg: must be in [1, 3600] deg/s, got {shown(v.max_rate_deg)}")
+    if not 0.0 <= v.attach_offset <= 10.0:
+        raise ConfigError(f"vehicle.attach_offset: must be in [0, 10] m, got {shown(v.attach_offset)}")
+    _choice("vehicle.cable_damping", v.cable_damping, CABLE_DAMPING)
 
 
 def _validate_reference(r: ReferenceSpec, dt: float) -> None:
