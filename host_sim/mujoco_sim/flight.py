@@ -46,7 +46,7 @@ from pygen.core.config import LimitsSpec, VehicleSpec
 from pygen.core.errors import BuildError
 from pygen.core.model import PlantParams
 
-__all__ = ["ENGINE", "CSetpoint", "MujocoVehicle", "fly"]
+__all__ = ["ENGINE", "CSetpoint", "MujocoVehicle", "fly", "tilt_step"]
 
 #: The plant label of a MuJoCo flight (``SimResult.plant``).
 ENGINE = "mujoco"
@@ -123,7 +123,7 @@ def _context(lib_ffi: Any, veh: MujocoVehicle, model: Any, data: Any, nsub: int,
     """The C context on ``data``'s buffers, the per-step velocity log and the per-period records."""
     ffi = lib_ffi
     p, v = veh.params, veh.vehicle
-    g, r = attitude_gains(v), rotors(p, v, veh.limits)
+    g, r = attitude_gains(v, veh.timestep), rotors(p, v, veh.limits)
     c = ffi.new("pg_mj_t *")
     log = np.zeros((n * nsub + 1, 3))
     rec = np.zeros((n, _REC))
@@ -262,3 +262,32 @@ def fly(controller: Any, setpoint: Any, vehicle: MujocoVehicle, scenario: Scenar
                      time=signals.time.copy(), reference=ref.copy(), state=state, force=us,
                      e=es.astype(controller.input_dtype), f_env=fe.copy(), final=final, status=st,
                      status_names=names, seconds=seconds, vehicle_state=vstate)
+
+
+def tilt_step(vehicle: MujocoVehicle, pitch: float, duration: float) -> tuple[np.ndarray, np.ndarray]:
+    """The vehicle's pitch after a step of its pitch set-point to ``pitch`` [rad] at hover thrust.
+
+    The attitude controller, mixer and rotors of :func:`fly` on the MuJoCo model (no wind),
+    every MuJoCo step recorded: the identification the ``[vehicle]`` model is checked by.
+
+    Returns
+    -------
+    time, pitch : numpy.ndarray
+        ``k timestep`` [s] and the pitch at that time [rad] (ZYX Euler angle, NED / FRD).
+    """
+    n = max(1, round(duration / vehicle.timestep))
+    model = mujoco.MjModel.from_xml_string(vehicle.mjcf())
+    data = mujoco.MjData(model)
+    p = vehicle.params
+    data.act[:] = (p.m_c + p.m_L) * p.g / 4.0
+    lib_mod = _module()
+    keep: list[Any] = []
+    c, _, rec = _context(lib_mod.ffi, vehicle, model, data, 1, n, keep)
+    c.thrust, c.roll, c.pitch = (p.m_c + p.m_L) * p.g, 0.0, float(pitch)
+    for _ in range(n):
+        mujoco.mj_step1(model, data)
+        lib_mod.lib.pg_mj_substep(c)
+        mujoco.mj_step2(model, data)
+    if c.bad:
+        raise SimulationError("MuJoCo tilt step: the state is no longer finite")
+    return np.arange(n) * vehicle.timestep, _state(rec)[1][:, 1]

@@ -35,10 +35,12 @@ __all__ = ["TIMESTEP", "AttitudeGains", "Rotors", "attitude_gains", "rotors", "m
 
 #: MuJoCo's time step [s] unless asked otherwise.
 TIMESTEP = 1e-3
-#: Rate-loop integrator corner, as a fraction of the rate-loop bandwidth.
-_INTEGRATOR_CORNER = 0.1
-#: Rate-loop bandwidth of the first-order attitude model, in attitude bandwidths.
-_FIRST_ORDER_RATE_RATIO = 10.0
+#: The slow pole the rate integrator brings, in attitude bandwidths.
+_INTEGRATOR_CORNER = 0.02
+#: The extra pole of the attitude loop, in attitude bandwidths, per attitude_order ...
+_EXTRA_POLE = {1: 10.0, 2: 40.0}
+#: ... but at most this fraction of MuJoCo's step rate (the rate loop runs once a step).
+_EXTRA_POLE_RATE = 0.25
 #: Largest share of an axis' torque authority the rate integrator may hold (PX4's MC_*_INT_LIM is 0.3).
 _INTEGRATOR_SHARE = 0.3
 #: Payload's rotational inertia [kg m^2]: a point-like body (MuJoCo needs a positive one).
@@ -58,7 +60,7 @@ class AttitudeGains:
     ki: tuple[float, float, float]  # 1/s^2
     kd: tuple[float, float, float]  # s
     max_rate: float  # rad/s
-    rate_bandwidth: float  # rad/s
+    extra_pole: float  # rad/s, the loop's pole beyond the model's
 
 
 @dataclass(frozen=True)
@@ -73,37 +75,61 @@ class Rotors:
     torque_max: tuple[float, float, float]  # N m per axis, one rotor pair at full thrust
 
 
-def attitude_gains(vehicle: VehicleSpec) -> AttitudeGains:
-    """Gains that make the closed attitude loop the ``[vehicle]`` model.
+def attitude_gains(vehicle: VehicleSpec, timestep: float = TIMESTEP) -> AttitudeGains:
+    """Gains that place the linearised attitude loop's poles at the ``[vehicle]`` model's.
 
-    With the rate loop a first-order lag of bandwidth ``w_r``, the attitude loop
-    ``theta / theta_sp = k_att w_r / (s^2 + w_r s + k_att w_r)`` is the second-order
-    model of natural frequency ``wn = attitude_bandwidth`` and damping ``zeta`` for
-    ``w_r = 2 zeta wn`` and ``k_att = wn / (2 zeta)`` (``attitude_order = 2``); the
-    first-order model is ``k_att = wn`` with ``w_r = 10 wn``. The rate loop through the
-    motor lag ``tau_m``, ``tau_m s^2 + (1 + kd) s + kp``, has its slow pole at about
-    ``w_r`` for ``kp = w_r (1 + kd)``; ``kd = max(0, 4 tau_m w_r - 1)`` keeps it at least
-    critically damped. The integrator's corner is ``w_r / 10`` (``ki = kp w_r / 10``).
+    Per axis, with the body ``J s w = tau``, the rotors' lag ``1 / (tau_m s + 1)`` on the
+    torque and the controller ``rate_sp = k_att theta_e``, ``tau = J (kp e_w + ki int e_w -
+    kd s w)`` with ``e_w = rate_sp - w``, the closed loop is
+
+        theta / theta_sp = k_att (kp s + ki) / (tau_m s^4 + (1 + kd) s^3 + kp s^2 + (ki + k_att kp) s + k_att ki).
+
+    Its denominator is made ``tau_m c(s)``, ``c(s) = D(s) (s + p) (s + z)``, where ``D`` is
+    the model's (``s^2 + 2 zeta wn s + wn^2`` for ``attitude_order = 2``, ``wn =
+    attitude_bandwidth``; ``(s + wn) (s + p)`` for order 1), ``z = wn / 50`` the slow pole
+    the integrator brings (its zero, ``ki / kp``, lands close to it and nearly cancels it)
+    and ``p`` the pole the motor lag brings: 40 ``wn`` (10 ``wn`` for order 1) but no
+    faster than a quarter of MuJoCo's step rate ``1 / timestep``, and no slower than
+    ``kd >= 0`` allows. Matching coefficients: ``kd = tau_m c_3 - 1``, ``kp = tau_m
+    c_2``, and ``k_att`` the larger root of ``kp k^2 - tau_m c_1 k + tau_m c_0 = 0`` with ``ki
+    = tau_m c_1 - k_att kp``. Without a motor lag the loop is cubic, ``kd = 0``, and the same
+    matching runs on ``c(s) = D(s) (s + z)``. The loop is then the model followed by a lag of
+    ``1 / p``.
 
     Parameters
     ----------
     vehicle : VehicleSpec
+    timestep : float
+        MuJoCo's step [s] (the rate loop's period).
 
     Returns
     -------
     AttitudeGains
     """
-    wn, zeta = vehicle.attitude_bandwidth, vehicle.attitude_damping
+    wn, zeta, tau = vehicle.attitude_bandwidth, vehicle.attitude_damping, vehicle.motor_tau
+    z = _INTEGRATOR_CORNER * wn
+
+    def fast(order: int) -> float:
+        return min(_EXTRA_POLE[order] * wn, _EXTRA_POLE_RATE / timestep)
+
     if vehicle.attitude_order == 2:
-        w_r, k_att = 2.0 * zeta * wn, wn / (2.0 * zeta)
+        model = np.array([1.0, 2.0 * zeta * wn, wn * wn])
+        p = max(1.0 / tau - 2.0 * zeta * wn - z, fast(2)) if tau > 0 else 0.0
     else:
-        w_r, k_att = _FIRST_ORDER_RATE_RATIO * wn, wn
-    kd = max(0.0, 4.0 * vehicle.motor_tau * w_r - 1.0)
-    kp = w_r * (1.0 + kd)
-    ki = kp * w_r * _INTEGRATOR_CORNER
+        # (s + wn)(s + p)^2 (s + z): s^3 coefficient wn + 2 p + z
+        p = max((1.0 / tau - wn - z) / 2.0, fast(1)) if tau > 0 else fast(1)
+        model = np.polymul([1.0, wn], [1.0, p])
+    c = np.polymul(model, [1.0, z])
+    if tau > 0:
+        c = np.polymul(c, [1.0, p])
+        kd, kp, s1, s0 = max(0.0, tau * c[1] - 1.0), tau * c[2], tau * c[3], tau * c[4]
+    else:
+        kd, kp, s1, s0 = 0.0, c[1], c[2], c[3]
+    k_att = (s1 + math.sqrt(max(0.0, s1 * s1 - 4.0 * kp * s0))) / (2.0 * kp)
+    ki = max(0.0, s1 - k_att * kp)
     three = lambda v: (float(v), float(v), float(v))  # noqa: E731
     return AttitudeGains(k_att=three(k_att), kp=three(kp), ki=three(ki), kd=three(kd),
-                         max_rate=math.radians(vehicle.max_rate_deg), rate_bandwidth=w_r)
+                         max_rate=math.radians(vehicle.max_rate_deg), extra_pole=float(p))
 
 
 def rotors(params: PlantParams, vehicle: VehicleSpec, limits: LimitsSpec) -> Rotors:
@@ -163,6 +189,9 @@ def mjcf(params: PlantParams, vehicle: VehicleSpec, limits: LimitsSpec, timestep
                       f'ctrlrange="0 {_num(r.thrust_max)}"/>')
     L, hook = params.L, vehicle.attach_offset
     payload_size = max(0.05, 0.1 * (params.m_L ** (1.0 / 3.0)))
+    hover = (params.m_c + params.m_L) * params.g / 4.0
+    hover_ctrl = " ".join([_num(hover)] * 4)
+    hover_key = f'ctrl="{hover_ctrl}" act="{hover_ctrl}"' if vehicle.motor_tau > 0 else f'ctrl="{hover_ctrl}"'
     sites_text = "\n".join(sites)
     motors_text = "\n".join(motors)
     return f"""<mujoco model="pygen_quadrotor_payload">
@@ -198,6 +227,10 @@ def mjcf(params: PlantParams, vehicle: VehicleSpec, limits: LimitsSpec, timestep
   <actuator>
 {motors_text}
   </actuator>
+  <keyframe>
+    <!-- at rest, every rotor at hover thrust: the viewer's "hover" key -->
+    <key name="hover" {hover_key}/>
+  </keyframe>
   <sensor>
     <framepos objtype="site" objname="imu"/>
     <framequat objtype="site" objname="imu"/>
