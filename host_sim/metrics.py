@@ -236,7 +236,8 @@ def format_metrics(m: Metrics) -> str:
     """``m`` as the readable table ``pygen sim`` prints (one string, lines joined)."""
     lines = [
         f"pygen sim: scenario '{m.scenario}', controller {m.controller}, plant {m.plant}, "
-        f"dt {m.dt:g} s ({m.substeps} RK4 step{'s' if m.substeps > 1 else ''}/period), "
+        f"dt {m.dt:g} s ({m.substeps} {'MuJoCo' if m.plant == 'mujoco' else 'RK4'} step{'s' if m.substeps > 1 else ''}"
+        "/period), "
         f"{m.duration:g} s in {m.sim_seconds:.3f} s",
         "  load angle   peak [deg]   at [s]   rms [deg]",
     ]

@@ -43,7 +43,7 @@ def mujoco_vehicle(cfg: DesignConfig, timestep: float = TIMESTEP) -> MujocoVehic
     return MujocoVehicle(cfg.plant, cfg.vehicle, cfg.limits, timestep)
 
 
-def simulate_design_mujoco(cfg: DesignConfig, scenario: Scenario, shaped: bool = False,
+def simulate_design_mujoco(cfg: DesignConfig, scenario: Scenario, shaped: bool = False, realisation: str = "modal",
                            log: Callable[[str], None] | None = None, timestep: float = TIMESTEP) -> SimRun:
     """Design ``cfg``, emit its C and fly ``scenario`` through MuJoCo and through pygen's vehicle model.
 
@@ -53,6 +53,8 @@ def simulate_design_mujoco(cfg: DesignConfig, scenario: Scenario, shaped: bool =
     scenario : Scenario
     shaped : bool
         Fly ``NAME_track`` (the shaper of ``[reference]``, designed even when not enabled).
+    realisation : str
+        The C realisation (float32 arithmetic: ``NAME_force_to_setpoint`` needs it).
     log : callable, optional
         Called with the name of each stage.
     timestep : float
@@ -69,7 +71,7 @@ def simulate_design_mujoco(cfg: DesignConfig, scenario: Scenario, shaped: bool =
     log(f"designing (dt {cfg.discretisation.dt:g} s)")
     design = run_design(cfg)
     log("emitting the C")
-    code = generate(spec_from_design(design, name=cfg.target.name))
+    code = generate(spec_from_design(design, name=cfg.target.name, realisation=realisation))
     setpoint = CSetpoint.from_code(code)
     dt = float(code.manifest.dt)
     signals = scenario_signals(scenario, dt)

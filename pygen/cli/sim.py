@@ -9,7 +9,9 @@ load-angle traces (paper Figs. 6-9). A flight that diverges (the bounds of
 no metrics and no plot. A flight of more than :data:`~pygen.analysis.closed_loop.MAX_STEPS`
 controller periods (duration / dt) is refused before any work, and one that takes long
 (:data:`~pygen.analysis.closed_loop.SLOW_STEPS`) prints its stages on stderr. The work is
-:func:`pygen.analysis.closed_loop.simulate_design`.
+:func:`pygen.analysis.closed_loop.simulate_design`; with ``--engine mujoco`` it is
+:func:`pygen.analysis.mujoco_flight.simulate_design_mujoco` (the rigid-body quadrotor of
+``docs/mujoco.md``; ``--mjcf FILE`` writes its model for MuJoCo's viewer).
 """
 from __future__ import annotations
 
@@ -22,6 +24,7 @@ from host_sim.metrics import format_metrics, metrics_to_dict
 from host_sim.plant_fast import PLANT_KINDS
 from host_sim.scenarios import SCENARIOS, get_scenario, scenario_steps
 from host_sim.simulate import SimulationError
+from pygen.analysis.mujoco_flight import prepare_mjcf, simulate_design_mujoco, write_mjcf
 from pygen.analysis.closed_loop import (CONTROLLERS, MAX_STEPS, SLOW_STEPS, divergence, plot_result, simulate_design,
                                         with_dt)
 from pygen.cli.arguments import add_config, add_json, bounded_steps, choice, seconds, seed
@@ -32,7 +35,10 @@ from pygen.core.config import ARITHMETICS, VEHICLE_MODELS, load_config
 from pygen.core.errors import ConfigError
 from pygen.core.output_dir import prepare_output_png
 
-__all__ = ["add_arguments", "run", "plot_result"]
+__all__ = ["ENGINES", "add_arguments", "run", "plot_result"]
+
+#: What ``pygen sim --engine`` flies: pygen's own C plant, or MuJoCo's rigid-body quadrotor.
+ENGINES = ("pygen", "mujoco")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -54,6 +60,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--force", action="store_true", help="let --plot replace a file pygen did not draw")
     p.add_argument("--shaped", action="store_true",
                    help="fly NAME_track: the reference shaper of [reference] (designed even when not enabled)")
+    p.add_argument("--engine", default="pygen",
+                   help="pygen (its own C plant) or mujoco (rigid-body quadrotor, rotors, attitude controller; "
+                        "docs/mujoco.md) (default: pygen)")
+    p.add_argument("--mjcf", metavar="FILE.xml", default=None,
+                   help="with --engine mujoco: also write the MuJoCo model (python -m mujoco.viewer --mjcf FILE.xml)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -70,7 +81,13 @@ def run(args: argparse.Namespace) -> int:
         scenario = dataclasses.replace(scenario, seed=seed("--seed", args.seed))
     if args.plot is not None and not args.plot.lower().endswith(".png"):
         raise ConfigError(f"--plot: expected a .png file name, got {args.plot!r}")
+    engine = choice(args.engine, ENGINES, flag="--engine")
+    if engine == "mujoco":
+        _mujoco_flags(kind, plant_kind, vehicle_model, arithmetic)
+    elif args.mjcf is not None:
+        raise ConfigError("--mjcf: needs --engine mujoco")
     plot_path = prepare_output_png(args.plot, force=args.force) if args.plot is not None else None
+    mjcf_path = prepare_mjcf(args.mjcf, force=args.force) if args.mjcf is not None else None
     cfg = load_config(args.config)
     if args.dt is not None:
         cfg = with_dt(cfg, seconds("--dt", args.dt))
@@ -78,8 +95,13 @@ def run(args: argparse.Namespace) -> int:
     steps = bounded_steps("--dt" if args.dt is not None else "discretisation.dt", dt, scenario.name,
                           scenario.duration, scenario_steps(scenario, dt), MAX_STEPS, "pygen sim")
     with StageLog("sim", enabled=steps >= SLOW_STEPS) as log:
-        flight = simulate_design(cfg, scenario, kind, plant_kind, realisation, arithmetic, vehicle_model,
-                                 shaped=args.shaped, log=log)
+        if engine == "mujoco":
+            if mjcf_path is not None:
+                write_mjcf(cfg, mjcf_path)
+            flight = simulate_design_mujoco(cfg, scenario, shaped=args.shaped, realisation=realisation, log=log)
+        else:
+            flight = simulate_design(cfg, scenario, kind, plant_kind, realisation, arithmetic, vehicle_model,
+                                     shaped=args.shaped, log=log)
     diverged = divergence(flight.result)
     if diverged:
         raise SimulationError(f"the closed loop diverged {diverged}; a diverged flight has no metrics "
@@ -91,6 +113,7 @@ def run(args: argparse.Namespace) -> int:
         out["realisation"] = realisation if kind == "c" else None
         out["arithmetic"] = arithmetic if kind == "c" else None
         out["gamma"] = flight.gamma
+        out["engine"] = engine
         json.dump(out, sys.stdout, indent=1)
         sys.stdout.write("\n")
     else:
@@ -99,4 +122,18 @@ def run(args: argparse.Namespace) -> int:
             print(format_shaped(flight.shaped))
         if args.plot is not None:
             print(f"  plot         {args.plot}")
+        if args.mjcf is not None:
+            print(f"  MJCF         {args.mjcf}")
     return 0
+
+
+def _mujoco_flags(kind: str, plant_kind: str, vehicle_model: str | None, arithmetic: str) -> None:
+    """Refuse the flags that choose what MuJoCo replaces (its plant is the rigid body, its controller the C)."""
+    if kind != "c":
+        raise ConfigError("--engine mujoco flies the generated C only (--controller c)")
+    if plant_kind != "nonlinear":
+        raise ConfigError("--engine mujoco: --plant does not apply (MuJoCo integrates the rigid bodies)")
+    if vehicle_model not in (None, "quadrotor"):
+        raise ConfigError("--engine mujoco: the vehicle is MuJoCo's quadrotor (--vehicle quadrotor or none)")
+    if arithmetic != "float32":
+        raise ConfigError("--engine mujoco needs float32 C (NAME_force_to_setpoint)")
