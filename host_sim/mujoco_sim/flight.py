@@ -34,7 +34,6 @@ from pathlib import Path
 from typing import Any
 
 import cffi
-import mujoco
 import numpy as np
 
 from host_sim.cffi_build import HOST_CFLAGS, build_host_module, compile_cached
@@ -54,6 +53,16 @@ _SOURCES = Path(__file__).resolve().parent
 _REC = 20
 _LOCK = threading.Lock()
 _LOADED: dict[str, Any] = {}
+
+
+def _mujoco() -> Any:
+    """The ``mujoco`` package, imported on first use (half a second: ``pygen sim`` without it does not pay)."""
+    try:
+        import mujoco
+    except ImportError as exc:
+        raise BuildError(f"MuJoCo is not installed ({exc}); pip install 'pygen-hinf[mujoco]' or run scripts/setup") \
+            from None
+    return mujoco
 
 
 def _module() -> Any:
@@ -122,6 +131,7 @@ def _context(lib_ffi: Any, veh: MujocoVehicle, model: Any, data: Any, nsub: int,
              keep: list[Any]) -> tuple[Any, np.ndarray, np.ndarray]:
     """The C context on ``data``'s buffers, the per-step velocity log and the per-period records."""
     ffi = lib_ffi
+    mujoco = _mujoco()
     p, v = veh.params, veh.vehicle
     g, r = attitude_gains(v, veh.timestep), rotors(p, v, veh.limits)
     c = ffi.new("pg_mj_t *")
@@ -207,6 +217,7 @@ def fly(controller: Any, setpoint: Any, vehicle: MujocoVehicle, scenario: Scenar
         raise SimulationError(f"the controller period {dt:g} s is not a whole number of MuJoCo steps of {h:g} s")
     signals = scenario_signals(scenario, dt) if signals is None else signals
     n = signals.n
+    mujoco = _mujoco()
     model = mujoco.MjModel.from_xml_string(vehicle.mjcf())
     data = mujoco.MjData(model)
     p, v = vehicle.params, vehicle.vehicle
@@ -276,6 +287,7 @@ def tilt_step(vehicle: MujocoVehicle, pitch: float, duration: float) -> tuple[np
         ``k timestep`` [s] and the pitch at that time [rad] (ZYX Euler angle, NED / FRD).
     """
     n = max(1, round(duration / vehicle.timestep))
+    mujoco = _mujoco()
     model = mujoco.MjModel.from_xml_string(vehicle.mjcf())
     data = mujoco.MjData(model)
     p = vehicle.params
