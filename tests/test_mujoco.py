@@ -135,6 +135,10 @@ def test_the_docs_and_readme_quote_the_printed_figures(fast, design):
     docs = (REPO / "docs" / "mujoco.md").read_text()
     for line in table.splitlines()[1:]:
         assert line.strip() in docs, line
+    g = attitude_gains(load_config().vehicle)
+    gains = (f"`k_att` {g.k_att[0]:.2f} /s, `kp` {g.kp[0]:.1f} /s, `ki` {g.ki[0]:.2f} /s^2, `kd` {g.kd[0]:.2f} s, "
+             f"`p` {g.extra_pole:.0f} rad/s")
+    assert gains in " ".join(docs.split()), gains
     readme = " ".join((REPO / "README.md").read_text().split())
     x_mj, x_own = design.mujoco[0], design.own[0]
     quoted = (f"peak swing {x_mj.peak_swing_deg:.2f} deg in MuJoCo against {x_own.peak_swing_deg:.2f} deg, "
