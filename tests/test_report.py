@@ -51,6 +51,7 @@ def report(tmp_path_factory):
     out = tmp_path_factory.mktemp("rep") / "report"
     proc = subprocess.run(
         [sys.executable, "-m", "pygen.cli", "report", "--out", str(out), "--mc", str(MC), "--vehicle-mc", str(MC),
+         "--mujoco-mc", str(MC),
          "--seed", str(SEED), "--jobs", str(JOBS)],
         cwd=ROOT, capture_output=True, text=True, timeout=600,  # a hang guard: sections 7 and 8 add ~70 s of LPs and a third campaign
         env={**os.environ, "PYTHONPATH": str(ROOT)},
@@ -548,3 +549,19 @@ def test_vehicle_monte_carlo_is_in_the_json_and_reproducible(report):
                  get_scenario("wind"), quadrotor(d.config), QUADROTOR_SUBSTEPS)
     again = run_sample("q", draw_samples(MC, SEED, d.config.plant)[1])
     assert again.peak_swing_deg == samples[1]["peak_swing_deg"] and again.stable == samples[1]["stable"]
+
+
+def test_the_mujoco_section_flies_the_designs_in_both_engines_and_a_campaign(report):
+    md, mj = report["md"], report["data"]["mujoco"]
+    assert "## 9. Through MuJoCo's rigid-body quadrotor" in md
+    for key in ("main", "alt_form", "inner_loop"):
+        assert set(mj["pulses"][key]) == {"mujoco", "pygen"}
+    inner = mj["pulses"]["inner_loop"]
+    assert inner["mujoco"]["diverged"] is None and inner["pygen"]["diverged"] is None
+    assert abs(inner["mujoco"]["peak_swing"] - inner["pygen"]["peak_swing"]) < 0.5
+    mc, quad = mj["monte_carlo"], report["data"]["vehicle"]["monte_carlo"]
+    assert mc["n"] == MC and not mc["failed"]
+    # the same samples as section 8's campaign: the swing medians of the two engines within 1 deg
+    assert abs(mc["peak_swing_deg_pct"][1] - quad["peak_swing_pct"][1]) < 1.0
+    headers = [h for h, _ in _tables(md)]
+    assert any(h[0] == "engine" and "fraction stable" in h for h in headers)

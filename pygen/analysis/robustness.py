@@ -40,7 +40,9 @@ the linear inner loop with that flown delay
 Samples are drawn from ``numpy.random.default_rng(seed)`` in the submitting
 process, each with its own scenario seed, and every outcome is stored at its
 sample's index, so a seed gives the same samples, outcomes and summary whatever
-the number of workers. The runs go through ``dask.distributed``: a
+the number of workers. A ``mujoco`` campaign (``engine="mujoco"``) flies each sample's
+plant and quadrotor through MuJoCo instead (:func:`host_sim.mujoco_sim.flight.fly`,
+``docs/mujoco.md``; 1 ms steps, the delay rounded to them). The runs go through ``dask.distributed``: a
 ``LocalCluster`` of ``jobs`` single-threaded worker processes bound to
 127.0.0.1 (no dashboard), or an existing cluster given by its scheduler
 address. Each worker builds (or loads from the content-hash cache) its own cffi
@@ -64,6 +66,8 @@ from typing import Any, Callable
 import distributed
 import numpy as np
 
+from host_sim.mujoco_sim.flight import CSetpoint, MujocoVehicle, fly
+from host_sim.mujoco_sim.model import TIMESTEP
 from host_sim.plant_fast import nonlinear_plant
 from pygen.analysis.cluster import connect_scheduler, local_or_remote_client
 from host_sim.scenarios import get_scenario
@@ -264,6 +268,8 @@ class _Campaign:
     scenario: Any
     vehicle: VehicleSpec | None  # None: the ideal vehicle
     substeps: int | None  # None: host_sim.simulate.default_substeps
+    engine: str = "pygen"  # or "mujoco": the rigid-body quadrotor (vehicle and limits needed)
+    limits: Any = None  # the design's LimitsSpec (MuJoCo's rotor thrust)
 
 
 # Per-process state of a worker: the loaded C controllers and the run setup.
@@ -303,9 +309,14 @@ def run_sample(case: str, sample: McSample) -> McOutcome:
     scenario = dataclasses.replace(campaign.scenario, seed=sample.seed)
     vehicle = None if campaign.vehicle is None else sample_vehicle(campaign.vehicle, sample)
     substeps = default_substeps(dt) if campaign.substeps is None else campaign.substeps
+    if campaign.engine == "mujoco":
+        substeps = max(1, round(dt / TIMESTEP))
     max_z = _linear_check(params, Kd, dt, vehicle, substeps)
     try:
-        result = simulate(ctrl, nonlinear_plant(params, vehicle), scenario, substeps=substeps)
+        if campaign.engine == "mujoco":
+            result = fly(ctrl, CSetpoint(template.host), MujocoVehicle(params, vehicle, campaign.limits), scenario)
+        else:
+            result = simulate(ctrl, nonlinear_plant(params, vehicle), scenario, substeps=substeps)
     except SimulationError as exc:
         nan = float("nan")
         return McOutcome(sample, False, False, f"diverged ({exc})", max_z, nan, nan, nan, nan, nan)
@@ -331,7 +342,7 @@ def _run_batch(key: str, setup: dict[str, Any], campaign: _Campaign,
     with _INIT_LOCK:  # an external cluster may run several tasks per worker process at once
         if _WORKER.get("key") != key:
             _init_worker(setup, campaign.nominal, campaign.scenario, campaign.vehicle, campaign.substeps)
-            _WORKER["key"] = key
+            _WORKER["campaign"], _WORKER["key"] = campaign, key
     return [(name, s.index, _run_guarded(name, s)) for name, s in batch]
 
 
@@ -366,6 +377,8 @@ def run_monte_carlo(
     samples: Sequence[McSample] | None = None,
     vehicle: VehicleSpec | None = None,
     substeps: int | None = None,
+    engine: str = "pygen",
+    limits: Any = None,
 ) -> dict[str, McResult]:
     """Fly every controller of ``cases`` on the same ``n`` sampled plants and seeds, on dask.
 
@@ -397,6 +410,9 @@ def run_monte_carlo(
     substeps : int, optional
         RK4 steps per controller period; default :data:`QUADROTOR_SUBSTEPS` with a
         quadrotor, :func:`host_sim.simulate.default_substeps` (1 ms) without.
+    engine : {"pygen", "mujoco"}
+        ``mujoco``: fly the quadrotor ``vehicle`` (required) through MuJoCo, with the
+        design's ``limits`` (:class:`pygen.core.config.LimitsSpec`, required).
 
     Returns
     -------
@@ -413,7 +429,10 @@ def run_monte_carlo(
         substeps = QUADROTOR_SUBSTEPS
     if substeps is not None and substeps < 1:
         raise ConfigError(f"Monte Carlo substeps: need at least 1, got {substeps}")
-    campaign = _Campaign(nominal=nominal, scenario=scenario, vehicle=vehicle, substeps=substeps)
+    if engine == "mujoco" and (vehicle is None or limits is None):
+        raise ConfigError("a MuJoCo Monte Carlo needs a quadrotor vehicle and the design's limits")
+    campaign = _Campaign(nominal=nominal, scenario=scenario, vehicle=vehicle, substeps=substeps, engine=engine,
+                         limits=limits)
     samples = list(samples) if samples is not None else draw_samples(n, seed, nominal)
     start = time.perf_counter()
     setup = {name: (dict(code.files), code.manifest, discrete.sys, float(discrete.dt))
@@ -438,7 +457,8 @@ def run_monte_carlo(
     seconds = time.perf_counter() - start
     return {
         name: McResult(outcomes=tuple(outs), seed=seed, jobs=workers, scenario=scenario.name,  # type: ignore[arg-type]
-                       nominal=nominal, seconds=seconds, vehicle="ideal" if vehicle is None else vehicle.model)
+                       nominal=nominal, seconds=seconds,
+                       vehicle="ideal" if vehicle is None else ("mujoco" if engine == "mujoco" else vehicle.model))
         for name, outs in outcomes.items()
     }
 

@@ -7,7 +7,8 @@ succeeded (:mod:`pygen.core.output_dir`), so a failed run never leaves a
 half-written report, and only files pygen wrote are ever replaced. The Monte Carlo runs on dask.distributed
 (a LocalCluster of ``--jobs`` worker processes on 127.0.0.1, or the cluster of ``--scheduler ADDRESS``) and
 prints a progress bar when stderr is a terminal; the elapsed time is printed at the end. ``--vehicle-mc N``
-sets the samples of section 8's quadrotor Monte Carlo (default 10,000, the size issue 13 asks for).
+sets the samples of section 8's quadrotor Monte Carlo (default 10,000, the size issue 13 asks for),
+``--mujoco-mc N`` those of section 9's MuJoCo Monte Carlo (default 1,000).
 """
 from __future__ import annotations
 
@@ -30,6 +31,8 @@ __all__ = ["add_arguments", "run", "ProgressBar", "DEFAULT_MC", "DEFAULT_VEHICLE
 DEFAULT_MC = 200
 #: The quadrotor campaign of section 8 at the size issue 13 asks for (about 70 s on two idle cores).
 DEFAULT_VEHICLE_MC = 10_000
+#: The MuJoCo campaign of section 9 (issue 23 asks for at least 1,000 samples; about 0.4 s of CPU each).
+DEFAULT_MUJOCO_MC = 1_000
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -40,6 +43,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"Monte Carlo samples per controller (default: {DEFAULT_MC})")
     p.add_argument("--vehicle-mc", default=str(DEFAULT_VEHICLE_MC), metavar="N",
                    help=f"samples of the quadrotor Monte Carlo (section 8; default: {DEFAULT_VEHICLE_MC})")
+    p.add_argument("--mujoco-mc", default=str(DEFAULT_MUJOCO_MC), metavar="N",
+                   help=f"samples of the MuJoCo Monte Carlo (section 9; default: {DEFAULT_MUJOCO_MC})")
     p.add_argument("--seed", default="0", metavar="S", help="Monte Carlo seed (default: 0)")
     p.add_argument("--jobs", default=None, metavar="J",
                    help="Monte Carlo worker processes of the local dask cluster (default: the machine's cores; "
@@ -81,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     mc = whole("--mc", args.mc, 1, _MAX_MC)
     vehicle_mc = whole("--vehicle-mc", args.vehicle_mc, 1, _MAX_MC)
+    mujoco_mc = whole("--mujoco-mc", args.mujoco_mc, 1, _MAX_MC)
     mc_seed = seed("--seed", args.seed)
     jobs = whole("--jobs", args.jobs, 1, _MAX_JOBS) if args.jobs is not None else min(os.cpu_count() or 1, _MAX_JOBS)
     if args.jobs is not None and args.scheduler is not None:
@@ -99,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
     def fill(tmp: Path) -> None:
         bar = ProgressBar("monte carlo") if sys.stderr.isatty() else None  # no bar in logs and pipes
         report = build_report(cfg, tmp, mc=mc, seed=mc_seed, jobs=jobs, log=log, progress=bar, scheduler=args.scheduler,
-                              vehicle_mc=vehicle_mc)
+                              vehicle_mc=vehicle_mc, mujoco_mc=mujoco_mc)
         written.extend(report.figures)
         written.extend(write_report(report, tmp))
 

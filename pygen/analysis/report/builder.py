@@ -16,6 +16,7 @@ from pygen.analysis.report import figures, prose
 from pygen.analysis.report.differences import differences_data
 from pygen.analysis.report.document import Doc, Report
 from pygen.analysis.report.figures import Figure
+from pygen.analysis.report.mujoco import mujoco_data, mujoco_prose
 from pygen.analysis.report.paper import PAPER
 from pygen.analysis.report.prose_differences import differences_prose
 from pygen.analysis.report.shaping import shaping_data, shaping_figure, shaping_prose
@@ -38,6 +39,7 @@ def build_report(
     progress: Callable[[int, int], None] | None = None,
     scheduler: str | None = None,
     vehicle_mc: int | None = None,
+    mujoco_mc: int | None = None,
 ) -> Report:
     """Run every analysis, draw the figures into ``out`` and return the document and its data.
 
@@ -56,6 +58,8 @@ def build_report(
         Address of an existing dask scheduler for the Monte Carlo (``jobs`` is then unused).
     vehicle_mc : int, optional
         Samples of the quadrotor Monte Carlo (section 8; default ``mc``).
+    mujoco_mc : int, optional
+        Samples of the MuJoCo Monte Carlo (section 9; default ``mc``).
 
     Returns
     -------
@@ -81,6 +85,11 @@ def build_report(
     vehicle = vehicle_data(study, vehicle_mc, seed, jobs, progress, scheduler)
     page.data["vehicle"] = vehicle.data
     vehicle_prose(page.doc, vehicle, vehicle_mc, seed)
+    mujoco_mc = mc if mujoco_mc is None else mujoco_mc  # section 9
+    log(f"MuJoCo, Monte Carlo {mujoco_mc} samples")
+    mj = mujoco_data(study, mujoco_mc, seed, jobs, progress, scheduler)
+    page.data["mujoco"] = mj.data
+    mujoco_prose(page.doc, mj, mujoco_mc, seed, vehicle.monte_carlo)
     elapsed = time.perf_counter() - start
     page.doc.p(f"Analyses, simulations and figures took {elapsed:.1f} s (Monte Carlo with {workers} worker process(es)).")
     page.data["seconds"] = elapsed
