@@ -8,7 +8,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from host_sim.mujoco_sim.flight import MujocoVehicle
+from host_sim.controllers import CController
+from host_sim.mujoco_sim.flight import CSetpoint, MujocoVehicle, fly
+from host_sim.scenarios import Pulse, Scenario, sensor_noise
+from pygen.codegen.render import generate, spec_from_design
+from pygen.design.pipeline import run_design
 from host_sim.mujoco_sim.model import attitude_gains, mjcf, rotors
 from pygen.analysis.mujoco_agreement import (design_agreement, fast_vehicle_agreement, format_agreement,
                                              tilt_agreement)
@@ -84,6 +88,17 @@ def test_attitude_gains_place_the_vehicle_model_poles(order, tau):
     for p in wanted:
         assert np.min(np.abs(poles - p)) < 1e-6 * 6.0, (poles, p)
     assert np.all(poles.real < 0)
+
+
+def test_the_controller_sees_the_velocity_delayed_and_noisy_as_the_vehicle_says():
+    cfg = config_from_dict({"vehicle": {"delay": 0.02, "noise": 0.05}})
+    code = generate(spec_from_design(run_design(cfg), name=cfg.target.name))
+    sc = Scenario(name="step", duration=3.0, pulses=(Pulse(axis=0, amplitude=1.0, start=0.5, width=2.0),), seed=7)
+    r = fly(CController.from_code(code), CSetpoint.from_code(code), MujocoVehicle(cfg.plant, cfg.vehicle, cfg.limits), sc)
+    noise = sensor_noise(sc, len(r.time) + 1, 0.05)  # one sample per period: measurement_rate 0
+    late = np.vstack([np.zeros((2, 3)), r.velocity[:-2]])  # 20 ms = two periods late
+    np.testing.assert_allclose(r.e, (r.reference - late - noise[:len(r.time)]).astype(np.float32), atol=1e-6)
+    assert np.all(np.isfinite(r.state)) and r.velocity[-1, 0] > 0.5  # and it follows the pulse
 
 
 def test_the_tilt_step_matches_the_vehicle_model_within_ten_percent():

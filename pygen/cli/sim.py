@@ -107,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
         raise SimulationError(f"the closed loop diverged {diverged}; a diverged flight has no metrics "
                               f"(see pygen design for the loop's margins)")
     if plot_path is not None:
-        plot_result(flight.result, plot_path, flight.reference if kind == "c" else None)
+        plot_result(flight.result, plot_path, flight.reference if kind == "c" and engine == "pygen" else None)
     if args.json:
         out = metrics_to_dict(flight.metrics)
         out["realisation"] = realisation if kind == "c" else None
