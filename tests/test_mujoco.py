@@ -119,7 +119,7 @@ def design():
 
 @pytest.mark.slow
 def test_a_fast_vehicle_flies_as_the_point_mass(fast):
-    # 1 s of MuJoCo for the 60 s paper flight, the design's 2 s: the whole scenario, every pulse
+    # 2 s of MuJoCo (0.5 ms steps) for the 60 s paper flight, the design's 2 s: the whole scenario, every pulse
     for (a, b) in (*fast.peak_deg, *fast.rms_deg):
         assert abs(a - b) <= 0.2, fast
     for a, b in fast.overshoot:

@@ -3,7 +3,7 @@
 1. :func:`fast_vehicle_agreement`: the default design's C on the paper scenario,
    through MuJoCo with the attitude loop and rotors made fast (:data:`FAST_VEHICLE`:
    200 rad/s, 1 ms rotors, no delay, an agile airframe whose rate and torque limits do
-   not bind), against pygen's point-mass nonlinear plant (the force at once), and
+   not bind; MuJoCo at 0.5 ms), against pygen's point-mass nonlinear plant (the force at once), and
    against pygen's ``[vehicle]`` model with the same fast values.
 2. :func:`tilt_agreement`: MuJoCo's tilt response to a 5 deg step of the pitch
    set-point against the ``[vehicle]`` model's second-order step (scipy), rise 10-90 %
@@ -44,7 +44,7 @@ from pygen.core.config import REFERENCE_PRESETS, DesignConfig, VehicleSpec, load
 from pygen.core.errors import PygenError
 from pygen.design.pipeline import run_design
 
-__all__ = ["FAST_VEHICLE", "TILT_STEP_DEG", "WIND_AT", "FastAgreement", "TiltAgreement", "DesignAgreement",
+__all__ = ["FAST_VEHICLE", "FAST_TIMESTEP", "TILT_STEP_DEG", "WIND_AT", "FastAgreement", "TiltAgreement", "DesignAgreement",
            "fast_vehicle_agreement", "tilt_agreement", "design_agreement", "robust_inner_loop_config",
            "format_agreement", "main"]
 
@@ -53,6 +53,9 @@ __all__ = ["FAST_VEHICLE", "TILT_STEP_DEG", "WIND_AT", "FastAgreement", "TiltAgr
 #: 0.03 kg m^2 and 220 deg/s the tilt is limited by torque and rate, not by the attitude loop.
 FAST_VEHICLE = {"model": "quadrotor", "attitude_bandwidth": 200.0, "motor_tau": 0.001, "delay": 0.0,
                 "inertia": (0.001, 0.001, 0.002), "max_rate_deg": 3600.0}
+#: MuJoCo's step [s] of check 1: 1 ms rotors put the rate loop's extra pole at 716 rad/s (``kd >= 0``),
+#: which a rate loop run once a 1 ms step does not realise; at 0.5 ms it does (the issue: "1 ms or finer").
+FAST_TIMESTEP = 5e-4
 #: The tilt step [deg].
 TILT_STEP_DEG = 5.0
 #: s: when the gust scenario's wind error is read (1 N in x from 5 s).
@@ -91,7 +94,7 @@ class DesignAgreement:
 
 
 def fast_vehicle_agreement(cfg: DesignConfig) -> FastAgreement:
-    """Check 1 on ``cfg``'s design (see the module docstring).
+    """Check 1 on ``cfg``'s design (see the module docstring), MuJoCo at :data:`FAST_TIMESTEP`.
 
     The same C also flies pygen's own ``[vehicle]`` quadrotor model with the fast values:
     its largest velocity difference from the point mass is what a 200 rad/s attitude loop
@@ -101,7 +104,7 @@ def fast_vehicle_agreement(cfg: DesignConfig) -> FastAgreement:
     code = generate(spec_from_design(design, name=cfg.target.name))
     sc = get_scenario("paper")
     fast = dataclasses.replace(cfg, vehicle=dataclasses.replace(cfg.vehicle, **FAST_VEHICLE))
-    mj = fly(CController.from_code(code), CSetpoint.from_code(code), mujoco_vehicle(fast), sc)
+    mj = fly(CController.from_code(code), CSetpoint.from_code(code), mujoco_vehicle(fast, FAST_TIMESTEP), sc)
     own = simulate(CController.from_code(code), nonlinear_plant(cfg.plant), sc)
     model = simulate(CController.from_code(code), nonlinear_plant(cfg.plant, fast.vehicle), sc)
     m1, m2 = compute_metrics(mj, cfg.plant), compute_metrics(own, cfg.plant)
