@@ -286,7 +286,7 @@ def test_lazy_margins_and_bandwidth_keep_the_numerical_guard(monkeypatch, attrib
     # run_design (before: the bare LinAlgError escaped to whoever read the attribute)
     import numpy as np
 
-    import pygen.design.pipeline as pipeline
+    from pygen.design import pipeline  # pygen.design, the attribute, is the API function
     from pygen.core.config import config_from_dict
     from pygen.core.errors import DesignError
 

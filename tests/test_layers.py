@@ -21,6 +21,7 @@ LAYERS = (
     "pygen.toolchain",
     "host_sim",
     "pygen.analysis",
+    "pygen.api",
     "pygen.cli",
 )
 

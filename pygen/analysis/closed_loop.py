@@ -1,6 +1,7 @@
 """One closed-loop flight of a design's generated C, with its float64 twin, and its plot.
 
-:func:`simulate_design` is ``pygen sim``'s work: design, emit and host-build
+:func:`simulate_design` is ``pygen sim``'s work and :func:`fly_design` that of
+``pygen.simulate`` (the same flight of a finished design): emit and host-build
 the C, fly a scenario on the linear or nonlinear plant and measure it
 (:func:`host_sim.metrics.compute_metrics`), with the float64 design flown on
 the same inputs for the C-vs-float64 deviation. :func:`plot_result` draws the
@@ -20,16 +21,17 @@ import numpy as np
 from host_sim.metrics import Metrics, compute_metrics, deviation
 from host_sim.plant_fast import linear_plant, nonlinear_plant
 from host_sim.scenarios import Scenario, scenario_steps
-from host_sim.simulate import CController, DoubleController, SimResult, simulate
+from host_sim.simulate import CController, DoubleController, SimResult, SimulationError, simulate
 from pygen.analysis.robustness import MAX_ANGLE_DEG, MAX_SPEED
 from pygen.analysis.shaped import ShapedPulse, shaped_metrics, shaped_runs, with_shaper
 from pygen.codegen.render import generate, spec_from_design
 from pygen.core.config import DesignConfig, config_from_dict, config_to_dict
+from pygen.core.errors import ConfigError
 from pygen.core.output_dir import PNG_SOFTWARE, write_output_png
-from pygen.design.pipeline import run_design
+from pygen.design.pipeline import Design, run_design
 
-__all__ = ["CONTROLLERS", "MAX_STEPS", "SLOW_STEPS", "SimRun", "with_dt", "simulate_design", "divergence",
-           "plot_result"]
+__all__ = ["CONTROLLERS", "MAX_STEPS", "SLOW_STEPS", "SimRun", "with_dt", "simulate_design", "fly_design",
+           "divergence", "check_bounded", "draw_flight", "plot_result"]
 
 #: What ``pygen sim --controller`` flies: the generated C (host build) or the float64 design.
 CONTROLLERS = ("c", "float64")
@@ -51,6 +53,54 @@ class SimRun:
     gamma: float
     shaped: list[ShapedPulse] | None = None  # swing, rise and residual per x/y pulse of a shaped flight
 
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The flight's traces, one row per controller period, as named 1-D float arrays.
+
+        ``t`` [s]; ``vx vy vz`` and their references ``rx ry rz`` [m/s]; the load angles
+        ``phi_L theta_L`` [deg] (with ``phi_L_float64 theta_L_float64``, the float64 twin's, when
+        the C flew); the controller's force ``fx fy fz`` [N]; ``status`` (0 = normal) when the
+        controller reports one.
+        """
+        r = self.result
+        out = {"t": r.time}
+        out.update({f"v{a}": r.velocity[:, i] for i, a in enumerate("xyz")})
+        out.update({f"r{a}": r.reference[:, i] for i, a in enumerate("xyz")})
+        out.update({"phi_L": r.angles_deg[:, 0], "theta_L": r.angles_deg[:, 1]})
+        if self.reference is not r:
+            out.update({"phi_L_float64": self.reference.angles_deg[:, 0],
+                        "theta_L_float64": self.reference.angles_deg[:, 1]})
+        out.update({f"f{a}": r.force[:, i] for i, a in enumerate("xyz")})
+        if r.status is not None:
+            out["status"] = np.asarray(r.status, float)
+        return {k: np.array(v, dtype=float) for k, v in out.items()}
+
+    def to_dataframe(self) -> Any:
+        """:meth:`arrays` as a ``pandas.DataFrame`` indexed by ``t``.
+
+        Raises
+        ------
+        ConfigError
+            When pandas is not installed (``pip install pandas``).
+        """
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ConfigError("to_dataframe needs pandas (pip install pandas); arrays() gives the same "
+                              "columns as numpy arrays") from None
+        columns = self.arrays()
+        return pd.DataFrame(columns).set_index("t")
+
+    def plot(self) -> Any:
+        """Velocity and load-angle traces (paper Figs. 6-9) in a new pyplot figure, returned.
+
+        The float64 twin's load angles are drawn dotted when the C flew.
+        """
+        import matplotlib.pyplot as plt
+
+        fig = plt.figure(figsize=(10, 7), layout="constrained")
+        draw_flight(fig, self.result, self.reference if self.reference is not self.result else None)
+        return fig
+
 
 def with_dt(cfg: DesignConfig, dt: float) -> DesignConfig:
     """``cfg`` with ``discretisation.dt`` replaced (and the whole config validated again)."""
@@ -62,7 +112,7 @@ def with_dt(cfg: DesignConfig, dt: float) -> DesignConfig:
 def simulate_design(cfg: DesignConfig, scenario: Scenario, controller: str = "c", plant_kind: str = "nonlinear",
                     realisation: str = "modal", arithmetic: str = "float32", vehicle_model: str | None = None,
                     shaped: bool = False, log: Callable[[str], None] | None = None) -> SimRun:
-    """Design ``cfg``, emit its C and fly ``scenario`` in closed loop.
+    """Design ``cfg``, emit its C and fly ``scenario`` in closed loop (:func:`fly_design` of the design).
 
     Parameters
     ----------
@@ -92,7 +142,33 @@ def simulate_design(cfg: DesignConfig, scenario: Scenario, controller: str = "c"
     log = log or (lambda stage: None)
     cfg = with_shaper(cfg) if shaped else cfg
     log(f"designing (dt {cfg.discretisation.dt:g} s)")
-    design = run_design(cfg)
+    return fly_design(run_design(cfg), scenario, controller, plant_kind, realisation, arithmetic, vehicle_model,
+                      shaped, log)
+
+
+def fly_design(design: Design, scenario: Scenario, controller: str = "c", plant_kind: str = "nonlinear",
+               realisation: str = "modal", arithmetic: str = "float32", vehicle_model: str | None = None,
+               shaped: bool = False, log: Callable[[str], None] | None = None) -> SimRun:
+    """Emit the C of a finished ``design`` and fly ``scenario`` in closed loop.
+
+    The parameters are those of :func:`simulate_design`, with the design instead of its
+    config; ``shaped`` needs a design with a shaper (``[reference] enabled``).
+
+    Returns
+    -------
+    SimRun
+        The flown run, the float64 run and the metrics.
+
+    Raises
+    ------
+    ConfigError
+        ``shaped`` for a design without a shaper.
+    """
+    log = log or (lambda stage: None)
+    cfg = design.config
+    if shaped and design.shaper is None:
+        raise ConfigError("a shaped flight needs a design with a reference shaper: design it with "
+                          "[reference] enabled = true")
     vehicle = cfg.vehicle if vehicle_model is None else dataclasses.replace(cfg.vehicle, model=vehicle_model)
     plant = (nonlinear_plant(cfg.plant, vehicle) if plant_kind == "nonlinear"
              else linear_plant(design.plant, cfg.plant, vehicle))
@@ -159,27 +235,34 @@ def divergence(result: SimResult) -> str:
     return f"at t = {result.time[k]:.6g} s: {what}"
 
 
-def plot_result(result: Any, path: str | Path, reference: Any = None) -> None:
-    """Velocity (with references) and load-angle traces, as in the paper's Figs. 6-9.
+def check_bounded(run: SimRun) -> None:
+    """Refuse a diverged flight (:func:`divergence`): a diverged flight has no metrics.
 
-    The PNG is written beside ``path`` and renamed into place, stamped as pygen's
-    (:func:`pygen.core.output_dir.prepare_output_png` replaces only such files).
+    Raises
+    ------
+    SimulationError
+        One line naming the first bound broken and when.
+    """
+    diverged = divergence(run.result)
+    if diverged:
+        raise SimulationError(f"the closed loop diverged {diverged}; a diverged flight has no metrics "
+                              f"(see pygen design for the loop's margins)")
+
+
+def draw_flight(fig: Any, result: Any, reference: Any = None) -> None:
+    """Draw the velocity (with references) and load-angle traces of ``result`` on ``fig``
+    (a matplotlib ``Figure``), as in the paper's Figs. 6-9.
 
     Parameters
     ----------
+    fig : matplotlib.figure.Figure
+        An empty figure.
     result : SimResult
         The run to draw.
-    path : str or Path
-        The ``.png`` file.
     reference : SimResult, optional
         A float64 run whose load angles are drawn dotted beside the result's.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (ax_v, ax_a) = plt.subplots(2, 1, figsize=(10, 7), sharex=True, constrained_layout=True)
+    ax_v, ax_a = fig.subplots(2, 1, sharex=True)
     colors = ("tab:blue", "tab:orange", "tab:green")
     for i, axis in enumerate("xyz"):
         ax_v.plot(result.time, result.velocity[:, i], color=colors[i], label=f"$V_{axis}$")
@@ -203,6 +286,30 @@ def plot_result(result: Any, path: str | Path, reference: Any = None) -> None:
         f"scenario '{result.scenario.name}': {result.plant} plant, {result.controller} controller, "
         f"dt {result.dt:g} s"
     )
+
+
+def plot_result(result: Any, path: str | Path, reference: Any = None) -> None:
+    """Velocity (with references) and load-angle traces, as in the paper's Figs. 6-9.
+
+    The PNG is written beside ``path`` and renamed into place, stamped as pygen's
+    (:func:`pygen.core.output_dir.prepare_output_png` replaces only such files).
+
+    Parameters
+    ----------
+    result : SimResult
+        The run to draw.
+    path : str or Path
+        The ``.png`` file.
+    reference : SimResult, optional
+        A float64 run whose load angles are drawn dotted beside the result's.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(10, 7), layout="constrained")
+    draw_flight(fig, result, reference)
     try:
         write_output_png(Path(path), lambda tmp: fig.savefig(tmp, dpi=110, format="png",
                                                             metadata={"Software": PNG_SOFTWARE}))

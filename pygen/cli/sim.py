@@ -21,9 +21,8 @@ import sys
 from host_sim.metrics import format_metrics, metrics_to_dict
 from host_sim.plant_fast import PLANT_KINDS
 from host_sim.scenarios import SCENARIOS, get_scenario, scenario_steps
-from host_sim.simulate import SimulationError
-from pygen.analysis.closed_loop import (CONTROLLERS, MAX_STEPS, SLOW_STEPS, divergence, plot_result, simulate_design,
-                                        with_dt)
+from pygen.analysis.closed_loop import (CONTROLLERS, MAX_STEPS, SLOW_STEPS, check_bounded, plot_result,
+                                        simulate_design, with_dt)
 from pygen.cli.arguments import add_config, add_json, bounded_steps, choice, seconds, seed
 from pygen.cli.progress import StageLog
 from pygen.analysis.shaped import format_shaped
@@ -80,10 +79,7 @@ def run(args: argparse.Namespace) -> int:
     with StageLog("sim", enabled=steps >= SLOW_STEPS) as log:
         flight = simulate_design(cfg, scenario, kind, plant_kind, realisation, arithmetic, vehicle_model,
                                  shaped=args.shaped, log=log)
-    diverged = divergence(flight.result)
-    if diverged:
-        raise SimulationError(f"the closed loop diverged {diverged}; a diverged flight has no metrics "
-                              f"(see pygen design for the loop's margins)")
+    check_bounded(flight)
     if plot_path is not None:
         plot_result(flight.result, plot_path, flight.reference if kind == "c" else None)
     if args.json:

@@ -12,6 +12,7 @@ import math
 import time
 from dataclasses import dataclass
 
+import control as ct
 import numpy as np
 
 from pygen.core.config import DesignConfig
@@ -36,7 +37,7 @@ from pygen.design.synthesis import (
 )
 from pygen.core.stages import describe, numerical_stage
 from pygen.design.weights import WeightSet, build_weights
-from pygen.core.ss import SS, ss_freqresp
+from pygen.core.ss import SS, ss_freqresp, to_control
 
 __all__ = ["Design", "LoopMetrics", "run_design", "loop_metrics"]
 
@@ -97,6 +98,32 @@ class Design:
     shaper: Shaper | None = None  # the [reference] shaper (feed-forward + prefilter) when reference.enabled
     # with synthesis.inner_loop: the margins through the inner loop, computed by the design's check
     checked_inner_loop: LoopMargins | None = None
+
+    # python-control views of the design's systems (the boundary: the stages keep SS)
+    @property
+    def controller(self) -> ct.StateSpace:
+        """The discrete controller that is emitted as C (``dt`` its period), as ``control.StateSpace``."""
+        return to_control(self.discrete.sys, self.discrete.dt)
+
+    @property
+    def controller_continuous(self) -> ct.StateSpace:
+        """The reduced continuous controller (before discretisation), as ``control.StateSpace``."""
+        return to_control(self.reduction.controller)
+
+    @property
+    def controller_full(self) -> ct.StateSpace:
+        """The full-order continuous H-infinity controller, as ``control.StateSpace``."""
+        return to_control(self.synthesis.controller)
+
+    @property
+    def plant_statespace(self) -> ct.StateSpace:
+        """The hover linearisation (force deviation in, velocity out), as ``control.StateSpace``."""
+        return to_control(SS(self.plant.A, self.plant.B, self.plant.C, self.plant.D))
+
+    @property
+    def gamma(self) -> float:
+        """The H-infinity norm bound the synthesis reached."""
+        return float(self.synthesis.gamma)
 
     # The margins and the bandwidth search are analysis, not inputs of the controller: only
     # `pygen design` and the reports read them, so they are computed on first use (the search

@@ -25,7 +25,7 @@ from pygen.core.names import name_problem
 from pygen.core.output_dir import prepare_output_dir, write_output_dir
 from pygen.design.lock import DesignLock, check_lock_path, lock_from_design, read_lock, write_lock
 from pygen.design.margins import MAX_EXTRA_DELAY, LoopMargins
-from pygen.design.pipeline import point_mass_loop_margins, run_design, vehicle_loop_margins
+from pygen.design.pipeline import Design, point_mass_loop_margins, run_design, vehicle_loop_margins
 from pygen.toolchain.compile import compile_host_object
 from pygen.toolchain.compiler import host_compiler
 from pygen.toolchain.firmware import build_firmware, cross_compiler, firmware_root
@@ -65,6 +65,12 @@ class BuildRequest:
         With ``lock``: design anew and rewrite the lock once the build succeeded.
     force : bool
         Replace an existing output directory pygen did not mark as its own.
+    design : Design or None
+        A finished design to emit (its config gives the defaults), instead of designing
+        ``config`` (``pygen.build``).
+    spec : ControllerSpec or None
+        A controller to emit as it is, like ``controller`` but already read (``pygen.build``
+        of a ``control.StateSpace``); its name is the C name.
     """
 
     out: str | Path
@@ -80,6 +86,8 @@ class BuildRequest:
     lock: str | Path | None = None
     redesign: bool = False
     force: bool = False
+    design: Design | None = None
+    spec: ControllerSpec | None = None
 
 
 def _targets(arg: str, arithmetic: str = "float32", source: str = "--target") -> list[str]:
@@ -198,15 +206,25 @@ def build(request: BuildRequest, notes: list[str] | None = None) -> Manifest:
         _targets(request.target)
     choice(request.realisation, REALISATIONS, "realisation", error=BuildError)
     choice(request.style, STYLES, "code style", error=BuildError)
-    if request.config is not None and request.controller is not None:
+    given = [k for k in ("config", "controller", "design", "spec") if getattr(request, k) is not None]
+    if len(given) > 1 and given[:2] == ["config", "controller"]:
         raise BuildError("--config and --controller exclude each other: --controller emits the given "
                          "controller as it is, --config designs a new one; give one of them")
+    if len(given) > 1:
+        raise BuildError(f"a build takes one of a config, a controller file, a design or a controller spec; "
+                         f"got {' and '.join(given)}")
+    if request.lock is not None and (request.design is not None or request.spec is not None):
+        raise BuildError("a lock holds a design of a config: build it with config= and lock=, not from "
+                         "a design or a controller")
     if request.controller is not None and request.lock is not None:
         raise BuildError("--controller and --lock exclude each other: a lock holds a design of a config, "
                          "--controller is a controller given as it is")
     if request.redesign and request.lock is None:
         raise BuildError("--redesign rewrites a lock: give it with --lock FILE")
-    cfg = None if request.controller is not None else load_config(request.config)
+    if request.design is not None:
+        cfg = request.design.config
+    else:
+        cfg = None if request.controller is not None or request.spec is not None else load_config(request.config)
     if request.lock is not None:
         _check_lock_beside(request.lock, request.out, request.redesign)
     if request.target is not None:
@@ -219,7 +237,11 @@ def build(request: BuildRequest, notes: list[str] | None = None) -> Manifest:
         if skipped:
             notes.append(f"{arithmetic} arithmetic: built {', '.join(targets)}; skipped {', '.join(skipped)}: "
                          f"it has an FPU and q31 is for the FPU-less parts (build it with --arithmetic float32)")
-    name = request.name if request.name is not None else ("hinf" if cfg is None else cfg.target.name)
+    if request.spec is not None and request.name is not None and request.name != request.spec.name:
+        raise BuildError(f"name {shown(request.name, 24)}: a controller spec is emitted under its own name "
+                         f"{shown(request.spec.name, 24)}")
+    default_name = request.spec.name if request.spec is not None else "hinf"
+    name = request.name if request.name is not None else (default_name if cfg is None else cfg.target.name)
     _check_name(name, "--name" if request.name is not None else "target.name")
     out = prepare_output_dir(request.out, "build", force=request.force)
     mcus = [t for t in targets if t != "host"]
@@ -227,7 +249,9 @@ def build(request: BuildRequest, notes: list[str] | None = None) -> Manifest:
         cross_compiler()  # fail before any work when the toolchain is missing
     warnings: list[str] = []  # the design's warnings, as pygen design prints them
     lock: DesignLock | None = None
-    if cfg is None:
+    if request.spec is not None:
+        spec = request.spec
+    elif cfg is None:
         spec = spec_from_json(request.controller, name=name, realisation=request.realisation,
                               style=request.style, allow_unstable=request.allow_unstable)
     else:
@@ -303,6 +327,8 @@ def _check_lock_beside(lock: str | Path, out: str | Path, redesign: bool) -> Non
 
 def _design_or_lock(cfg, request: BuildRequest) -> DesignLock:
     """The numbers to generate from: the request's lock, checked against ``cfg``, or a new design."""
+    if request.design is not None:
+        return lock_from_design(request.design)
     if request.lock is not None and not request.redesign:
         lock = read_lock(request.lock, cfg)
         # no design ran on these numbers here: the check a design makes of its own loop, again
