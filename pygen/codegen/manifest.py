@@ -263,7 +263,7 @@ class Manifest:
         The design's warnings, as ``pygen build`` printed them.
     loop : dict or None
         The sampled loop through the configured ``[vehicle]`` that ``pygen build`` checked:
-        stability, largest |z| and per axis the disk and extra-delay margins (float32 precision).
+        stability, largest ``|z|`` and per axis the disk and extra-delay margins (float32 precision).
     """
 
     generator: Generator
