@@ -193,6 +193,13 @@ def test_wheel_installs_and_builds_outside_the_repo(tmp_path):
     r = subprocess.run([str(env_dir / "bin" / "pygen"), "build", "--out", "b"], cwd=outside, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert (outside / "b" / "lpc2148" / "hinf_lpc2148.elf").is_file()
+    # the Python API from the wheel: design, fly the C (compiled here, from the shipped sources), plot
+    api = ("import pygen; d = pygen.design(); fig = pygen.simulate(d).plot(); fig.savefig('flight.png'); "
+           "print(pygen.__file__)")
+    r = subprocess.run([str(py), "-c", api], cwd=outside, capture_output=True, text=True,
+                       env=dict(os.environ, MPLBACKEND="Agg", PYTHONPATH=""))
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert str(env_dir) in r.stdout and (outside / "flight.png").stat().st_size > 20000
 
 
 # ---- the build as a function (pygen.toolchain.build): what the command calls ----------------
