@@ -49,7 +49,8 @@ class _Package(types.ModuleType):
 
     @design.setter
     def design(self, value):
-        pass
+        if not isinstance(value, types.ModuleType):  # the import system setting the sub-package
+            raise AttributeError("pygen.design is the API function pygen.api.design; it cannot be replaced")
 
 
 sys.modules[__name__].__class__ = _Package

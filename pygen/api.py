@@ -57,8 +57,8 @@ def load_config(source: str | Path | Mapping[str, Any] | DesignConfig | None = N
     ----------
     source : str, Path, dict, DesignConfig or None
         A TOML design file, a dict with the same sections (``{"plant": {"m_L": 0.3}}``), a
-        config already loaded (returned as it is), or None for the paper's design. Every key
-        absent takes the paper's value.
+        config already loaded (returned as it is), or None for the default design. Every key
+        absent takes its default (``pygen.core.config`` lists them).
 
     Returns
     -------
@@ -104,7 +104,7 @@ def design(config: str | Path | Mapping[str, Any] | DesignConfig | None = None) 
     Parameters
     ----------
     config : str, Path, dict, DesignConfig or None
-        Anything :func:`load_config` takes; None is the paper's design.
+        Anything :func:`load_config` takes; None is the default design.
 
     Returns
     -------
@@ -260,7 +260,7 @@ def build(controller: Design | ct.StateSpace | ControllerSpec | str | Path | Map
     controller : Design, control.StateSpace, ControllerSpec, config or None
         A result of :func:`design` (not designed again), a discrete ``StateSpace`` or spec
         (as for :func:`generate`), or anything :func:`load_config` takes, which is designed
-        first (None: the paper's design).
+        first (None: the default design).
     target : str, optional
         ``lpc2148``, ``cortex-m3``, ``cortex-m4f``, ``host`` or ``all``; default the config's
         ``target.mcu`` (``all``). ``all`` in q31 arithmetic skips cortex-m4f (it has an FPU).
@@ -299,7 +299,7 @@ def build(controller: Design | ct.StateSpace | ControllerSpec | str | Path | Map
                   allow_unstable=allow_unstable, allow_unstable_loop=allow_unstable_loop, force=force)
     if isinstance(controller, (ct.StateSpace, ControllerSpec)):
         spec = _spec(controller, name, realisation, style, arithmetic, trim, u_min, u_max, allow_unstable)
-        return run_build(BuildRequest(spec=spec, **common))
+        return run_build(BuildRequest(spec=spec, **{**common, "arithmetic": spec.arithmetic}))
     if trim is not None or u_min is not None or u_max is not None:
         raise BuildError("trim, u_min and u_max are those of the design's config ([limits], [plant]); "
                          "give them only with a control.StateSpace")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import doctest
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -53,6 +54,9 @@ def test_the_api_names_are_the_api_module_ones():
     assert all(getattr(pygen, name) is getattr(pygen.api, name) for name in pygen._API)
     with pytest.raises(AttributeError, match="no attribute 'nonsense'"):
         pygen.nonsense  # noqa: B018
+    with pytest.raises(AttributeError, match="cannot be replaced"):
+        pygen.design = None
+    assert pygen.design is pygen.api.design
 
 
 def test_controllers_are_state_spaces_of_the_design_matrices(default):
@@ -62,9 +66,13 @@ def test_controllers_are_state_spaces_of_the_design_matrices(default):
     assert default.controller_continuous.dt == 0 and default.controller_continuous.nstates == 7
     assert default.controller_full.nstates > default.controller_continuous.nstates
     # the loop poles python-control finds are the design's closed-loop poles of the reduced controller
-    loop = ct.feedback(default.plant_statespace * default.controller_continuous, np.eye(3))
-    np.testing.assert_allclose(np.sort_complex(loop.poles()), np.sort_complex(default.reduction.closed_loop_poles),
-                               rtol=1e-6, atol=1e-9)
+    # with the plant it was synthesised for (the point mass, or through the vehicle's inner loop)
+    P = default.synthesis_plant
+    loop = ct.feedback(ct.ss(P.A, P.B, P.C, P.D) * default.controller_continuous, np.eye(3))
+    ours, theirs = default.reduction.closed_loop_poles, loop.poles()
+    assert len(ours) == len(theirs)
+    nearest = [np.min(np.abs(theirs - p)) / max(1.0, abs(p)) for p in ours]
+    assert max(nearest) < 1e-6 and max(np.min(np.abs(ours - p)) / max(1.0, abs(p)) for p in theirs) < 1e-6
 
 
 def test_generate_writes_nothing_and_gives_the_files_build_writes(default, tmp_path, monkeypatch):
@@ -100,8 +108,10 @@ def test_simulate_flies_what_pygen_sim_flies(default):
 
 
 def test_a_diverged_flight_is_the_one_line_simulation_error():
-    # the default design through the quadrotor without saturation diverges (pygen sim refuses it too)
-    d = pygen.design({"limits": {"saturation": False}})
+    # the paper's point-mass design through the quadrotor without saturation diverges (pygen sim
+    # refuses it too)
+    d = pygen.design({"weights": {"preset": "paper"}, "synthesis": {"formulation": "paper"},
+                      "limits": {"saturation": False}})
     with pytest.raises(SimulationError, match=r"^the closed loop diverged at t = [0-9.]+ s: ") as err:
         pygen.simulate(d, vehicle="quadrotor")
     assert "\n" not in str(err.value)
@@ -131,3 +141,23 @@ def test_bad_input_is_one_line_of_the_commands_error_classes(default, tmp_path, 
     assert isinstance(err.value, PygenError)
     assert needle in str(err.value) and "\n" not in str(err.value)
     assert not (tmp_path / "never").exists()
+
+
+def test_the_code_of_the_readme_and_the_getting_started_page_runs(tmp_path):
+    # every ```python block, in order, one namespace per file, in a fresh process (a script's
+    # Monte Carlo must sit under __main__: its dask workers are spawned)
+    script = tmp_path / "snippets.py"
+    script.write_text(
+        "import re, sys\n"
+        "if __name__ == '__main__':\n"
+        "    for name in sys.argv[1:]:\n"
+        "        namespace = {}\n"
+        "        for block in re.findall(r'```python\\n(.*?)```', open(name).read(), flags=re.S):\n"
+        "            exec(compile(block, name, 'exec'), namespace)\n"
+        "        print(name, 'ran')\n")
+    pages = [REPO / "README.md", REPO / "docs" / "index.md", REPO / "docs" / "getting_started.md"]
+    r = subprocess.run([sys.executable, str(script), *map(str, pages)], cwd=tmp_path, capture_output=True, text=True,
+                       env=dict(os.environ, MPLBACKEND="Agg", PYTHONPATH=str(REPO)))
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert r.stdout.count(" ran\n") == 3
+    assert (tmp_path / "fw" / "cortex-m4f" / "hinf_cortex-m4f.elf").is_file()

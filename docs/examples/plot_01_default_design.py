@@ -2,9 +2,11 @@
 Design and inspect the default controller
 =========================================
 
-``pygen.design()`` runs the paper's pipeline: the Kane model of the multirotor and its
-payload, the hover linearisation to 7 states, the W_S / W_C / W_T mixed-sensitivity synthesis
-per axis, the reduction and the discretisation at 100 Hz. The result holds every stage; the
+``pygen.design()`` runs the pipeline of the paper on the default configuration: the Kane
+model of the multirotor and its payload, the hover linearisation to 7 states, the W_S / W_C /
+W_T mixed-sensitivity synthesis per axis (through the ``[vehicle]`` inner loop when
+``synthesis.inner_loop`` is set, as it is by default), the reduction and the discretisation at
+100 Hz. The result holds every stage; the
 controllers come out as python-control ``StateSpace`` objects.
 """
 import control as ct

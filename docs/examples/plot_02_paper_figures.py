@@ -2,7 +2,9 @@
 The paper's design and its figures
 ==================================
 
-The paper's velocity pulses (Figs. 6-9): 5 m/s for 15 s on z, x and y, starting 5 s apart,
+The paper's design is its weights (eqs. 14-16) in its formulation of the mixed-sensitivity
+problem, synthesised for the point mass: ``{"weights": {"preset": "paper"}, "synthesis":
+{"formulation": "paper"}}``. The paper's velocity pulses (Figs. 6-9): 5 m/s for 15 s on z, x and y, starting 5 s apart,
 flown by the generated float32 C on the nonlinear plant, with the float64 design flown on the same inputs
 (dotted). Then the weights against the loop's sensitivities, as the paper's design figures
 show them.
@@ -13,7 +15,9 @@ import numpy as np
 
 import pygen
 
-d = pygen.design()
+PAPER = {"weights": {"preset": "paper"}, "synthesis": {"formulation": "paper"}}
+d = pygen.design(PAPER)
+print(f"gamma {d.gamma:.4g}, peak |S| {d.loop.peak_S:.3f}, peak |T| {d.loop.peak_T:.3f}")
 run = pygen.simulate(d, scenario="paper")
 fig = run.plot()
 

@@ -6,7 +6,9 @@ The reference shaper and the swing-vs-rise trade
 axis, from a linear program) generated as ``hinf_track``. The ``fast`` preset holds the nominal
 rise time and lets the swing over the payload ranges be what it is; ``robust`` bounds that swing
 and takes the rise it needs. No shaper has both (``pygen report`` section 7 bounds why); this
-example flies the paper's pulses with each.
+example flies the paper's pulses with each, on the point-mass ``mission`` design the presets'
+budgets were set for (on the default loop, synthesised through the inner loop, the ``fast``
+budgets are infeasible: the design says so in one line naming ``reference.max_swing_deg``).
 """
 import matplotlib.pyplot as plt
 
@@ -14,9 +16,9 @@ import pygen
 
 flights = {}
 for preset in ("fast", "robust"):
-    d = pygen.design({"reference": {"enabled": True, "preset": preset}})
+    d = pygen.design({"weights": {"preset": "mission"}, "reference": {"enabled": True, "preset": preset}})
     flights[preset] = pygen.simulate(d, scenario="paper", shaped=True)
-plain = pygen.simulate(pygen.design(), scenario="paper")
+plain = pygen.simulate(pygen.design({"weights": {"preset": "mission"}}), scenario="paper")
 
 for preset, run in flights.items():
     for p in run.shaped:
