@@ -2,7 +2,7 @@
 runs and draws its figures.
 
 sphinx-gallery writes the executed examples into the source tree (``auto_examples/``), so the
-build runs on a copy of ``docs/`` and the README it includes. One build serves every check: it
+build runs on a copy of ``docs/``. One build serves every check: it
 executes all eight examples (about a minute here; the shaper designs are most of it).
 """
 from __future__ import annotations
@@ -12,6 +12,7 @@ import re
 import shutil
 import subprocess
 import sys
+from html import unescape
 from pathlib import Path
 
 import pytest
@@ -24,7 +25,6 @@ EXAMPLES = sorted((REPO / "docs" / "examples").glob("plot_*.py"))
 def html(tmp_path_factory):
     root = tmp_path_factory.mktemp("docs")
     shutil.copytree(REPO / "docs", root / "docs", ignore=shutil.ignore_patterns("_build", "auto_examples"))
-    shutil.copy(REPO / "README.md", root / "README.md")
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]),
                MPLBACKEND="Agg", OPENBLAS_NUM_THREADS="1")
     r = subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html",
@@ -56,10 +56,15 @@ def test_the_api_reference_documents_every_public_function(html):
     assert page.count('class="rubric">Examples<') >= 7  # numpydoc's section of each function
 
 
-def test_the_user_guide_holds_the_readme_and_every_topic_page(html):
-    readme = (html / "readme.html").read_text()
-    for heading in re.findall(r"^#+ (.+)$", (REPO / "README.md").read_text(), flags=re.M)[1:]:
-        plain = re.sub(r"[`*]", "", heading).strip()
-        assert plain.replace("&", "&amp;") in readme, heading
-    for page in ("architecture", "manifest", "safety", "q31", "misra", "report", "notebooks", "getting_started"):
-        assert (html / f"{page}.html").is_file(), page
+def test_every_markdown_page_is_built_with_its_headings(html):
+    for page in sorted((REPO / "docs").glob("*.md")):
+        text = unescape(re.sub(r"<[^>]+>", "", (html / f"{page.stem}.html").read_text()))
+        text = text.replace("\u2019", "'").replace("\u201c", '"').replace("\u201d", '"')  # smart quotes
+        for heading in re.findall(r"^#+ (.+)$", page.read_text(), flags=re.M):
+            assert re.sub(r"[`*]", "", heading).strip() in text, (page.name, heading)
+
+
+def test_the_readme_links_into_the_docs_and_every_link_resolves():
+    links = re.findall(r"\]\(([^)]+)\)", (REPO / "README.md").read_text())
+    assert len(links) >= 10 and all(link.startswith("docs/") for link in links)
+    assert [link for link in links if not (REPO / link).is_file()] == []

@@ -55,9 +55,9 @@ def test_the_printout_names_every_figure(quadrotor, capsys):
     assert err.count("\n") == 1 and "nowhere.toml" in err
 
 
-def test_the_readme_quotes_the_printed_figures(quadrotor):
+def test_the_docs_quote_the_printed_figures(quadrotor):
     _, _, c = quadrotor
-    text = " ".join((REPO / "README.md").read_text().split())
+    text = " ".join((REPO / "docs" / "measured.md").read_text().split())
     quoted = (f"extra delay {c.extra_delay['x'] * 1e3:.0f} ms in x and y and {c.extra_delay['z'] * 1e3:.0f} ms in z, "
               f"disk phase {c.disk_phase_deg['x']:.1f} / {c.disk_phase_deg['z']:.1f} deg, slowest decay "
               f"{c.decay['x']:.3f} / {c.decay['z']:.3f} /s, and {c.wind_error:.1e} m/s")
