@@ -323,15 +323,15 @@ def test_cortex_m4f_image_in_qemu_heartbeats_then_levels_at_hover_thrust(paper, 
     assert stamps == list(range(stamps[0], stamps[0] + 10 * len(stamps), 10))
 
 
-# ---- the README's sizes ---------------------------------------------------------------------
+# ---- the quoted sizes (docs/measured.md) ---------------------------------------------------------------------
 
-def test_readme_quotes_the_measured_flash_and_ram(tmp_path):
+def test_docs_quote_the_measured_flash_and_ram(tmp_path):
     rows = {r.target: r for r in link_table(tmp_path)}
-    readme = (ROOT / "README.md").read_text()
+    readme = (ROOT / "docs" / "measured.md").read_text()
     for r in rows.values():
         line = (f"| {r.target} | {r.flash} B | {r.ram} B | {r.link_flash} B ({100 * r.link_flash / r.flash:.0f} %) "
                 f"| {r.link_ram} B ({100 * r.link_ram / r.ram:.0f} %) |")
-        assert line in readme, f"README's size row for {r.target} is not the measured {line}"
+        assert line in readme, f"docs/measured.md's size row for {r.target} is not the measured {line}"
         assert re.search(rf"\| {r.target} \| [^|]+ \| {r.flash} B \| {r.ram} B \| \d+ B \|", readme), r.target
         assert 0 < r.link_flash < r.flash and 0 < r.link_ram < r.ram
 

@@ -144,7 +144,7 @@ def test_the_inner_loop_design_flies_in_mujoco_as_in_pygens_vehicle_model(design
 
 
 @pytest.mark.slow
-def test_the_docs_and_readme_quote_the_printed_figures(fast, design):
+def test_the_docs_quote_the_printed_figures(fast, design):
     tilt = tilt_agreement(load_config())
     table = format_agreement(fast, tilt, design)
     docs = (REPO / "docs" / "mujoco.md").read_text()
@@ -154,7 +154,7 @@ def test_the_docs_and_readme_quote_the_printed_figures(fast, design):
     gains = (f"`k_att` {g.k_att[0]:.2f} /s, `kp` {g.kp[0]:.1f} /s, `ki` {g.ki[0]:.2f} /s^2, `kd` {g.kd[0]:.2f} s, "
              f"`p` {g.extra_pole:.0f} rad/s")
     assert gains in " ".join(docs.split()), gains
-    readme = " ".join((REPO / "README.md").read_text().split())
+    readme = " ".join((REPO / "docs" / "measured.md").read_text().split())
     x_mj, x_own = design.mujoco[0], design.own[0]
     quoted = (f"peak swing {x_mj.peak_swing_deg:.2f} deg in MuJoCo against {x_own.peak_swing_deg:.2f} deg, "
               f"rise {x_mj.rise_s:.3f} against {x_own.rise_s:.3f} s")

@@ -23,10 +23,9 @@ import sys
 from host_sim.metrics import format_metrics, metrics_to_dict
 from host_sim.plant_fast import PLANT_KINDS
 from host_sim.scenarios import SCENARIOS, get_scenario, scenario_steps
-from host_sim.simulate import SimulationError
 from pygen.analysis.mujoco_flight import prepare_mjcf, simulate_design_mujoco, write_mjcf
-from pygen.analysis.closed_loop import (CONTROLLERS, MAX_STEPS, SLOW_STEPS, divergence, plot_result, simulate_design,
-                                        with_dt)
+from pygen.analysis.closed_loop import (CONTROLLERS, MAX_STEPS, SLOW_STEPS, check_bounded, plot_result,
+                                        simulate_design, with_dt)
 from pygen.cli.arguments import add_config, add_json, bounded_steps, choice, seconds, seed
 from pygen.cli.progress import StageLog
 from pygen.analysis.shaped import format_shaped
@@ -102,10 +101,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             flight = simulate_design(cfg, scenario, kind, plant_kind, realisation, arithmetic, vehicle_model,
                                      shaped=args.shaped, log=log)
-    diverged = divergence(flight.result)
-    if diverged:
-        raise SimulationError(f"the closed loop diverged {diverged}; a diverged flight has no metrics "
-                              f"(see pygen design for the loop's margins)")
+    check_bounded(flight)
     if plot_path is not None:
         plot_result(flight.result, plot_path, flight.reference if kind == "c" and engine == "pygen" else None)
     if args.json:
