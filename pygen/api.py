@@ -29,6 +29,7 @@ from host_sim.plant_fast import PLANT_KINDS
 from host_sim.scenarios import Scenario, get_scenario, scenario_steps
 from host_sim.simulate import SimulationError
 from pygen.analysis.closed_loop import CONTROLLERS, MAX_STEPS, SimRun, check_bounded, fly_design
+from pygen.analysis.mujoco_flight import ENGINES, check_mujoco_options, simulate_design_mujoco
 from pygen.analysis.robustness import McResult, run_monte_carlo
 from pygen.codegen.manifest import Manifest
 from pygen.codegen.realise import REALISATIONS
@@ -317,7 +318,8 @@ def _scenario(scenario: str | Scenario) -> Scenario:
 
 def simulate(design: Design, scenario: str | Scenario = "paper", vehicle: str | None = None, *,
              controller: str = "c", plant: str = "nonlinear", realisation: str = "modal",
-             arithmetic: str = "float32", shaped: bool = False, seed: int | None = None) -> SimRun:
+             arithmetic: str = "float32", shaped: bool = False, seed: int | None = None,
+             engine: str = "pygen") -> SimRun:
     """Fly the design's generated C in closed loop with the nonlinear plant, as ``pygen sim`` does.
 
     The C is compiled for the host (cffi, cached by content) and flown against its float64 twin
@@ -346,6 +348,11 @@ def simulate(design: Design, scenario: str | Scenario = "paper", vehicle: str | 
         enabled = true``).
     seed : int, optional
         Replaces the scenario's random seed (wind, noise).
+    engine : {"pygen", "mujoco"}
+        ``pygen``: pygen's own C plant. ``mujoco``: MuJoCo's rigid-body quadrotor with
+        rotors and an attitude controller (``docs/mujoco.md``); ``reference`` is then the
+        same C flown through pygen's ``[vehicle]`` model, and the deviation is between them
+        (float32 C, nonlinear plant, vehicle ``quadrotor`` only).
 
     Returns
     -------
@@ -388,7 +395,11 @@ def simulate(design: Design, scenario: str | Scenario = "paper", vehicle: str | 
     if steps > MAX_STEPS:
         raise ConfigError(f"the {flown.name!r} scenario ({flown.duration:g} s) at dt {design.discrete.dt:g} s "
                           f"would be {steps:,} controller steps; a flight is at most {MAX_STEPS:,}")
-    run = fly_design(design, flown, kind, plant_kind, realisation, arithmetic, vehicle_model, shaped)
+    if choice(engine, ENGINES, "engine") == "mujoco":
+        check_mujoco_options(kind, plant_kind, vehicle_model, arithmetic)
+        run = simulate_design_mujoco(design.config, flown, shaped=shaped, realisation=realisation, design=design)
+    else:
+        run = fly_design(design, flown, kind, plant_kind, realisation, arithmetic, vehicle_model, shaped)
     check_bounded(run)
     return run
 

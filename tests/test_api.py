@@ -17,6 +17,7 @@ import pytest
 import pygen
 import pygen.api
 from pygen.analysis.closed_loop import simulate_design
+from pygen.analysis.mujoco_flight import OWN_MODEL, simulate_design_mujoco
 from pygen.core.config import load_config as read_config
 from pygen.core.errors import BuildError, ConfigError, PygenError
 from host_sim.scenarios import get_scenario
@@ -107,6 +108,14 @@ def test_simulate_flies_what_pygen_sim_flies(default):
     assert len(fig.axes) == 2 and len(fig.axes[1].lines) == 4  # two angles and their float64 twins
 
 
+def test_simulate_through_mujoco_flies_what_pygen_sim_engine_mujoco_flies(default):
+    run = pygen.simulate(default, "gust", engine="mujoco")
+    cli = simulate_design_mujoco(read_config(None), get_scenario("gust"))
+    assert run.metrics.deviation.against == OWN_MODEL
+    assert dataclasses.replace(run.metrics, sim_seconds=0) == dataclasses.replace(cli.metrics, sim_seconds=0)
+    np.testing.assert_array_equal(run.result.state, cli.result.state)
+
+
 def test_a_diverged_flight_is_the_one_line_simulation_error():
     # the paper's point-mass design through the quadrotor without saturation diverges (pygen sim
     # refuses it too)
@@ -132,6 +141,9 @@ def test_a_diverged_flight_is_the_one_line_simulation_error():
     (lambda d: pygen.simulate(d, shaped=True), ConfigError, "[reference] enabled = true"),
     (lambda d: pygen.simulate(pygen.load_config()), ConfigError, "expected a Design"),
     (lambda d: pygen.simulate(d, seed=-1), ConfigError, "seed"),
+    (lambda d: pygen.simulate(d, engine="bullet"), ConfigError, "unknown engine 'bullet'"),
+    (lambda d: pygen.simulate(d, engine="mujoco", controller="float64"), ConfigError, "flies the generated C only"),
+    (lambda d: pygen.simulate(d, engine="mujoco", vehicle="ideal"), ConfigError, "the vehicle is MuJoCo's"),
     (lambda d: pygen.monte_carlo(d, n=0), ConfigError, "n must be a whole number >= 1"),
 ])
 def test_bad_input_is_one_line_of_the_commands_error_classes(default, tmp_path, monkeypatch, call, error, needle):

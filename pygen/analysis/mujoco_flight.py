@@ -26,11 +26,14 @@ from pygen.analysis.closed_loop import SimRun
 from pygen.analysis.shaped import shaped_metrics, with_shaper
 from pygen.codegen.render import generate, spec_from_design
 from pygen.core.config import DesignConfig
-from pygen.core.errors import BuildError, shown
+from pygen.core.errors import BuildError, ConfigError, shown
 from pygen.core.output_dir import write_text_atomically
-from pygen.design.pipeline import run_design
+from pygen.design.pipeline import Design, run_design
 
-__all__ = ["OWN_MODEL", "MJCF_STAMP", "mujoco_vehicle", "simulate_design_mujoco", "prepare_mjcf", "write_mjcf"]
+__all__ = ["ENGINES", "check_mujoco_options", "OWN_MODEL", "MJCF_STAMP", "mujoco_vehicle", "simulate_design_mujoco", "prepare_mjcf", "write_mjcf"]
+
+#: What a flight can be flown through: pygen's own C plant, or MuJoCo's rigid-body quadrotor.
+ENGINES = ("pygen", "mujoco")
 
 #: What the deviation of a MuJoCo flight is measured against.
 OWN_MODEL = "pygen quadrotor model"
@@ -43,8 +46,30 @@ def mujoco_vehicle(cfg: DesignConfig, timestep: float = TIMESTEP) -> MujocoVehic
     return MujocoVehicle(cfg.plant, cfg.vehicle, cfg.limits, timestep)
 
 
+def check_mujoco_options(controller: str, plant: str, vehicle: str | None, arithmetic: str,
+                         prefix: str = "") -> None:
+    """Refuse the options that choose what MuJoCo replaces (its plant is the rigid body, its
+    controller the generated C), one line each naming the option (``prefix`` ``"--"`` for
+    the command's flags).
+
+    Raises
+    ------
+    ConfigError
+    """
+    engine = f"{prefix}engine mujoco"
+    if controller != "c":
+        raise ConfigError(f"{engine} flies the generated C only ({prefix}controller c)")
+    if plant != "nonlinear":
+        raise ConfigError(f"{engine}: {prefix}plant does not apply (MuJoCo integrates the rigid bodies)")
+    if vehicle not in (None, "quadrotor"):
+        raise ConfigError(f"{engine}: the vehicle is MuJoCo's quadrotor ({prefix}vehicle quadrotor or none)")
+    if arithmetic != "float32":
+        raise ConfigError(f"{engine} needs float32 C (NAME_force_to_setpoint)")
+
+
 def simulate_design_mujoco(cfg: DesignConfig, scenario: Scenario, shaped: bool = False, realisation: str = "modal",
-                           log: Callable[[str], None] | None = None, timestep: float = TIMESTEP) -> SimRun:
+                           log: Callable[[str], None] | None = None, timestep: float = TIMESTEP,
+                           design: Design | None = None) -> SimRun:
     """Design ``cfg``, emit its C and fly ``scenario`` through MuJoCo and through pygen's vehicle model.
 
     Parameters
@@ -59,6 +84,9 @@ def simulate_design_mujoco(cfg: DesignConfig, scenario: Scenario, shaped: bool =
         Called with the name of each stage.
     timestep : float
         MuJoCo's step [s].
+    design : Design, optional
+        ``cfg``'s design when already made (not designed again; with ``shaped`` it must
+        have its shaper).
 
     Returns
     -------
@@ -67,9 +95,12 @@ def simulate_design_mujoco(cfg: DesignConfig, scenario: Scenario, shaped: bool =
         ``[vehicle]`` quadrotor model, the metrics with the deviation between them.
     """
     log = log or (lambda stage: None)
-    cfg = with_shaper(cfg) if shaped else cfg
-    log(f"designing (dt {cfg.discretisation.dt:g} s)")
-    design = run_design(cfg)
+    if design is None or (shaped and design.shaper is None):
+        cfg = with_shaper(cfg) if shaped else cfg
+        log(f"designing (dt {cfg.discretisation.dt:g} s)")
+        design = run_design(cfg)
+    else:
+        cfg = design.config
     log("emitting the C")
     code = generate(spec_from_design(design, name=cfg.target.name, realisation=realisation))
     setpoint = CSetpoint.from_code(code)

@@ -23,7 +23,8 @@ import sys
 from host_sim.metrics import format_metrics, metrics_to_dict
 from host_sim.plant_fast import PLANT_KINDS
 from host_sim.scenarios import SCENARIOS, get_scenario, scenario_steps
-from pygen.analysis.mujoco_flight import prepare_mjcf, simulate_design_mujoco, write_mjcf
+from pygen.analysis.mujoco_flight import (ENGINES, check_mujoco_options, prepare_mjcf, simulate_design_mujoco,
+                                         write_mjcf)
 from pygen.analysis.closed_loop import (CONTROLLERS, MAX_STEPS, SLOW_STEPS, check_bounded, plot_result,
                                         simulate_design, with_dt)
 from pygen.cli.arguments import add_config, add_json, bounded_steps, choice, seconds, seed
@@ -34,10 +35,7 @@ from pygen.core.config import ARITHMETICS, VEHICLE_MODELS, load_config
 from pygen.core.errors import ConfigError
 from pygen.core.output_dir import prepare_output_png
 
-__all__ = ["ENGINES", "add_arguments", "run", "plot_result"]
-
-#: What ``pygen sim --engine`` flies: pygen's own C plant, or MuJoCo's rigid-body quadrotor.
-ENGINES = ("pygen", "mujoco")
+__all__ = ["add_arguments", "run", "plot_result"]
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -82,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--plot: expected a .png file name, got {args.plot!r}")
     engine = choice(args.engine, ENGINES, flag="--engine")
     if engine == "mujoco":
-        _mujoco_flags(kind, plant_kind, vehicle_model, arithmetic)
+        check_mujoco_options(kind, plant_kind, vehicle_model, arithmetic, prefix="--")
     elif args.mjcf is not None:
         raise ConfigError("--mjcf: needs --engine mujoco")
     plot_path = prepare_output_png(args.plot, force=args.force) if args.plot is not None else None
@@ -121,15 +119,3 @@ def run(args: argparse.Namespace) -> int:
         if args.mjcf is not None:
             print(f"  MJCF         {args.mjcf}")
     return 0
-
-
-def _mujoco_flags(kind: str, plant_kind: str, vehicle_model: str | None, arithmetic: str) -> None:
-    """Refuse the flags that choose what MuJoCo replaces (its plant is the rigid body, its controller the C)."""
-    if kind != "c":
-        raise ConfigError("--engine mujoco flies the generated C only (--controller c)")
-    if plant_kind != "nonlinear":
-        raise ConfigError("--engine mujoco: --plant does not apply (MuJoCo integrates the rigid bodies)")
-    if vehicle_model not in (None, "quadrotor"):
-        raise ConfigError("--engine mujoco: the vehicle is MuJoCo's quadrotor (--vehicle quadrotor or none)")
-    if arithmetic != "float32":
-        raise ConfigError("--engine mujoco needs float32 C (NAME_force_to_setpoint)")
