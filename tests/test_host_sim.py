@@ -445,9 +445,10 @@ def test_paper_scenario_60s_at_1ms_runs_in_one_substep_per_period():
 # ---------------------------------------------------------------- one loop, shipped sources
 
 
-def _force_frame(tick, in_seq, force):
-    values = dict(tick=tick, tick_now=tick, in_seq=in_seq, force=np.asarray(force, np.float32))
-    return ForceFrame(**{f.name: values.get(f.name, 0) for f in dataclasses.fields(ForceFrame)})
+def _force_frame(tick, in_seq, force, ref_seq=-1):
+    values = dict(tick=tick, tick_now=tick, in_seq=in_seq, force=np.asarray(force, np.float32), ref_seq=ref_seq)
+    required = [f.name for f in dataclasses.fields(ForceFrame) if f.default is dataclasses.MISSING]
+    return ForceFrame(**{name: values.get(name, 0) for name in required}, ref_seq=ref_seq)
 
 
 def test_fil_host_loop_measures_and_integrates_like_the_c_loop():
@@ -463,8 +464,9 @@ def test_fil_host_loop_measures_and_integrates_like_the_c_loop():
     loop.first_setpoint(0)
     tick = 1000
     while not loop.done:
-        v, r = loop.sent[loop.row & 0xFFFF]
-        loop.on_force(_force_frame(tick, loop.row & 0xFFFF, twin.step(r - v)))
+        row = loop.row
+        v, r = loop.sent[row], signals.reference[row].astype(np.float32)
+        loop.on_force(_force_frame(tick, row, twin.step(r - v), row if row in loop.sent_ref else -1))
         tick += 1
     record = loop.record()
     n = len(record.row)
