@@ -110,6 +110,7 @@ static uint8_t rxq[4096]; static uint32_t rx_len, rx_pos;
 static FILE *tx;
 void pygen_link_hw_init(uint32_t fault) { (void)fault; }
 void pygen_link_hw_send(const uint8_t *p, uint32_t n) { fwrite(p, 1u, n, tx); }
+void pygen_link_hw_flush(void) { }
 uint32_t pygen_link_hw_receive(uint8_t *p, uint32_t cap)
 {
     uint32_t n = 0u;
@@ -334,23 +335,6 @@ def test_readme_quotes_the_measured_flash_and_ram(tmp_path):
         assert line in readme, f"README's size row for {r.target} is not the measured {line}"
         assert re.search(rf"\| {r.target} \| [^|]+ \| {r.flash} B \| {r.ram} B \| \d+ B \|", readme), r.target
         assert 0 < r.link_flash < r.flash and 0 < r.link_ram < r.ram
-
-
-def test_offboard_doc_quotes_the_per_step_bytes_the_board_sends(tmp_path):
-    host = HostLink()
-    rows, sent = _run_driver(tmp_path, [host.velocity(10 * k, [0.1 * k, 0.0, 0.0]) for k in range(8)])
-    sizes: dict[str, set[int]] = {}
-    for m in sent:
-        sizes.setdefault(m.get_type(), set()).add(len(m.get_msgbuf()))
-    debug, att = max(sizes["DEBUG_VECT"]), max(sizes["SET_ATTITUDE_TARGET"])
-    third = max(sizes["NAMED_VALUE_INT"] | sizes["HEARTBEAT"])
-    per_step = debug + third + att
-    doc = (ROOT / "docs" / "offboard.md").read_text()
-    assert f"`DEBUG_VECT` ({debug} bytes" in doc and f"(up to {third} bytes)" in doc
-    assert f"`SET_ATTITUDE_TARGET` ({att} bytes)" in doc
-    ms = per_step * 10 / 115200 * 1000  # 8N1: 10 bits a byte
-    assert f"{per_step} bytes, about {ms:.1f} ms of the 10 ms period" in doc
-    assert per_step <= 115200 / 10 * 0.01  # inside one 10 ms step at 115200 baud
 
 
 def test_a_controller_fault_is_reported_once_per_episode(tmp_path):

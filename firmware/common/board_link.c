@@ -102,6 +102,47 @@ static volatile uint8_t link_ring[PYGEN_LINK_RING];
 static volatile uint32_t link_ring_head; /* written by the interrupt */
 static volatile uint32_t link_ring_tail; /* written by the thread */
 
+volatile uint32_t pygen_link_tx_dropped;
+volatile uint32_t pygen_link_tx_peak;
+static volatile uint8_t link_tx_ring[PYGEN_LINK_TX_RING];
+static volatile uint32_t link_tx_head; /* written by the thread */
+static volatile uint32_t link_tx_tail; /* written by the transmit interrupt */
+
+uint32_t pygen_link_tx_put(const uint8_t *p, uint32_t n)
+{
+    uint32_t head = link_tx_head;
+    uint32_t used = (head - link_tx_tail) & (PYGEN_LINK_TX_RING - 1u);
+    uint32_t i;
+
+    if ((n > ((PYGEN_LINK_TX_RING - 1u) - used)) || (p == NULL)) {
+        pygen_link_tx_dropped = pygen_link_tx_dropped + 1u; /* the whole frame, never a part */
+        return 0u;
+    }
+    for (i = 0u; i < n; ++i) {
+        link_tx_ring[head] = p[i];
+        head = (head + 1u) & (PYGEN_LINK_TX_RING - 1u);
+    }
+    link_tx_head = head; /* publish after the bytes */
+    if ((used + n) > pygen_link_tx_peak) {
+        pygen_link_tx_peak = used + n;
+    }
+    return 1u;
+}
+
+uint32_t pygen_link_tx_take(uint8_t *p, uint32_t cap)
+{
+    uint32_t n = 0u;
+    uint32_t tail = link_tx_tail;
+
+    while ((n < cap) && (tail != link_tx_head)) {
+        p[n] = link_tx_ring[tail];
+        ++n;
+        tail = (tail + 1u) & (PYGEN_LINK_TX_RING - 1u);
+    }
+    link_tx_tail = tail;
+    return n;
+}
+
 void pygen_link_ring_put(uint8_t byte)
 {
     uint32_t head = link_ring_head;
@@ -520,6 +561,9 @@ __attribute__((weak)) void board_on_fault(int status)
     if (((status >= 3) || (status < 0)) && (status != link_last_fault)) {
         link_text((uint8_t)MAV_SEVERITY_CRITICAL,
                   (status < 0) ? link_text_fatal : link_text_fault);
+    }
+    if (status < 0) {
+        pygen_link_hw_flush(); /* pygen_fatal: interrupts are masked from here on */
     }
     link_last_fault = status;
 }

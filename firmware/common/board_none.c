@@ -3,8 +3,9 @@
  * (velocity and reference 0, outputs dropped).  pygen links it in place of
  * board_link.c only to measure what the MAVLink board link costs
  * (python -m pygen.toolchain.link_size); it is also the smallest start for
- * a board source of your own.  The UART driver's receive interrupt still
- * calls the ring functions, so they are here too (they drop every byte).
+ * a board source of your own.  The UART driver's interrupt still calls the
+ * ring functions, so they are here too (receive drops every byte, transmit
+ * has nothing to send).
  */
 #include <stdint.h>
 
@@ -17,6 +18,13 @@ void pygen_link_ring_put(uint8_t byte)
 }
 
 uint32_t pygen_link_ring_take(uint8_t *p, uint32_t cap)
+{
+    (void)p;
+    (void)cap;
+    return 0u;
+}
+
+uint32_t pygen_link_tx_take(uint8_t *p, uint32_t cap)
 {
     (void)p;
     (void)cap;

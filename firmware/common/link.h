@@ -46,7 +46,17 @@
 #define PYGEN_MAV_PERIOD_US 10000u
 #endif
 
-#define PYGEN_LINK_BAUD 115200u
+/* UART bit rate, 8N1 ([mavlink] baud; pygen build checks that the
+ * per-step stream fits its budget at this rate, docs/offboard.md). */
+#ifndef PYGEN_MAV_BAUD
+#define PYGEN_MAV_BAUD 921600u
+#endif
+#define PYGEN_LINK_BAUD PYGEN_MAV_BAUD
+
+/* Transmit ring (board_link.c) drained by a UART transmit interrupt:
+ * bytes, a power of two.  Four steps of the regular stream (135 B at
+ * most, docs/offboard.md) plus a STATUSTEXT and acknowledgements. */
+#define PYGEN_LINK_TX_RING 1024u
 
 /* Rejected frames, by class (pygen_link_rejected[]); their sum is
  * pygen_link_bad_frames.  None of them reaches the controller. */
@@ -80,8 +90,15 @@ extern volatile float pygen_link_target[5];
  * compute its divisor from the clock the part really runs on. */
 void pygen_link_hw_init(uint32_t clock_fault);
 
-/* Send n bytes; returns when they are handed to the hardware. */
+/* Send one whole frame of n bytes without waiting for the wire: a UART
+ * queues it in the transmit ring (all of it or, when the ring lacks room,
+ * none: pygen_link_tx_dropped counts it) and its transmit interrupt sends
+ * it; semihosting writes it at once. */
 void pygen_link_hw_send(const uint8_t *p, uint32_t n);
+
+/* Send what is queued by polling, with interrupts masked (pygen_fatal):
+ * returns when the ring is empty. */
+void pygen_link_hw_flush(void);
 
 /* Move up to cap received bytes into p without waiting for more (the
  * semihosting transport waits for the host's one chunk per call).
@@ -96,6 +113,18 @@ extern const uint32_t pygen_link_rx_waits;
 /* Receive ring filled by a UART receive interrupt (board_link.c). */
 void pygen_link_ring_put(uint8_t byte);
 uint32_t pygen_link_ring_take(uint8_t *p, uint32_t cap);
+
+/* Transmit ring (board_link.c): the thread puts whole frames, the
+ * transmit interrupt (or pygen_link_hw_flush) takes bytes.  put returns 1
+ * if all n bytes were queued, 0 (nothing queued, the frame counted in
+ * pygen_link_tx_dropped) if the ring lacks room.  take moves up to cap
+ * bytes and returns their number. */
+uint32_t pygen_link_tx_put(const uint8_t *p, uint32_t n);
+uint32_t pygen_link_tx_take(uint8_t *p, uint32_t cap);
+/* Frames dropped because the transmit ring was full; most bytes the
+ * transmit ring has held at once. */
+extern volatile uint32_t pygen_link_tx_dropped;
+extern volatile uint32_t pygen_link_tx_peak;
 
 /* Feed received bytes to the MAVLink parser (what board_read_velocity
  * does with each transport chunk).  Returns 1 if a new velocity message

@@ -85,6 +85,11 @@ void pygen_link_hw_send(const uint8_t *p, uint32_t n)
     (void)semihost(SYS_WRITE, args);
 }
 
+/* Writes are synchronous: nothing is ever queued. */
+void pygen_link_hw_flush(void)
+{
+}
+
 uint32_t pygen_link_hw_receive(uint8_t *p, uint32_t cap)
 {
     uint8_t n = 0u;

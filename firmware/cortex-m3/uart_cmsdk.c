@@ -4,7 +4,11 @@
  * BAUDDIV 0x10), for firmware-in-the-loop runs of the cortex-m3 objects
  * in QEMU's mps2-an385 only: that machine has no LPC1768 UART.  Receive is
  * polled; QEMU's model holds further bytes back while one is unread, so
- * none are lost.  25 MHz / 115200 -> BAUDDIV 217.
+ * none are lost.  BAUDDIV = 25 MHz / PYGEN_LINK_BAUD (27 at 921600).
+ * Transmit stays polled here: the AN385's UART0 transmit interrupt is
+ * IRQ 1, a slot the LPC1768 vector table (startup.c) gives its Timer0,
+ * and QEMU writes each byte to the host at once, so the poll never waits.
+ * The shipped LPC1768 driver (uart.c) sends from the transmit ring.
  */
 #include <stdint.h>
 
@@ -27,7 +31,7 @@ const uint32_t pygen_link_rx_waits = 1u;
 void pygen_link_hw_init(uint32_t clock_fault)
 {
     (void)clock_fault;
-    UART_BAUDDIV = 217u;
+    UART_BAUDDIV = 25000000u / PYGEN_LINK_BAUD;
     UART_CTRL = CTRL_TX_EN | CTRL_RX_EN;
 }
 
@@ -40,6 +44,10 @@ void pygen_link_hw_send(const uint8_t *p, uint32_t n)
         }
         UART_DATA = p[i];
     }
+}
+
+void pygen_link_hw_flush(void)
+{
 }
 
 uint32_t pygen_link_hw_receive(uint8_t *p, uint32_t cap)

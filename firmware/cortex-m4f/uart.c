@@ -1,13 +1,24 @@
 /*
  * uart.c - ST STM32F407VG USART1 transport of the board link (link.h):
- * PA9 TX, PA10 RX (AF7), 115200 baud 8N1, receive interrupt into the
- * link's ring, polled transmit.  Addresses from RM0090: RCC AHB1ENR
+ * PA9 TX, PA10 RX (AF7), PYGEN_LINK_BAUD 8N1 ([mavlink] baud), receive
+ * interrupt into the link's receive ring, transmit interrupt (TXE) from its
+ * transmit ring: pygen_link_hw_send only queues.  Addresses from RM0090: RCC AHB1ENR
  * 0x40023830, APB2ENR 0x40023844, GPIOA 0x40020000 (MODER 0x00, AFRH
  * 0x24), USART1 0x40011000 (SR 0x00, DR 0x04, BRR 0x08, CR1 0x0C), USART1
  * is IRQ 37 (NVIC ISER1 bit 5).
  *
- * USART1 runs from PCLK2: 84 MHz (BRR 729: 115226 baud, +0.02 %), or the
- * 16 MHz HSI after a clock fault (BRR 139: 115108 baud, -0.08 %).
+ * USART1 runs from PCLK2: 84 MHz, or the 16 MHz HSI after a clock fault;
+ * BRR = PCLK / baud rounded (oversampling by 16).  At 921600 baud: BRR 91
+ * (923077 baud, +0.16 %), after a clock fault BRR 17 (941176, +2.1 %).
+ *
+ * Transmit: the thread queues a frame, then, with TXEIE clear so the
+ * interrupt does not take from the ring at the same time, moves bytes into
+ * DR while TXE says there is room (on the part: the data register and the
+ * idle shift register, two bytes; it never waits) and sets TXEIE; each TXE
+ * interrupt then moves one byte and clears TXEIE when the ring is empty.
+ * QEMU's USART model (Debian 12's QEMU 7.2) never raises the TXE interrupt
+ * and keeps TXE set, so there the thread's fill sends the whole frame; the
+ * interrupt path runs on the part only (docs/offboard.md).
  */
 #include <stdint.h>
 
@@ -35,6 +46,7 @@
 #define USART_CR1_RE     (1u << 2)
 #define USART_CR1_TE     (1u << 3)
 #define USART_CR1_RXNEIE (1u << 5)
+#define USART_CR1_TXEIE  (1u << 7)
 #define USART_CR1_UE     (1u << 13)
 #define USART1_IRQ_BIT (1u << (37u - 32u))
 
@@ -63,12 +75,26 @@ void pygen_link_hw_init(uint32_t clock_fault)
 
 void pygen_link_hw_send(const uint8_t *p, uint32_t n)
 {
-    uint32_t i;
+    uint8_t byte;
 
-    for (i = 0u; i < n; ++i) {
+    if (pygen_link_tx_put(p, n) != 0u) {
+        USART1_CR1 &= ~USART_CR1_TXEIE; /* the interrupt leaves the ring alone */
+        while (((USART1_SR & USART_SR_TXE) != 0u) && (pygen_link_tx_take(&byte, 1u) != 0u)) {
+            USART1_DR = byte;
+        }
+        USART1_CR1 |= USART_CR1_TXEIE;
+    }
+}
+
+void pygen_link_hw_flush(void)
+{
+    uint8_t byte;
+
+    USART1_CR1 &= ~USART_CR1_TXEIE;
+    while (pygen_link_tx_take(&byte, 1u) != 0u) {
         while ((USART1_SR & USART_SR_TXE) == 0u) {
         }
-        USART1_DR = p[i];
+        USART1_DR = byte;
     }
 }
 
@@ -78,7 +104,7 @@ uint32_t pygen_link_hw_receive(uint8_t *p, uint32_t cap)
 }
 
 /* Reading SR then DR clears RXNE and an overrun (ORE); a byte lost to an
- * overrun shows up as a bad frame. */
+ * overrun shows up as a bad frame.  Writing DR clears TXE. */
 void USART1_IRQHandler(void)
 {
     uint32_t sr = USART1_SR;
@@ -87,6 +113,14 @@ void USART1_IRQHandler(void)
         uint8_t byte = (uint8_t)(USART1_DR & 0xFFu);
         if ((sr & USART_SR_RXNE) != 0u) {
             pygen_link_ring_put(byte);
+        }
+    }
+    if (((sr & USART_SR_TXE) != 0u) && ((USART1_CR1 & USART_CR1_TXEIE) != 0u)) {
+        uint8_t out;
+        if (pygen_link_tx_take(&out, 1u) != 0u) {
+            USART1_DR = out;
+        } else {
+            USART1_CR1 &= ~USART_CR1_TXEIE; /* ring empty: the next send re-enables */
         }
     }
 }

@@ -9,9 +9,12 @@ unicorn's TI925T core is ARMv4T too) runs in unicorn with small models of:
 ``Timer0``  0xE0004000  TC counts one per executed instruction from the TCR enable;
                         match 0 sets IR and resets TC (MCR MR0I | MR0R)
 ``VIC``     0xFFFFF000  IntEnable / IntEnClr, VectAddr of the lowest active enabled slot
-                        (else DefVectAddr); channel 4 Timer0, channel 6 UART0 (RDA)
+                        (else DefVectAddr); channel 4 Timer0, channel 6 UART0 (RDA, THRE)
 ``UART0``   0xE000C000  THR writes go to the host at once, received bytes wait in RBR
-                        (unbounded FIFO), LSR.THRE always set
+                        (unbounded FIFO), LSR.THRE always set; IIR reports RDA (IER bit 0,
+                        bytes waiting) before THRE (IER bit 1): the THRE interrupt is set
+                        by each THR write (the FIFO empties at once) and cleared by a THR
+                        write or by the IIR read that reports it (UM10139 10.4.5)
 ``PINSEL``  0xE002C000  plain registers
 
 Time is the executed instruction count (one timer count per instruction: a CPI-1 model,
@@ -65,6 +68,9 @@ class _Board:
         self.pll_fed = {"con": 0, "cfg": 0}
         self.feed_state = 0
         self.rx: deque[int] = deque()  # UART0 received bytes
+        self.thre = False  # UART0 THRE interrupt set (THR emptied, not yet acknowledged)
+        self.tx_irq_bytes = 0  # THR writes made inside the UART0 interrupt handler
+        self.cpsr_reg = 0  # unicorn's CPSR register id (set by run_unicorn)
         self.chunks: deque[bytes] = deque()  # semihosting answers
         self.timer_start = None
         self.t0_ir = 0
@@ -114,7 +120,8 @@ class _Board:
         raw = 0
         if self.t0_ir:
             raw |= 1 << 4
-        if (self.regs.get(_UART0 + 0x04, 0) & 1) and self.rx:
+        ier = self.regs.get(_UART0 + 0x04, 0)
+        if (ier & 1 and self.rx) or (ier & 2 and self.thre):
             raw |= 1 << 6
         return raw
 
@@ -146,8 +153,14 @@ class _Board:
                 return self.rx.popleft() if self.rx else 0
             if offset == 0x14:
                 return 0x60 | (1 if self.rx else 0)
-            if offset == 0x08:  # IIR: RDA pending or none
-                return 0x04 if self.rx and self.regs.get(_UART0 + 0x04, 0) & 1 else 0x01
+            if offset == 0x08:  # IIR: RDA, else THRE (reading it acknowledges), else none
+                ier = self.regs.get(_UART0 + 0x04, 0)
+                if self.rx and ier & 1:
+                    return 0x04
+                if self.thre and ier & 2:
+                    self.thre = False
+                    return 0x02
+                return 0x01
         if base == _VIC:
             if offset == 0x30:
                 return self.vect_addr()
@@ -181,8 +194,13 @@ class _Board:
                     self.next_match = self.clock.insns + self.period()
                     self.clock.deadline = min(self.clock.deadline, self.clock.insns)
         if base == _UART0 and offset == 0x00 and not self.regs.get(_UART0 + 0x0C, 0) & 0x80:
+            if uc.reg_read(self.cpsr_reg) & 0x1F == 0x12:  # IRQ mode
+                self.tx_irq_bytes += 1
+            self.thre = True  # written and sent at once: THR empty again
             self.from_board(bytes([value & 0xFF]))
             return
+        if base == _UART0 and offset == 0x04 and not self.regs.get(_UART0 + 0x0C, 0) & 0x80:
+            self.clock.deadline = min(self.clock.deadline, self.clock.insns)  # IER: re-evaluate
         if base == _VIC:
             if offset == 0x10:
                 self.regs[addr] = self.regs.get(addr, 0) | value
@@ -271,6 +289,7 @@ def run_unicorn(elf: Path, transport: str, loop: HostLoop, *, pll_locks: bool = 
     clock.reg_read = ffi.cast("void *", ctypes.cast(ucmod.uclib.uc_reg_read, ctypes.c_void_p).value)
     clock.emu_stop = ffi.cast("void *", ctypes.cast(ucmod.uclib.uc_emu_stop, ctypes.c_void_p).value)
     board = _Board(loop, transport, clock, pll_locks)
+    board.cpsr_reg = a.UC_ARM_REG_CPSR
 
     for base in (_SCB, _TIMER0, _UART0, _PINSEL, _VIC):
         uc.mmio_map(base, 0x1000,
@@ -326,4 +345,4 @@ def run_unicorn(elf: Path, transport: str, loop: HostLoop, *, pll_locks: bool = 
         pc = uc.reg_read(a.UC_ARM_REG_PC)
     wall = time.perf_counter() - start
     return EmulatorRun("unicorn (TI925T, LPC2148 register models)", board.boot_wall or 0.0, wall,
-                       board.boot_insns, 1.0, board.parser.bad)
+                       board.boot_insns, 1.0, board.parser.bad, board.tx_irq_bytes)

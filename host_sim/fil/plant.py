@@ -45,6 +45,7 @@ class LoopRecord:
     state: np.ndarray  # (n, 10) plant state at the row of the step
     reported: np.ndarray  # (n,) str: the status-round item the board sent with the step
     target: np.ndarray  # (n, 5) SET_ATTITUDE_TARGET q (w, x, y, z) and thrust
+    wire_bytes: np.ndarray  # (n,) bytes the board sent for the step (its frames since the last step's)
     clock_fault: int = 0
     host_bad_frames: int = 0
     faults: dict = field(default_factory=dict)
@@ -239,6 +240,6 @@ class HostLoop:
             v=np.array([u[0] for u in used], dtype=np.float32), r=np.array([u[1] for u in used], dtype=np.float32),
             state=np.array(self.states), reported=np.array([f.reported for f in fr]),
             target=np.array([[*f.q, f.thrust] for f in fr], dtype=np.float32),
-            clock_fault=self.clock_fault, host_bad_frames=host_bad_frames,
+            wire_bytes=col("wire_bytes"), clock_fault=self.clock_fault, host_bad_frames=host_bad_frames,
             faults=dict(self.faults),
         )

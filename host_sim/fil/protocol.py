@@ -69,6 +69,7 @@ class ForceFrame:
     reported: str = ""
     heartbeat: bool = False
     ref_seq: int = -1  # the row of the reference the board took this step (-1: none new)
+    wire_bytes: int = 0  # bytes of the frames since the previous step's, this step's included
 
     @property
     def held(self) -> bool:
@@ -89,6 +90,7 @@ class _Latest:
     ref_ms: int = -1
     reported: str = ""
     heartbeat: bool = False
+    wire_bytes: int = 0
 
 
 class FrameParser:
@@ -124,6 +126,7 @@ class FrameParser:
                 self.bad += 1
                 continue
             self.frames += 1
+            self._now.wire_bytes += len(msg.get_msgbuf())
             if kind == "HEARTBEAT":
                 self.heartbeats += 1
                 if not self._booted:
@@ -158,7 +161,8 @@ class FrameParser:
             status=status, flags=flags, force=now.force, overruns=vals["ovr"], bad_frames=vals["bad"],
             missing_frames=vals["mis"], q=tuple(float(x) for x in msg.q), thrust=float(msg.thrust),
             reported=now.reported, heartbeat=now.heartbeat,
-            ref_seq=self.rows_by_ms.get(now.ref_ms, -1) if now.ref_ms >= 0 else -1)
+            ref_seq=self.rows_by_ms.get(now.ref_ms, -1) if now.ref_ms >= 0 else -1,
+            wire_bytes=now.wire_bytes)
         self._seq += 1
         self._now = _Latest(values=dict(vals))
         return frame

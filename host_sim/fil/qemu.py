@@ -52,6 +52,7 @@ class EmulatorRun:
     boot_instructions: int | None  # emulated instructions to the boot frame, when known
     counts_per_instruction: float  # tick timer counts per emulated instruction
     host_bad_frames: int
+    tx_interrupt_bytes: int | None = None  # UART bytes the firmware wrote from its interrupt, when known
 
 
 def _fifo(path: Path) -> int:

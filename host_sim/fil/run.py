@@ -48,6 +48,7 @@ class FilResult:
     bad_frames: int
     missing_frames: int
     host_bad_frames: int
+    tx_interrupt_bytes: int | None  # UART bytes sent from the transmit interrupt (lpc2148 model)
     clock_fault: int
     wall_s: float
     digest: str
@@ -65,6 +66,7 @@ class FilResult:
             "latency_counts": list(self.latency_counts), "latency_instructions": list(self.latency_instructions),
             "overruns": self.overruns, "late_ticks": self.late_ticks, "bad_frames": self.bad_frames,
             "missing_frames": self.missing_frames, "host_bad_frames": self.host_bad_frames,
+            "tx_interrupt_bytes": self.tx_interrupt_bytes,
             "clock_fault": self.clock_fault, "wall_s": round(self.wall_s, 3),
             "steps_per_s": round(self.steps / self.wall_s) if self.wall_s > 0 else None,
             "trace_sha256": self.digest, "image_differences": self.differences,
@@ -175,6 +177,6 @@ def run_fil(target: str, code: Any, design: Any, workdir: Path, *, transport: st
         latency_instructions=tuple(int(round(v / run.counts_per_instruction)) for v in lat),
         overruns=int(rec.overruns[-1]), late_ticks=rec.late_ticks, bad_frames=int(rec.bad_frames[-1]),
         missing_frames=int(rec.missing_frames[-1]), host_bad_frames=run.host_bad_frames,
-        clock_fault=rec.clock_fault, wall_s=run.wall_s, digest=trace_digest(rec),
+        tx_interrupt_bytes=run.tx_interrupt_bytes, clock_fault=rec.clock_fault, wall_s=run.wall_s, digest=trace_digest(rec),
         differences=image.differences, identical_objects=image.identical_objects, record=rec,
     )

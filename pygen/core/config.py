@@ -325,6 +325,10 @@ class MavlinkSpec:
     hovers (PX4 ``MPC_THR_HOVER``, ArduPilot ``MOT_THST_HOVER``): ``SET_ATTITUDE_TARGET.thrust``
     is the controller's thrust over its hover thrust times this. After ``velocity_timeout`` s
     without a velocity message the board holds no longer: it commands level at ``hover_thrust``.
+    ``baud`` is the UART's bit rate (8N1), the rate of the autopilot's telemetry port
+    (PX4 ``SER_TEL2_BAUD``, ArduPilot ``SERIAL2_BAUD``); 921600 is the rate both projects'
+    companion-computer guides use. ``pygen build`` refuses a rate at which the per-step stream
+    takes more than half the period (:func:`pygen.toolchain.mavlink.check_link_budget`).
     None of these changes the controller's C (they are not in its config hash).
     """
 
@@ -333,6 +337,7 @@ class MavlinkSpec:
     autopilot_component: int = 1
     hover_thrust: float = 0.5
     velocity_timeout: float = 0.5  # s
+    baud: int = 921600
 
 
 #: Starting values of ``[reference]``: ``fast`` meets the nominal rise (1.52 s), ``robust`` keeps
@@ -445,9 +450,14 @@ def _validate(cfg: DesignConfig) -> None:
     _validate_mavlink(cfg.mavlink)
 
 
+#: ``[mavlink] baud`` bounds: the slowest telemetry rate autopilots offer, and the fastest the
+#: UART dividers reach from the targets' peripheral clocks (PCLK / 16 = 3.75 Mbaud at 60 MHz).
+_MIN_BAUD, _MAX_BAUD = 9600, 3_000_000
+
+
 def _validate_mavlink(m: MavlinkSpec) -> None:
     """mavlink: ids 1..255, hover thrust in (0, 1), a timeout in (0, 60] s (at least one step in the
-    firmware: it counts whole steps, rounded up)."""
+    firmware: it counts whole steps, rounded up), a bit rate in 9600..3000000."""
     for key in ("system_id", "component_id", "autopilot_component"):
         value = getattr(m, key)
         if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 255:
@@ -456,6 +466,9 @@ def _validate_mavlink(m: MavlinkSpec) -> None:
         raise ConfigError(f"mavlink.hover_thrust: must be in (0, 1) (normalised thrust), got {shown(m.hover_thrust)}")
     if not 0.0 < m.velocity_timeout <= 60.0:
         raise ConfigError(f"mavlink.velocity_timeout: must be > 0 and at most 60 s, got {shown(m.velocity_timeout)}")
+    if isinstance(m.baud, bool) or not isinstance(m.baud, int) or not _MIN_BAUD <= m.baud <= _MAX_BAUD:
+        raise ConfigError(f"mavlink.baud: must be a whole number of bit/s, {_MIN_BAUD}..{_MAX_BAUD} "
+                          f"(e.g. 921600), got {shown(m.baud)}")
 
 
 

@@ -42,7 +42,7 @@ from pygen.core.errors import BuildError, ConfigError
 from pygen.toolchain.compile import IDENTIFIER, compile_object
 from pygen.toolchain.compiler import cross_compiler
 from pygen.toolchain.link import link_image, objcopy
-from pygen.toolchain.mavlink import mavlink_c_dir
+from pygen.toolchain.mavlink import check_link_budget, mavlink_c_dir
 from pygen.toolchain.measure import image_size, stack_usage
 from pygen.toolchain.targets import (FIRMWARE_LDFLAGS, FIRMWARE_LIBS, TARGETS, BoardSpec, board_of,
                                      firmware_root, load_target)
@@ -206,7 +206,8 @@ def link_defines(mavlink: MavlinkSpec, dt: float) -> dict[str, str]:
     -------
     dict of str to str
         ``PYGEN_MAV_*`` macros: ids, hover thrust (a float32 literal), the velocity timeout
-        and the heartbeat interval in steps (rounded up, at least 1), the period in us.
+        and the heartbeat interval in steps (rounded up, at least 1), the period in us, the
+        UART bit rate.
     """
     steps = max(1, math.ceil(mavlink.velocity_timeout / dt - 1e-9))
     return {
@@ -217,6 +218,7 @@ def link_defines(mavlink: MavlinkSpec, dt: float) -> dict[str, str]:
         "PYGEN_MAV_TIMEOUT_TICKS": f"{steps}u",
         "PYGEN_MAV_HEARTBEAT_TICKS": f"{max(1, round(1.0 / dt))}u",
         "PYGEN_MAV_PERIOD_US": f"{max(1, round(dt * 1e6))}u",
+        "PYGEN_MAV_BAUD": f"{mavlink.baud}u",
     }
 
 
@@ -270,10 +272,13 @@ def build_firmware(
     ConfigError
         If the target, name or sample time is invalid.
     BuildError
-        If the compiler is missing, the controller files are missing, or a
-        compile or link step fails (one-line message naming the target).
+        If the compiler is missing, the controller files are missing, a
+        compile or link step fails (one-line message naming the target), or
+        the per-step MAVLink stream does not fit its share of the period at
+        ``mavlink.baud`` (:func:`pygen.toolchain.mavlink.check_link_budget`).
     """
     spec = board_of(target)
+    check_link_budget(mavlink.baud, dt)
     if not isinstance(name, str) or not IDENTIFIER.match(name):
         raise ConfigError(f"controller name {name!r} is not a C identifier")
     controller_dir = Path(controller_dir).resolve()

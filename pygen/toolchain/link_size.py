@@ -3,8 +3,8 @@ image with ``board_link.c`` replaced by ``board_none.c`` (hooks that do nothing)
 
 The difference is the board link as linked: its own code, mavgen's inline packers and parser,
 the message CRC table, the libm ``sinf``/``cosf`` of the quaternion, ``memcpy``/``memset`` and
-the buffers; the UART driver's receive interrupt stays in both images, its send and set-up
-only in the shipped one. ``python -m pygen.toolchain.link_size`` prints the table the README
+the buffers (the 1024-byte transmit ring among them); the UART driver's interrupt stays in
+both images, its send and set-up only in the shipped one. ``python -m pygen.toolchain.link_size`` prints the table the README
 quotes (default design, default ``[mavlink]``).
 """
 from __future__ import annotations

@@ -13,6 +13,11 @@ not report warnings located inside them (its ``-Wconversion`` and ``-Wpedantic``
 mavgen's inline packers) while every line of pygen's own code stays under ``-Werror``.
 The library allocates nothing: the firmware keeps one receive buffer and one status
 (``MAVLINK_COMM_NUM_BUFFERS`` 1, static), packs into a stack ``mavlink_message_t``.
+
+:func:`link_budget` is the wire time of the stream the board sends every step, from the
+payload lengths in these generated headers (the numbers the firmware is compiled with), at
+the ``[mavlink] baud``; :func:`check_link_budget` refuses a config whose stream takes more
+than :data:`STREAM_BUDGET` of the period (docs/offboard.md, "Serial budget").
 """
 from __future__ import annotations
 
@@ -23,11 +28,13 @@ import os
 import re
 import shutil
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 from pygen.core.errors import BuildError
 
-__all__ = ["PYMAVLINK_VERSION", "DIALECT", "mavlink_c_dir", "dialect_xml"]
+__all__ = ["PYMAVLINK_VERSION", "DIALECT", "STREAM_BUDGET", "STEP_MESSAGES", "LinkBudget", "mavlink_c_dir",
+           "dialect_xml", "frame_bytes", "link_budget", "check_link_budget"]
 
 #: The pymavlink release whose mavgen and message definitions the firmware is built from
 #: (pinned in pyproject.toml and scripts/setup).
@@ -35,6 +42,15 @@ PYMAVLINK_VERSION = "2.4.50"
 #: The MAVLink dialect compiled into the firmware.
 DIALECT = "common"
 _DATE = re.compile(r'#define MAVLINK_BUILD_DATE "[^"]*"')
+#: Most of the controller period the per-step stream may take on the wire at ``[mavlink] baud``:
+#: the rest is for what a step adds now and then (a STATUSTEXT, a COMMAND_ACK), which the
+#: transmit ring (firmware/common/link.h) holds until the UART has sent it.
+STREAM_BUDGET = 0.5
+#: What ``board_link.c`` sends every step, each slot as the messages that may fill it:
+#: ``DEBUG_VECT`` (board_write_force), one ``NAMED_VALUE_INT`` of the status round or a
+#: ``HEARTBEAT`` (board_write_force), ``SET_ATTITUDE_TARGET`` (board_write_attitude).
+STEP_MESSAGES = (("DEBUG_VECT",), ("NAMED_VALUE_INT", "HEARTBEAT"), ("SET_ATTITUDE_TARGET",))
+_BITS_PER_BYTE = 10  # 8N1: start, 8 data, stop
 
 
 def _installed_version() -> str:
@@ -108,3 +124,70 @@ def mavlink_c_dir() -> Path:
                 shutil.rmtree(final, ignore_errors=True)
                 raise BuildError(f"cannot write the MAVLink C library to {final}") from None
     return final
+
+
+def frame_bytes(message: str) -> int:
+    """Longest MAVLink 2 frame of ``message`` as the firmware packs it (unsigned).
+
+    The header (``MAVLINK_CORE_HEADER_LEN`` + the start byte), the payload with its extensions
+    (``MAVLINK_MSG_ID_<NAME>_LEN``) and the checksum (``MAVLINK_NUM_CHECKSUM_BYTES``), read from
+    the generated headers. MAVLink 2 drops trailing zero bytes of a payload, so a frame on
+    the wire may be shorter, never longer.
+    """
+    root = mavlink_c_dir()
+    core = _define(root / "mavlink_types.h", "MAVLINK_CORE_HEADER_LEN")
+    crc = _define(root / "mavlink_types.h", "MAVLINK_NUM_CHECKSUM_BYTES")
+    # a message of an included dialect (HEARTBEAT: minimal.xml) is in that dialect's folder
+    headers = sorted(root.glob(f"*/mavlink_msg_{message.lower()}.h"))
+    if not headers:
+        raise BuildError(f"mavgen's {DIALECT} library has no message {message}")
+    payload = _define(headers[0], f"MAVLINK_MSG_ID_{message}_LEN")
+    return core + 1 + payload + crc
+
+
+def _define(header: Path, macro: str) -> int:
+    found = re.search(rf"^#define {macro} (\d+)\b", header.read_text(encoding="utf-8"), re.MULTILINE)
+    if found is None:
+        raise BuildError(f"{header.name}: no #define {macro} (mavgen output changed?)")
+    return int(found.group(1))
+
+
+@dataclass(frozen=True)
+class LinkBudget:
+    """Wire time of the per-step MAVLink stream at ``baud`` against the period ``period_s``."""
+
+    baud: int
+    period_s: float
+    step_bytes: int  # the longest frame of each STEP_MESSAGES slot, summed
+
+    @property
+    def wire_s(self) -> float:
+        """Seconds the UART needs for ``step_bytes`` (8N1)."""
+        return self.step_bytes * _BITS_PER_BYTE / self.baud
+
+    @property
+    def fraction(self) -> float:
+        """``wire_s`` over the period."""
+        return self.wire_s / self.period_s
+
+    def describe(self) -> str:
+        """The figures in one line."""
+        return (f"{self.step_bytes} B per step take {self.wire_s * 1e3:.2f} ms at {self.baud} baud 8N1, "
+                f"{100 * self.fraction:.0f} % of the {self.period_s * 1e3:g} ms period "
+                f"(budget {100 * STREAM_BUDGET:.0f} %)")
+
+
+def link_budget(baud: int, period_s: float) -> LinkBudget:
+    """The per-step stream's wire time at ``baud`` for a controller period ``period_s``."""
+    step = sum(max(frame_bytes(m) for m in slot) for slot in STEP_MESSAGES)
+    return LinkBudget(int(baud), float(period_s), step)
+
+
+def check_link_budget(baud: int, period_s: float) -> LinkBudget:
+    """:func:`link_budget`, refused with a :class:`BuildError` above :data:`STREAM_BUDGET`."""
+    budget = link_budget(baud, period_s)
+    if budget.fraction > STREAM_BUDGET:
+        lowest = budget.step_bytes * _BITS_PER_BYTE / (STREAM_BUDGET * budget.period_s)
+        raise BuildError(f"mavlink.baud: {budget.describe()}; raise mavlink.baud to at least {lowest:.0f} "
+                         f"(e.g. 921600) or lengthen discretisation.dt")
+    return budget

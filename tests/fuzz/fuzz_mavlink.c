@@ -60,6 +60,9 @@ void pygen_link_hw_send(const uint8_t *p, uint32_t n)
     }
     sent_bytes += n;
 }
+void pygen_link_hw_flush(void)
+{
+}
 uint32_t pygen_link_hw_receive(uint8_t *p, uint32_t cap)
 {
     uint32_t n = (chunk_len < cap) ? chunk_len : 0u;
