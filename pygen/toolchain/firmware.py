@@ -278,14 +278,14 @@ def build_firmware(
         ``mavlink.baud`` (:func:`pygen.toolchain.mavlink.check_link_budget`).
     """
     spec = board_of(target)
-    check_link_budget(mavlink.baud, dt)
     if not isinstance(name, str) or not IDENTIFIER.match(name):
         raise ConfigError(f"controller name {name!r} is not a C identifier")
     controller_dir = Path(controller_dir).resolve()
     for file in (controller_dir / f"{name}.h", controller_dir / f"{name}.c"):
         if not file.is_file():
             raise BuildError(f"{spec.name}: controller file {file} does not exist")
-    counts = timer_counts(spec, dt)
+    counts = timer_counts(spec, dt)  # validates dt
+    check_link_budget(mavlink.baud, dt)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     out_dir = out_dir.resolve()
