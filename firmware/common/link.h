@@ -54,8 +54,10 @@
 #define PYGEN_LINK_BAUD PYGEN_MAV_BAUD
 
 /* Transmit ring (board_link.c) drained by a UART transmit interrupt:
- * bytes, a power of two.  Four steps of the regular stream (135 B at
- * most, docs/offboard.md) plus a STATUSTEXT and acknowledgements. */
+ * bytes, a power of two: eight steps of the per-step stream (123 B at
+ * most, docs/offboard.md "Serial budget"); at a baud pygen build
+ * accepts the UART sends at least twice a step's stream per period, so a
+ * STATUSTEXT and a few acknowledgements on top of a step fit. */
 #define PYGEN_LINK_TX_RING 1024u
 
 /* Rejected frames, by class (pygen_link_rejected[]); their sum is
