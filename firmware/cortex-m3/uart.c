@@ -7,7 +7,7 @@
  * 0x28); UART0 is IRQ 5 (NVIC ISER0 bit 5).
  *
  * PCLK_UART0 = CCLK (PCLKSEL0 = 01) = 100 MHz; at 921600 baud DL 5, FDR
- * 5/14 (921053 baud, -0.06 %).  After a clock fault the 4 MHz IRC is too
+ * 5/14 (921052 baud, -0.06 %).  After a clock fault the 4 MHz IRC is too
  * slow for it (DL 1: 250000 baud); the board still runs its loop.
  *
  * No emulator here models this UART (QEMU's mps2-an385 has a CMSDK UART;

@@ -9,7 +9,7 @@
  *
  * USART1 runs from PCLK2: 84 MHz, or the 16 MHz HSI after a clock fault;
  * BRR = PCLK / baud rounded (oversampling by 16).  At 921600 baud: BRR 91
- * (923077 baud, +0.16 %), after a clock fault BRR 17 (941176, +2.1 %).
+ * (923076 baud, +0.16 %), after a clock fault BRR 17 (941176, +2.1 %).
  *
  * Transmit: the thread queues a frame, then, with TXEIE clear so the
  * interrupt does not take from the ring at the same time, moves bytes into

@@ -7,7 +7,7 @@
  * 0x14, FDR 0x28), VIC 0xFFFFF000 (IntEnable 0x010, VectAddr 0x030,
  * VectAddr1 0x104, VectCntl1 0x204).
  *
- * PCLK = CCLK = 60 MHz; at 921600 baud DL 3, FDR 5/14 (921053 baud,
+ * PCLK = CCLK = 60 MHz; at 921600 baud DL 3, FDR 5/14 (921052 baud,
  * -0.06 %).  After a clock fault the 12 MHz crystal gives DL 1 (750000
  * baud, -19 %: no host will read it; the board still runs its loop).
  */

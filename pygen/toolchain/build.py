@@ -28,8 +28,9 @@ from pygen.design.margins import MAX_EXTRA_DELAY, LoopMargins
 from pygen.design.pipeline import point_mass_loop_margins, run_design, vehicle_loop_margins
 from pygen.toolchain.compile import compile_host_object
 from pygen.toolchain.compiler import host_compiler
-from pygen.toolchain.firmware import build_firmware, cross_compiler, firmware_root
+from pygen.toolchain.firmware import build_firmware, cross_compiler, firmware_root, load_target
 from pygen.toolchain.mavlink import check_link_budget
+from pygen.toolchain.uart import check_uart_baud
 
 __all__ = ["BuildRequest", "build", "build_artefacts", "skipped_targets"]
 
@@ -224,8 +225,10 @@ def build(request: BuildRequest, notes: list[str] | None = None) -> Manifest:
                          f"it has an FPU and q31 is for the FPU-less parts (build it with --arithmetic float32)")
     name = request.name if request.name is not None else ("hinf" if cfg is None else cfg.target.name)
     _check_name(name, "--name" if request.name is not None else "target.name")
-    if cfg is not None and any(t != "host" for t in targets):
-        check_link_budget(cfg.mavlink.baud, cfg.discretisation.dt)  # before any work; again per image
+    if cfg is not None and any(t != "host" for t in targets):  # before any work; again per image
+        check_link_budget(cfg.mavlink.baud, cfg.discretisation.dt)
+        for mcu in (t for t in targets if t != "host"):
+            check_uart_baud(load_target(mcu), cfg.mavlink.baud)
     out = prepare_output_dir(request.out, "build", force=request.force)
     mcus = [t for t in targets if t != "host"]
     if mcus:

@@ -46,6 +46,7 @@ from pygen.toolchain.mavlink import check_link_budget, mavlink_c_dir
 from pygen.toolchain.measure import image_size, stack_usage
 from pygen.toolchain.targets import (FIRMWARE_LDFLAGS, FIRMWARE_LIBS, TARGETS, BoardSpec, board_of,
                                      firmware_root, load_target)
+from pygen.toolchain.uart import check_uart_baud
 
 # TARGETS, BoardSpec, firmware_root, load_target, compile_object and cross_compiler are
 # re-exported: callers of the firmware build import them from here.
@@ -275,7 +276,8 @@ def build_firmware(
         If the compiler is missing, the controller files are missing, a
         compile or link step fails (one-line message naming the target), or
         the per-step MAVLink stream does not fit its share of the period at
-        ``mavlink.baud`` (:func:`pygen.toolchain.mavlink.check_link_budget`).
+        ``mavlink.baud`` (:func:`pygen.toolchain.mavlink.check_link_budget`), or the
+        target's UART cannot make that rate within 2 % (:func:`pygen.toolchain.uart.check_uart_baud`).
     """
     spec = board_of(target)
     if not isinstance(name, str) or not IDENTIFIER.match(name):
@@ -286,6 +288,7 @@ def build_firmware(
             raise BuildError(f"{spec.name}: controller file {file} does not exist")
     counts = timer_counts(spec, dt)  # validates dt
     check_link_budget(mavlink.baud, dt)
+    check_uart_baud(spec, mavlink.baud)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     out_dir = out_dir.resolve()

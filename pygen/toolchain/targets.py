@@ -109,6 +109,11 @@ class BoardSpec:
         Other target sources (``port.c``) inside :attr:`directory`.
     clock_hz : int
         CPU clock the startup code configures.
+    uart : str
+        The board link's UART: ``nxp-16550`` (LPC2148, LPC1768: ``firmware/common/lpc_uart.h``)
+        or ``stm32-usart`` (STM32F407 USART1); how its bit-rate divisor is formed.
+    uart_clock_hz : int
+        The UART's peripheral clock when the clock tree came up as planned.
     timer_clock_hz : int
         Input clock of the tick timer.
     timer_max_counts : int
@@ -131,6 +136,8 @@ class BoardSpec:
     startup: tuple[str, ...]
     sources: tuple[str, ...]
     clock_hz: int
+    uart: str
+    uart_clock_hz: int
     timer_clock_hz: int
     timer_max_counts: int
     flash_origin: int
@@ -224,7 +231,7 @@ def load_target(name: str) -> BoardSpec:
     if data.get("name") != name:
         raise BuildError(f"{path}: name is {data.get('name')!r}, expected {name!r}")
     ints = {key: _int_field(data, key, path) for key in (
-        "clock_hz", "timer_clock_hz", "timer_max_counts", "flash_origin", "flash_bytes", "ram_origin", "ram_bytes")}
+        "clock_hz", "uart_clock_hz", "timer_clock_hz", "timer_max_counts", "flash_origin", "flash_bytes", "ram_origin", "ram_bytes")}
     spec = BoardSpec(
         name=name,
         part=_str_field(data, "part", path),
@@ -234,6 +241,7 @@ def load_target(name: str) -> BoardSpec:
         startup=_str_list(data, "startup", path),
         sources=_str_list(data, "sources", path),
         cpu_arch=_str_field(data, "cpu_arch", path),
+        uart=_str_field(data, "uart", path),
         directory=directory,
         **ints,
     )
