@@ -19,7 +19,7 @@ from pygen.codegen.realise import REALISATIONS
 from pygen.codegen.render import STYLES, GeneratedCode, generate, spec_from_json
 from pygen.codegen.render_q31 import Q31_TARGETS
 from pygen.codegen.spec import ControllerSpec, spec_from_lock
-from pygen.core.config import ARITHMETICS, MCU_TARGETS, MavlinkSpec, load_config
+from pygen.core.config import ARITHMETICS, MCU_TARGETS, DesignConfig, MavlinkSpec, load_config
 from pygen.core.errors import BuildError, choice, shown
 from pygen.core.names import name_problem
 from pygen.core.output_dir import prepare_output_dir, write_output_dir
@@ -28,7 +28,9 @@ from pygen.design.margins import MAX_EXTRA_DELAY, LoopMargins
 from pygen.design.pipeline import Design, point_mass_loop_margins, run_design, vehicle_loop_margins
 from pygen.toolchain.compile import compile_host_object
 from pygen.toolchain.compiler import host_compiler
-from pygen.toolchain.firmware import build_firmware, cross_compiler, firmware_root
+from pygen.toolchain.firmware import build_firmware, cross_compiler, firmware_root, load_target
+from pygen.toolchain.mavlink import check_link_budget
+from pygen.toolchain.uart import check_uart_baud
 
 __all__ = ["BuildRequest", "build", "build_artefacts", "skipped_targets"]
 
@@ -245,6 +247,7 @@ def build(request: BuildRequest, notes: list[str] | None = None) -> Manifest:
     default_name = request.spec.name if request.spec is not None else "hinf"
     name = request.name if request.name is not None else (default_name if cfg is None else cfg.target.name)
     _check_name(name, "--name" if request.name is not None else "target.name")
+    _check_serial(cfg, targets)
     out = prepare_output_dir(request.out, "build", force=request.force)
     mcus = [t for t in targets if t != "host"]
     if mcus:
@@ -278,6 +281,18 @@ def build(request: BuildRequest, notes: list[str] | None = None) -> Manifest:
     if request.redesign and lock is not None:  # only once the build it locks has succeeded
         write_lock(lock, request.lock)
     return written[0]
+
+
+def _check_serial(cfg: DesignConfig | None, targets: list[str]) -> None:
+    """The config's ``[mavlink] baud`` against the per-step stream and each firmware target's UART,
+    before any work (``build_firmware`` checks again per image)."""
+    if cfg is None:
+        return
+    mcus = [t for t in targets if t != "host"]
+    if mcus:
+        check_link_budget(cfg.mavlink.baud, cfg.discretisation.dt)
+    for mcu in mcus:
+        check_uart_baud(load_target(mcu), cfg.mavlink.baud)
 
 
 def _unstable_loop_text(loop: LoopMargins) -> str:

@@ -42,10 +42,11 @@ from pygen.core.errors import BuildError, ConfigError
 from pygen.toolchain.compile import IDENTIFIER, compile_object
 from pygen.toolchain.compiler import cross_compiler
 from pygen.toolchain.link import link_image, objcopy
-from pygen.toolchain.mavlink import mavlink_c_dir
+from pygen.toolchain.mavlink import check_link_budget, mavlink_c_dir
 from pygen.toolchain.measure import image_size, stack_usage
 from pygen.toolchain.targets import (FIRMWARE_LDFLAGS, FIRMWARE_LIBS, TARGETS, BoardSpec, board_of,
                                      firmware_root, load_target)
+from pygen.toolchain.uart import check_uart_baud
 
 # TARGETS, BoardSpec, firmware_root, load_target, compile_object and cross_compiler are
 # re-exported: callers of the firmware build import them from here.
@@ -206,7 +207,8 @@ def link_defines(mavlink: MavlinkSpec, dt: float) -> dict[str, str]:
     -------
     dict of str to str
         ``PYGEN_MAV_*`` macros: ids, hover thrust (a float32 literal), the velocity timeout
-        and the heartbeat interval in steps (rounded up, at least 1), the period in us.
+        and the heartbeat interval in steps (rounded up, at least 1), the period in us, the
+        UART bit rate.
     """
     steps = max(1, math.ceil(mavlink.velocity_timeout / dt - 1e-9))
     return {
@@ -217,6 +219,7 @@ def link_defines(mavlink: MavlinkSpec, dt: float) -> dict[str, str]:
         "PYGEN_MAV_TIMEOUT_TICKS": f"{steps}u",
         "PYGEN_MAV_HEARTBEAT_TICKS": f"{max(1, round(1.0 / dt))}u",
         "PYGEN_MAV_PERIOD_US": f"{max(1, round(dt * 1e6))}u",
+        "PYGEN_MAV_BAUD": f"{mavlink.baud}u",
     }
 
 
@@ -270,8 +273,11 @@ def build_firmware(
     ConfigError
         If the target, name or sample time is invalid.
     BuildError
-        If the compiler is missing, the controller files are missing, or a
-        compile or link step fails (one-line message naming the target).
+        If the compiler is missing, the controller files are missing, a
+        compile or link step fails (one-line message naming the target), or
+        the per-step MAVLink stream does not fit its share of the period at
+        ``mavlink.baud`` (:func:`pygen.toolchain.mavlink.check_link_budget`), or the
+        target's UART cannot make that rate within 2 % (:func:`pygen.toolchain.uart.check_uart_baud`).
     """
     spec = board_of(target)
     if not isinstance(name, str) or not IDENTIFIER.match(name):
@@ -280,7 +286,9 @@ def build_firmware(
     for file in (controller_dir / f"{name}.h", controller_dir / f"{name}.c"):
         if not file.is_file():
             raise BuildError(f"{spec.name}: controller file {file} does not exist")
-    counts = timer_counts(spec, dt)
+    counts = timer_counts(spec, dt)  # validates dt
+    check_link_budget(mavlink.baud, dt)
+    check_uart_baud(spec, mavlink.baud)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     out_dir = out_dir.resolve()
