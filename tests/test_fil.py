@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import shutil
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,6 +23,7 @@ from pygen.codegen.render import generate, spec_from_design
 from pygen.core.config import config_from_dict
 from pygen.design.pipeline import run_design
 
+REPO = Path(__file__).resolve().parents[1]
 TARGETS = ("lpc2148", "cortex-m3", "cortex-m4f")
 
 
@@ -74,6 +76,11 @@ def test_all_targets_paper_6000_steps_bit_identical_and_repeatable(paper, tmp_pa
     for target in TARGETS:
         again = run_fil(target, code, design, tmp_path / "b", steps=6000)
         assert again.digest == first[target]["trace_sha256"], f"{target}: second run differs"
+        if target == "lpc2148":  # deterministic in instructions: docs/fil.md quotes its row
+            lat = " / ".join(str(n) for n in again.latency_instructions)
+            row = f"| lpc2148 | 6000 | 0 | {again.boot_instructions} insns ("
+            doc = (REPO / "docs" / "fil.md").read_text()
+            assert row in doc and f"| {lat} | 0 | 0 / 0 | 0 |" in doc, (row, lat)
 
 
 # ---- overruns: a deliberately slow step ---------------------------------------------
