@@ -41,7 +41,8 @@ from pygen.design.pipeline import run_design
 from pygen.design.shaper import box_corners
 from pygen.design.structure import plant_blocks
 
-__all__ = ["PidGains", "PidTuning", "pid_controller", "axis_figures", "tune_pid", "format_comparison"]
+__all__ = ["PidGains", "PidTuning", "TUNED", "DELAY_FLOOR", "PHASE_FLOOR_DEG", "pid_controller", "axis_figures",
+           "tune_pid", "stored_tunings", "comparison", "format_comparison"]
 
 #: Floors of the tuning: extra delay margin [s] and disk phase margin [deg] per axis at every payload.
 DELAY_FLOOR = {"x": 0.25, "z": 0.10}
@@ -70,6 +71,12 @@ class PidTuning:
     extra_delay: float  # s, smallest over the payloads
     disk_phase_deg: float  # smallest over the payloads
     evaluations: int
+
+
+#: What ``python -m pygen.analysis.pid --config docs/quadrotor.toml --tune`` found (x also flies y);
+#: the command without ``--tune`` prints the comparison for these, and the tests check that they
+#: keep the floors and that no 3 % step of one gain raises the decay while keeping them.
+TUNED = {"x": PidGains(6.712, 10.08, 1.764), "z": PidGains(22.93, 61.10, 0.05400)}
 
 
 def pid_controller(gains: tuple[PidGains, PidGains, PidGains], dt: float) -> SS:
@@ -139,6 +146,22 @@ def tune_pid(cfg: DesignConfig, axis: str = "x", start: tuple[float, float, floa
     return PidTuning(axis, g, decay, delay, phase, len(seen))
 
 
+def stored_tunings(cfg: DesignConfig) -> tuple[PidTuning, PidTuning]:
+    """:data:`TUNED` measured for ``cfg`` as :func:`tune_pid` reports its result (0 evaluations)."""
+    dt = cfg.discretisation.dt
+    out = []
+    for axis in ("x", "z"):
+        g = TUNED[axis]
+        out.append(PidTuning(axis, g, *axis_figures(cfg, pid_controller((g, g, g), dt), dt, "xyz".index(axis)), 0))
+    return out[0], out[1]
+
+
+def comparison(cfg: DesignConfig, Kd: SS, dt: float, tunings: tuple[PidTuning, PidTuning]) -> str:
+    """The corner checks of the PID of ``tunings`` and of ``Kd``, side by side."""
+    gains = (tunings[0].gains, tunings[0].gains, tunings[1].gains)
+    return format_comparison(check_corners(cfg, pid_controller(gains, dt), dt), check_corners(cfg, Kd, dt), tunings)
+
+
 def format_comparison(pid: CornerCheck, hinf: CornerCheck, tunings: tuple[PidTuning, PidTuning]) -> str:
     """The corner check of the PID beside the H-infinity design's, per axis."""
     lines = ["PID gains (tuned for the slowest decay over the payloads; floors: extra delay "
@@ -146,7 +169,7 @@ def format_comparison(pid: CornerCheck, hinf: CornerCheck, tunings: tuple[PidTun
     for t in tunings:
         g = t.gains
         lines.append(f"  {t.axis}{'/y' if t.axis == 'x' else ''}  kp {g.kp:.4g}  ki {g.ki:.4g}  kd {g.kd:.4g}  "
-                     f"tf {g.tf:g} s  ({t.evaluations} evaluations)")
+                     f"tf {g.tf:g} s" + (f"  ({t.evaluations} evaluations)" if t.evaluations else ""))
     lines.append("through the vehicle, worst over the nominal payload and its 8 corners:  H-infinity | PID")
     for a in "xyz":
         lines.append(f"  {a}  decay {hinf.decay[a]:.3f} | {pid.decay[a]:.3f} /s   extra delay "
@@ -158,18 +181,18 @@ def format_comparison(pid: CornerCheck, hinf: CornerCheck, tunings: tuple[PidTun
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m pygen.analysis.pid [--config F]``: tune, then print PID beside H-infinity."""
+    """``python -m pygen.analysis.pid [--config F] [--tune]``: PID beside H-infinity (``--tune``:
+    search the gains first, a few minutes; else :data:`TUNED`)."""
     p = argparse.ArgumentParser(prog="python -m pygen.analysis.pid")
     p.add_argument("--config", metavar="FILE", help="design TOML file (default: the default design)")
+    p.add_argument("--tune", action="store_true", help="search the gains for this config (else: TUNED)")
     args = p.parse_args(argv)
     try:
         cfg = load_config(args.config)
         d = run_design(cfg)
         dt = d.discrete.dt
-        tunings = (tune_pid(cfg, "x"), tune_pid(cfg, "z"))
-        gains = (tunings[0].gains, tunings[0].gains, tunings[1].gains)
-        pid = check_corners(cfg, pid_controller(gains, dt), dt)
-        print(format_comparison(pid, check_corners(cfg, d.discrete.sys, dt), tunings))
+        tunings = (tune_pid(cfg, "x"), tune_pid(cfg, "z")) if args.tune else stored_tunings(cfg)
+        print(comparison(cfg, d.discrete.sys, dt, tunings))
     except PygenError as exc:
         print(f"pygen.analysis.pid: error: {exc}", file=sys.stderr)
         return 2
