@@ -6,6 +6,9 @@ from pathlib import Path
 
 import pytest
 
+from host_sim.scenarios import get_scenario
+from pygen.analysis.closed_loop import fly_design
+from pygen.analysis.shaped import format_shaped
 from pygen.analysis.vehicle_corners import check_corners, format_check, main
 from pygen.core.config import config_from_dict, load_config
 from pygen.design.pipeline import run_design
@@ -62,3 +65,23 @@ def test_the_docs_quote_the_printed_figures(quadrotor):
               f"disk phase {c.disk_phase_deg['x']:.1f} / {c.disk_phase_deg['z']:.1f} deg, slowest decay "
               f"{c.decay['x']:.3f} / {c.decay['z']:.3f} /s, and {c.wind_error:.1e} m/s")
     assert quoted.replace("e-04", "e-4") in text, quoted
+
+
+@pytest.fixture(scope="module")
+def shaped_flight(quadrotor):
+    _, d, _ = quadrotor
+    return fly_design(d, get_scenario("paper"), "c", "nonlinear", "modal", "float32", "quadrotor", shaped=True)
+
+
+def test_the_shaper_designed_through_the_vehicle_flies_it(quadrotor, shaped_flight):
+    _, d, _ = quadrotor
+    assert d.shaper is not None and d.shaper.spec.max_swing_deg == 16.0
+    for p in shaped_flight.shaped:
+        assert p.peak_swing_deg <= 16.5 and p.rise_s <= 1.8 and p.overshoot <= 0.03
+        assert p.residual_deg[0] <= 1.0 and p.residual_deg[1] <= 0.1
+
+
+def test_the_docs_quote_the_shaped_flight(shaped_flight):
+    doc = (REPO / "docs" / "measured.md").read_text()
+    for line in format_shaped(shaped_flight.shaped).splitlines():
+        assert line.strip() in doc, line
