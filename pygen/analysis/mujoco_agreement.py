@@ -36,12 +36,12 @@ from host_sim.scenarios import get_scenario, scenario_signals
 from host_sim.simulate import CController, simulate
 from host_sim.track import CTrack, TrackAdapter
 from pygen.analysis.lqr import rise_time
+from pygen.analysis.module_command import config_command
 from pygen.analysis.mujoco_flight import mujoco_vehicle
 from pygen.analysis.report.vehicle import inner_loop_config
 from pygen.analysis.shaped import ShapedPulse, shaped_metrics, with_shaper
 from pygen.codegen.render import generate, spec_from_design
-from pygen.core.config import REFERENCE_PRESETS, DesignConfig, VehicleSpec, load_config
-from pygen.core.errors import PygenError
+from pygen.core.config import REFERENCE_PRESETS, DesignConfig, VehicleSpec
 from pygen.design.pipeline import run_design
 
 __all__ = ["FAST_VEHICLE", "FAST_TIMESTEP", "TILT_STEP_DEG", "WIND_AT", "FastAgreement", "TiltAgreement", "DesignAgreement",
@@ -192,16 +192,10 @@ def format_agreement(fast: FastAgreement, tilt: TiltAgreement, design: DesignAgr
 
 def main(argv: list[str] | None = None) -> int:
     """Print the three checks for ``--config`` (default: pygen's default design)."""
-    parser = argparse.ArgumentParser(prog="python -m pygen.analysis.mujoco_agreement", description=__doc__.split("\n")[0])
-    parser.add_argument("--config", default=None)
-    args = parser.parse_args(argv)
-    try:
-        cfg = load_config(args.config)
-        print(format_agreement(fast_vehicle_agreement(cfg), tilt_agreement(cfg), design_agreement(cfg)))
-    except PygenError as exc:
-        print(f"mujoco_agreement: error: {exc}", file=sys.stderr)
-        return 2
-    return 0
+    def work(cfg: DesignConfig, args: argparse.Namespace) -> str:
+        return format_agreement(fast_vehicle_agreement(cfg), tilt_agreement(cfg), design_agreement(cfg))
+
+    return config_command("pygen.analysis.mujoco_agreement", argv, work, description=__doc__.split("\n")[0])
 
 
 if __name__ == "__main__":

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,8 +30,8 @@ from scipy.linalg import expm
 from scipy.optimize import minimize
 
 from pygen.analysis.vehicle_corners import CornerCheck, check_corners
-from pygen.core.config import DesignConfig, load_config
-from pygen.core.errors import PygenError
+from pygen.analysis.module_command import config_command
+from pygen.core.config import DesignConfig
 from pygen.core.linearise import velocity_plant
 from pygen.core.ss import SS
 from pygen.design.inner_loop import with_inner_loop
@@ -183,20 +182,15 @@ def format_comparison(pid: CornerCheck, hinf: CornerCheck, tunings: tuple[PidTun
 def main(argv: list[str] | None = None) -> int:
     """``python -m pygen.analysis.pid [--config F] [--tune]``: PID beside H-infinity (``--tune``:
     search the gains first, a few minutes; else :data:`TUNED`)."""
-    p = argparse.ArgumentParser(prog="python -m pygen.analysis.pid")
-    p.add_argument("--config", metavar="FILE", help="design TOML file (default: the default design)")
-    p.add_argument("--tune", action="store_true", help="search the gains for this config (else: TUNED)")
-    args = p.parse_args(argv)
-    try:
-        cfg = load_config(args.config)
+    def work(cfg: DesignConfig, args: argparse.Namespace) -> str:
         d = run_design(cfg)
-        dt = d.discrete.dt
         tunings = (tune_pid(cfg, "x"), tune_pid(cfg, "z")) if args.tune else stored_tunings(cfg)
-        print(comparison(cfg, d.discrete.sys, dt, tunings))
-    except PygenError as exc:
-        print(f"pygen.analysis.pid: error: {exc}", file=sys.stderr)
-        return 2
-    return 0
+        return comparison(cfg, d.discrete.sys, d.discrete.dt, tunings)
+
+    def tune_flag(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--tune", action="store_true", help="search the gains for this config (else: TUNED)")
+
+    return config_command("pygen.analysis.pid", argv, work, add_arguments=tune_flag)
 
 
 if __name__ == "__main__":

@@ -19,14 +19,13 @@ import argparse
 import dataclasses
 import itertools
 import math
-import sys
 from dataclasses import dataclass
 
 import numpy as np
 
+from pygen.analysis.module_command import config_command
 from pygen.analysis.robustness import VEHICLE_RANGES
-from pygen.core.config import DesignConfig, load_config
-from pygen.core.errors import PygenError
+from pygen.core.config import DesignConfig
 from pygen.core.linearise import LinearPlant, velocity_plant
 from pygen.core.model import PlantParams
 from pygen.core.ss import SS
@@ -189,17 +188,11 @@ def format_check(c: CornerCheck) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m pygen.analysis.vehicle_corners [--config F]``: design, then print the check."""
-    p = argparse.ArgumentParser(prog="python -m pygen.analysis.vehicle_corners")
-    p.add_argument("--config", metavar="FILE", help="design TOML file (default: the default design)")
-    args = p.parse_args(argv)
-    try:
-        cfg = load_config(args.config)
+    def work(cfg: DesignConfig, args: argparse.Namespace) -> str:
         d = run_design(cfg)
-        print(format_check(check_corners(cfg, d.discrete.sys, d.discrete.dt)))
-    except PygenError as exc:
-        print(f"pygen.analysis.vehicle_corners: error: {exc}", file=sys.stderr)
-        return 2
-    return 0
+        return format_check(check_corners(cfg, d.discrete.sys, d.discrete.dt))
+
+    return config_command("pygen.analysis.vehicle_corners", argv, work)
 
 
 if __name__ == "__main__":
