@@ -437,7 +437,7 @@ def spec_from_config(cfg: DesignConfig) -> ShaperSpec:
     r = cfg.reference
     return ShaperSpec(max_swing_deg=r.max_swing_deg, max_swing_off_nominal_deg=r.max_swing_off_nominal_deg,
                       step=r.step, m_L_range=r.m_L_range, L_range=r.L_range, d_range=r.d_factor_range,
-                      duration=r.duration, max_rise=r.max_rise_s)
+                      duration=r.duration, max_rise=r.max_rise_s, knot=r.knot_s, row_stride=r.row_stride)
 
 
 def shaper_for(cfg: DesignConfig, Kd: SS, dt: float) -> Shaper:

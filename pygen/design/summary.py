@@ -131,6 +131,21 @@ def format_margins(d: Design) -> list[str]:
     return lines
 
 
+def _shaper_lines(d: Design) -> list[str]:
+    """The reference shaper (NAME_track) the build ships: its budgets and the LP's predicted figures."""
+    r, sh = d.config.reference, d.shaper
+    if sh is None:
+        return ["  reference shaper   off (reference.enabled = false: no NAME_track)"]
+    p = sh.predicted
+    loop = "through the [vehicle] loop" if d.config.vehicle.model == "quadrotor" else "on the point mass"
+    return [f"  reference shaper   NAME_track, preset '{r.preset}', {p['taps']} taps, designed {loop} over "
+            f"the payload corners",
+            f"    predicted        {r.step:g} m/s step: swing {p['peak_swing_deg']:.2f} deg nominal "
+            f"(<= {r.max_swing_deg:g}), {p['off_nominal_swing_deg']:.2f} deg on the corners, rise {p['rise_s']:.3g} s, "
+            f"overshoot {p['overshoot']:.3g} m/s, residual {p['residual_deg'][0]:.2f} deg after "
+            f"{sh.spec.residual_after[0]:g} s (linear model)"]
+
+
 def format_summary(d: Design) -> str:
     """Human-readable design summary for ``pygen design``.
 
@@ -202,6 +217,7 @@ def format_summary(d: Design) -> str:
         lines.append(f"    {p.real:12.5g} {'+-' if p.imag else '  '}{abs(p.imag):10.5g}j   "
                      f"wn {wn:9.4g} rad/s  zeta {zeta:6.3f}")
     del p_im
+    lines += _shaper_lines(d)
     for w in disc.warnings:
         lines.append(f"  warning: {w}")
     lines.append(f"  time               {d.seconds:.2f} s")

@@ -1,10 +1,10 @@
 """Report section 9: the C flown through MuJoCo's rigid-body quadrotor beside pygen's own vehicle model.
 
-:func:`mujoco_data` flies the paper pulses with the C of the main design, the paper's
-design (``alt_form`` when the main design is not it) and the inner-loop design of
-section 8 through MuJoCo (``docs/mujoco.md``) and through pygen's nonlinear plant with
-its ``[vehicle]`` quadrotor model, and runs a Monte Carlo of the inner-loop design
-through MuJoCo on the same dask cluster and samples as section 8's quadrotor campaign
+:func:`mujoco_data` flies the paper pulses with the C of section 8's two designs
+(:func:`pygen.analysis.report.vehicle.vehicle_designs`) and the paper's design
+(``alt_form`` when the main design is not it) through MuJoCo (``docs/mujoco.md``) and
+through pygen's nonlinear plant with its ``[vehicle]`` quadrotor model, and runs a
+Monte Carlo of the one solved through the vehicle through MuJoCo on the same dask cluster and samples as section 8's quadrotor campaign
 (each sample its own payload, cable, damping, attitude bandwidth, motor lag and delay).
 :func:`mujoco_prose` writes the section.
 """
@@ -24,14 +24,13 @@ from pygen.analysis.mujoco_flight import mujoco_vehicle
 from pygen.analysis.report.document import Doc, triple
 from pygen.analysis.report.paper import AXES
 from pygen.analysis.report.study import Study, swing
-from pygen.analysis.report.vehicle import TARGET_STABLE, inner_loop_config, quadrotor
+from pygen.analysis.report.vehicle import TARGET_STABLE, quadrotor, vehicle_designs
 from pygen.analysis.robustness import STABILITY_RULE, TRACKING_RULE, McResult, percentiles, run_monte_carlo
 from pygen.codegen.render import generate, spec_from_design
-from pygen.design.pipeline import Design, run_design
+from pygen.design.pipeline import Design
 
 __all__ = ["MujocoData", "mujoco_data", "mujoco_prose"]
 
-_DESIGNS = (("main", "default design"), ("alt_form", "paper's design"), ("inner_loop", "inner-loop design"))
 
 
 @dataclass
@@ -75,13 +74,17 @@ def mujoco_data(study: Study, mc: int, seed: int, jobs: int,
                 progress: Callable[[int, int], None] | None = None, scheduler: str | None = None) -> MujocoData:
     """Pulses of the three designs in both engines and the MuJoCo Monte Carlo (see the module)."""
     cfg = study.cfg
-    inner = run_design(inner_loop_config(cfg))
-    designs = {"main": study.designs["main"], "alt_form": study.designs["alt_form"], "inner_loop": inner}
-    cases = {"inner_loop": (generate(spec_from_design(inner)), inner.discrete)}
+    pair, labels, flown = vehicle_designs(study)
+    designs = {**pair, "alt_form": study.designs["alt_form"]}
+    labels = {**labels, "alt_form": "paper's design"}
+    inner = designs[flown]
+    cases = {flown: (generate(spec_from_design(inner)), inner.discrete)}
     result = run_monte_carlo(cases, cfg.plant, mc, seed, jobs, progress=progress, scheduler=scheduler,
-                             vehicle=quadrotor(cfg), engine="mujoco", limits=cfg.limits)["inner_loop"]
+                             vehicle=quadrotor(cfg), engine="mujoco", limits=cfg.limits)[flown]
     data = {
         "vehicle": dataclasses.asdict(quadrotor(cfg)),
+        "designs": labels,
+        "flown": flown,
         "pulses": {k: _pulses(d) for k, d in designs.items()},
         "monte_carlo": {"n": result.n, "fraction_stable": result.fraction_stable,
                         "fraction_tracking": result.fraction_tracking, "target_stable": TARGET_STABLE,
@@ -108,7 +111,7 @@ def mujoco_prose(doc: Doc, md: MujocoData, mc: int, seed: int, quadrotor_mc: McR
           f"{1e3 * v['delay']:g} ms late; MuJoCo steps at 1 ms. Beside it, pygen's nonlinear plant through its "
           "`[vehicle]` quadrotor model (section 8). The paper pulses:")
     rows = []
-    for key, label in _DESIGNS:
+    for key, label in data["designs"].items():
         for engine, name in (("mujoco", "MuJoCo"), ("pygen", "pygen vehicle model")):
             p = data["pulses"][key][engine]
             if p["diverged"]:
@@ -120,7 +123,7 @@ def mujoco_prose(doc: Doc, md: MujocoData, mc: int, seed: int, quadrotor_mc: McR
               rows)
     r = md.monte_carlo
     verdict = "meets" if r.fraction_stable >= TARGET_STABLE else "**misses**"
-    doc.p(f"MuJoCo Monte Carlo: the inner-loop design's C on {mc} samples drawn as in section 8 (seed {seed}; the "
+    doc.p(f"MuJoCo Monte Carlo: the {data['designs'][data['flown']]}'s C on {mc} samples drawn as in section 8 (seed {seed}; the "
           "same payloads, cables, damping, inner loops, wind and noise when the counts are equal), each flown "
           "through MuJoCo with "
           f"its own attitude bandwidth, motor lag and delay (rounded to 1 ms). **Stable**: {STABILITY_RULE}. "

@@ -20,7 +20,7 @@ from host_sim.scenarios import Scenario, get_scenario
 from host_sim.simulate import CController, simulate
 from pygen.analysis.report.paper import RECOVERY_BAND
 from pygen.codegen.render import GeneratedCode, generate, spec_from_design
-from pygen.core.config import DesignConfig, WEIGHT_PRESETS, config_from_dict, config_to_dict
+from pygen.core.config import WEIGHT_PRESET_SYNTHESIS, WEIGHT_PRESETS, DesignConfig, config_from_dict, config_to_dict
 from pygen.core.limits import force_limits
 from pygen.core.linearise import LinearPlant, numeric_jacobians, reduce_to_velocity_model
 from pygen.core.model import PlantParams
@@ -81,6 +81,7 @@ def variant(cfg: DesignConfig, preset: str | None = None, **sections: dict) -> D
     raw = config_to_dict(cfg)
     if preset is not None and preset != cfg.weights.preset:
         raw["weights"] = {"preset": preset}
+        raw["synthesis"].update(WEIGHT_PRESET_SYNTHESIS[preset])  # the synthesis the preset was chosen for
     for name, values in sections.items():
         raw[name].update(values)
     return config_from_dict(raw)
@@ -97,11 +98,13 @@ def make_study(cfg: DesignConfig) -> Study:
     other_form = "disturbance" if cfg.synthesis.formulation == "paper" else "paper"
     presets = [cfg.weights.preset] + [p for p in WEIGHT_PRESETS if p != cfg.weights.preset]
     designs: dict[str, Design] = {"main": run_design(cfg)}
+    # The other designs fly the paper's pulses unshaped (section 7 shapes the main one): no shaper LP.
+    unshaped = {"enabled": False}
     for p in presets[1:]:
-        designs[p] = run_design(variant(cfg, preset=p))
+        designs[p] = run_design(variant(cfg, preset=p, reference=unshaped))
     # The paper's own design beside a default that is not it: its weights and its formulation.
-    alt = (variant(cfg, preset="paper", synthesis={"formulation": "paper"}) if other_form == "paper"
-           else variant(cfg, synthesis={"formulation": other_form}))
+    alt = (variant(cfg, preset="paper", synthesis={"formulation": "paper"}, reference=unshaped)
+           if other_form == "paper" else variant(cfg, synthesis={"formulation": other_form}, reference=unshaped))
     designs["alt_form"] = run_design(alt)
     preset_key = {presets[0]: "main", **{p: p for p in presets[1:]}}
     return Study(cfg=cfg, designs=designs, presets=presets, preset_key=preset_key)
