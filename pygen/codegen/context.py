@@ -144,6 +144,7 @@ def template_context(spec: ControllerSpec, r: Realisation, prog: StepProgram) ->
         "dt_text": f"{spec.dt:.9g}",
         "dt_literal": float_literal(spec.dt),
         "method": spec.method,
+        "arithmetic": spec.arithmetic,
         "realisation": r.kind,
         "realisation_doc": _REALISATION_DOC[r.kind],
         "style": spec.style,

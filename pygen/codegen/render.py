@@ -18,6 +18,7 @@ import jinja2
 import numpy as np
 
 from pygen.codegen.context import TEMPLATE_C, TEMPLATE_CDEF, TEMPLATE_H, template_context
+from pygen.codegen.fixed_c import fixed_c
 from pygen.codegen.controller_json import MAX_CONTROLLER_BYTES, read_controller_json
 from pygen.codegen.manifest import Manifest, build_manifest
 from pygen.codegen.program import StepProgram, program_of
@@ -139,7 +140,7 @@ def _check_tables(kind: str, tables: dict[str, np.ndarray]) -> None:
 
 
 def _environment() -> jinja2.Environment:
-    return jinja2.Environment(
+    env = jinja2.Environment(
         loader=jinja2.FileSystemLoader(str(templates_root())),
         undefined=jinja2.StrictUndefined,
         trim_blocks=True,
@@ -147,6 +148,8 @@ def _environment() -> jinja2.Environment:
         keep_trailing_newline=True,
         autoescape=False,
     )
+    env.globals["fixed_c"] = fixed_c  # the fixed C of templates/c (pygen.codegen.fixed_c)
+    return env
 
 
 def generate(spec: ControllerSpec) -> GeneratedCode:

@@ -13,6 +13,7 @@ import jinja2
 from pygen.core.config import ARITHMETICS
 from pygen.core.targets import Q31_TARGETS  # the FPU-less parts and the host (cortex-m4f: use float32)
 from pygen.codegen.c_printer import signed_sum
+from pygen.codegen.context import TEMPLATE_CDEF
 from pygen.codegen.float32 import to_f32
 from pygen.codegen.q31 import Q31Program, QSum, q31_program
 from pygen.codegen.realise import Realisation
@@ -159,6 +160,7 @@ def render_q31(env: jinja2.Environment, ctx: dict[str, Any], r: Realisation, saf
     q.update({
         "template_h": "controller_q31.h.j2",
         "template_c": "controller_q31.c.j2",
+        "track": None,  # the q31 step has no NAME_track (nor a set-point function)
         "e_frac": prog.e_frac,
         "u_frac": prog.u_frac,
         "e_scale": f"{float(1 << prog.e_frac):.1f}f",
@@ -186,7 +188,7 @@ def render_q31(env: jinja2.Environment, ctx: dict[str, Any], r: Realisation, saf
     files = {
         f"{name}.h": env.get_template("controller_q31.h.j2").render(q),
         f"{name}.c": env.get_template("controller_q31.c.j2").render(q),
-        f"{name}.cdef.h": env.get_template("cdef_q31.h.j2").render(q),
+        f"{name}.cdef.h": env.get_template(TEMPLATE_CDEF).render(q),
     }
     return files, prog
 
