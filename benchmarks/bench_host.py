@@ -35,8 +35,10 @@ from host_sim.cffi_build import build_host_module  # noqa: E402
 from host_sim.plant_fast import nonlinear_plant  # noqa: E402
 from host_sim.reference import Float32Reference  # noqa: E402
 from host_sim.scenarios import get_scenario, scenario_signals  # noqa: E402
-from host_sim.simulate import CController, DoubleController, simulate  # noqa: E402
-from pygen.codegen.render import generate, spec_from_design  # noqa: E402
+from host_sim.controllers import CController, Float64Controller  # noqa: E402
+from host_sim.simulate import simulate  # noqa: E402
+from pygen.codegen.render import generate  # noqa: E402
+from pygen.codegen.spec import spec_from_design  # noqa: E402
 from pygen.core.config import config_from_dict  # noqa: E402
 from pygen.design.pipeline import run_design  # noqa: E402
 from pygen.core.model import state_derivative  # noqa: E402
@@ -111,7 +113,7 @@ def python_step_times(gen, design, n: int, repeats: int) -> dict[str, float]:
         lib.hinf_run_batch(state, ep, up, sp, n)
 
     ref = Float32Reference(gen.realisation, gen.program)
-    f64 = DoubleController.from_code(_code_of(design))
+    f64 = Float64Controller.from_code(_code_of(design))
     n_py = max(1, n // 10)
 
     def numpy_f32():
@@ -138,7 +140,7 @@ def python_step_times(gen, design, n: int, repeats: int) -> dict[str, float]:
 def _numpy_rk4_loop(design, signals, n: int) -> None:
     """Baseline: the same sampled loop in numpy (5x5 solve per RK4 stage), 1 sub-step."""
     p = design.config.plant
-    ctrl = DoubleController.from_code(_code_of(design))
+    ctrl = Float64Controller.from_code(_code_of(design))
     h = signals.dt
     s = np.zeros(10)
     for k in range(n):
@@ -156,7 +158,7 @@ def _solve_ivp_loop(design, signals, n: int) -> None:
     from scipy.integrate import solve_ivp
 
     p = design.config.plant
-    ctrl = DoubleController.from_code(_code_of(design))
+    ctrl = Float64Controller.from_code(_code_of(design))
     s = np.zeros(10)
     for k in range(n):
         u = ctrl.step(signals.reference[k] - s[5:8])
@@ -179,7 +181,7 @@ def simulation_throughput(design, gen, repeats: int, baseline_periods: int) -> d
         ctrl.reset()
         simulate(ctrl, plant, sc, signals=signals)
 
-    f64 = DoubleController.from_code(_code_of(design))
+    f64 = Float64Controller.from_code(_code_of(design))
 
     def callback_loop():
         f64.reset()

@@ -21,7 +21,8 @@ import time
 import pygen.analysis.robustness as rb
 from pygen.analysis.report.vehicle import inner_loop_config, quadrotor
 from pygen.analysis.robustness import draw_samples, run_monte_carlo
-from pygen.codegen.render import generate, spec_from_design
+from pygen.codegen.render import generate
+from pygen.codegen.spec import spec_from_design
 from pygen.core.config import load_config
 from pygen.design.pipeline import run_design
 

@@ -27,8 +27,10 @@ if str(ROOT) not in sys.path:
 from host_sim.mujoco_sim.flight import CSetpoint, MujocoVehicle, fly  # noqa: E402
 from host_sim.plant_fast import nonlinear_plant  # noqa: E402
 from host_sim.scenarios import get_scenario, scenario_signals  # noqa: E402
-from host_sim.simulate import CController, simulate  # noqa: E402
-from pygen.codegen.render import generate, spec_from_design  # noqa: E402
+from host_sim.controllers import CController  # noqa: E402
+from host_sim.simulate import simulate  # noqa: E402
+from pygen.codegen.render import generate  # noqa: E402
+from pygen.codegen.spec import spec_from_design  # noqa: E402
 from pygen.core.config import load_config  # noqa: E402
 from pygen.design.pipeline import run_design  # noqa: E402
 

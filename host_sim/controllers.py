@@ -6,8 +6,8 @@
 :class:`Float32Controller`
     The numpy float32 twin of that step (:class:`host_sim.reference.Float32Reference`),
     bit-identical to the C.
-:class:`DoubleController`
-    The design in float64 (:class:`host_sim.reference.Float64Controller`).
+:class:`Float64Controller`
+    The design in float64 (:class:`host_sim.reference.Float64Reference`).
 :class:`StateFeedbackController`
     Full-state feedback ``u = trim + K (x_ref - x)`` (the LQR baseline); the C loop runs
     its law in C (``pg_sf_ctrl``), :meth:`StateFeedbackController.step` is its Python twin.
@@ -23,7 +23,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from host_sim.cffi_build import HostController, build_host_module
-from host_sim.reference import STATUS, Float32Reference, Float64Controller
+from host_sim.reference import STATUS, Float32Reference, Float64Reference
 from pygen.codegen.manifest import Manifest
 
 __all__ = [
@@ -31,7 +31,7 @@ __all__ = [
     "Controller",
     "CController",
     "Float32Controller",
-    "DoubleController",
+    "Float64Controller",
     "StateFeedbackController",
     "status_name",
 ]
@@ -192,30 +192,30 @@ class Float32Controller(_ReferenceController):
 
 
 @dataclass
-class DoubleController(_ReferenceController):
-    """The discrete design in float64: ``DoubleController(inner, dt)`` with ``inner`` a
-    :class:`host_sim.reference.Float64Controller` and ``dt`` the period [s]."""
+class Float64Controller(_ReferenceController):
+    """The discrete design in float64: ``Float64Controller(inner, dt)`` with ``inner`` a
+    :class:`host_sim.reference.Float64Reference` and ``dt`` the period [s]."""
 
     kind: str = "float64"
     input_dtype: type = np.float64
 
     @classmethod
-    def from_design(cls, design: Any) -> "DoubleController":
+    def from_design(cls, design: Any) -> "Float64Controller":
         """The bare linear design ``design.discrete.sys`` of a
         :class:`pygen.design.pipeline.Design`, trim added (no output limits)."""
         K = design.discrete.sys
-        inner = Float64Controller(
+        inner = Float64Reference(
             np.asarray(K.A, float), np.asarray(K.B, float), np.asarray(K.C, float),
             np.asarray(K.D, float), np.asarray(design.plant.trim_force, float),
         )
         return cls(inner=inner, dt=float(design.discrete.dt))
 
     @classmethod
-    def from_code(cls, code: Any) -> "DoubleController":
+    def from_code(cls, code: Any) -> "Float64Controller":
         """The float64 twin of a :class:`pygen.codegen.render.GeneratedCode`: its matrices
         with the same output limits and guards as the C, so C and float64 are compared
         like for like."""
-        return cls(inner=Float64Controller.from_generated(code), dt=float(code.manifest.dt))
+        return cls(inner=Float64Reference.from_generated(code), dt=float(code.manifest.dt))
 
 
 @dataclass

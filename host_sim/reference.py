@@ -7,7 +7,7 @@ float32 (numpy float32 scalars; no ``@``, ``dot`` or ``sum``, whose summation
 orders differ). With the C compiled under ``-ffp-contract=off`` the two agree
 bit for bit, guards, saturation and anti-windup included.
 
-:class:`Float64Controller` is the design in float64 with the same guard,
+:class:`Float64Reference` is the design in float64 with the same guard,
 saturation and anti-windup logic, in the original (input) coordinates.
 """
 from __future__ import annotations
@@ -22,7 +22,7 @@ from pygen.codegen.realise import Realisation
 from pygen.codegen.statuses import STATUSES
 from pygen.codegen.safety import Safety
 
-__all__ = ["Float32Reference", "Float64Controller", "STATUS", "step_status_code"]
+__all__ = ["Float32Reference", "Float64Reference", "STATUS", "step_status_code"]
 
 #: Status codes of the generated C, name -> value (from :data:`pygen.codegen.render.STATUSES`).
 STATUS = {name: value for name, value, _ in STATUSES}
@@ -226,7 +226,7 @@ class Float32Reference(_Steps):
 
 
 @dataclass
-class Float64Controller(_Steps):
+class Float64Reference(_Steps):
     """The discrete design in float64: ``x+ = A x + B e``, ``u = C x + D e + trim``.
 
     With ``safety`` (and the realisation's coordinate map ``T``) it applies the
@@ -251,7 +251,7 @@ class Float64Controller(_Steps):
         self.init()
 
     @classmethod
-    def from_generated(cls, code) -> "Float64Controller":
+    def from_generated(cls, code) -> "Float64Reference":
         """The float64 design of a :class:`pygen.codegen.render.GeneratedCode`, with its safety logic."""
         return cls(*code.manifest.controller.arrays(), np.asarray(code.manifest.trim.float64, float),
                    safety=code.safety, T=code.realisation.T)

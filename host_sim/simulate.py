@@ -27,23 +27,14 @@ from typing import Any
 
 import numpy as np
 
-from host_sim import controllers
-from host_sim.controllers import (
-    CONTROLLER_KINDS, CController, Controller, DoubleController, Float32Controller,
-    StateFeedbackController,
-)
+from host_sim.controllers import CController, Controller, StateFeedbackController
 from host_sim.plant_fast import (
     STATE_SIZE, VEHICLE_STATE_SIZE, FastPlant, LoopState, PlantModule, Sensor, load_plant_module,
 )
 from host_sim.scenarios import Scenario, ScenarioSignals, scenario_signals, sensor_noise
 from pygen.core.errors import PygenError
 
-# The controllers live in host_sim.controllers; they are named here too, where the
-# simulator's users have always imported them from.
 __all__ = [
-    *(name for name in controllers.__all__ if name != "status_name"),
-    "STATE_SIZE",
-    "Sensor",
     "SimState",
     "SimResult",
     "SimulationError",

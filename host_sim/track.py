@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from host_sim.cffi_build import HostController, build_host_module
-from host_sim.reference import STATUS, Float32Reference, Float64Controller
+from host_sim.reference import STATUS, Float32Reference, Float64Reference
 from pygen.codegen.float32 import f32_bits
 from pygen.codegen.track import track_tables
 
@@ -96,7 +96,7 @@ class Float64Track:
     kind = "float64+track"
 
     def __init__(self, code: Any, shaper: Any) -> None:
-        self.ctl = Float64Controller.from_generated(code)
+        self.ctl = Float64Reference.from_generated(code)
         self.safety = code.safety
         self.h_r = np.array(track_tables(shaper)[0], dtype=float)
         self.h_f = np.array(track_tables(shaper)[1], dtype=float)

@@ -15,8 +15,10 @@ from host_sim.cffi_build import build_host_module
 from host_sim.plant_fast import nonlinear_plant
 from host_sim.reference import Float32Reference
 from host_sim.scenarios import get_scenario
-from host_sim.simulate import CController, simulate
-from pygen.codegen.render import generate, spec_from_design
+from host_sim.controllers import CController
+from host_sim.simulate import simulate
+from pygen.codegen.render import generate
+from pygen.codegen.spec import spec_from_design
 from pygen.core.config import config_from_dict
 from pygen.design.pipeline import run_design
 

@@ -8,7 +8,8 @@ import pytest
 from host_sim.cffi_build import build_host_module
 from host_sim.reference import STATUS, Float32Reference
 from pygen.cli.main import main
-from pygen.codegen.render import STYLES, generate, spec_from_design, spec_from_json, spec_from_matrices
+from pygen.codegen.render import generate
+from pygen.codegen.spec import STYLES, spec_from_design, spec_from_json, spec_from_matrices
 from pygen.core.config import config_from_dict, load_config
 from pygen.design.pipeline import run_design
 from pygen.design.summary import design_to_json

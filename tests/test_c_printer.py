@@ -2,10 +2,8 @@
 import numpy as np
 import pytest
 
-from pygen.codegen.c_printer import (
-    assign, bit_pattern, bits_literal, element, float_literal, horner, order_key_literal, signed_sum, sum_expr,
-)
-from pygen.codegen.float32 import parse_c_literal
+from pygen.codegen.c_printer import bits_literal, float_literal, horner, signed_sum, sum_expr
+from pygen.codegen.float32 import f32_hex, f32_key, parse_c_literal
 from pygen.codegen.realise import Term
 
 
@@ -44,10 +42,6 @@ def test_sum_expr_prints_coefficients_and_variables_in_order():
     assert sum_expr((), tables) == ""
 
 
-def test_statement_pieces():
-    assert assign(element("xn", 2), "x[2]") == "xn[2] = x[2];"
-
-
 @pytest.mark.parametrize("value", [0.0, -0.0, 1.0, -2.5e-5, 3.4e38, 1.17549435e-38, 0.1, 123456789.0])
 def test_float_literal_round_trips(value):
     lit = float_literal(value)
@@ -56,9 +50,9 @@ def test_float_literal_round_trips(value):
 
 
 def test_bit_patterns_and_order_keys():
-    assert bit_pattern(1.0) == "0x3f800000" and bits_literal(1.0) == "0x3f800000u"
+    assert f32_hex(1.0) == "0x3f800000" and bits_literal(1.0) == "0x3f800000u"
     assert bits_literal(-0.0) == "0x80000000u"
     values = [-3.0e38, -1.0, -1e-30, -0.0, 0.0, 1e-30, 2.0, 3.0e38]
-    keys = [int(order_key_literal(v)) for v in values]
+    keys = [f32_key(v) for v in values]
     assert keys == sorted(keys) and keys[3] == keys[4] == 0  # -0 and +0 equal, order kept
     assert all(-(2**31) <= k < 2**31 for k in keys)

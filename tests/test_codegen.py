@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 
 from host_sim.cffi_build import build_host_module
-from host_sim.reference import Float64Controller
-from pygen.codegen.render import STYLES, generate, spec_from_json, spec_from_matrices, spec_from_statespace
+from host_sim.reference import Float64Reference
+from pygen.codegen.render import generate
+from pygen.codegen.spec import STYLES, spec_from_design, spec_from_json, spec_from_matrices, spec_from_statespace
 from pygen.core.errors import BuildError
 from pygen.codegen.float32 import f32_bits
 from pygen.codegen.realise import REALISATIONS
@@ -44,7 +45,7 @@ def tiny_spec(realisation="delta", style="straight", limited=True):
 
 @pytest.fixture(scope="module")
 def paper_code(paper_design):
-    return {(r, s): generate(__import__("pygen.codegen.render", fromlist=["x"]).spec_from_design(paper_design, realisation=r, style=s))
+    return {(r, s): generate(spec_from_design(paper_design, realisation=r, style=s))
             for r in REALISATIONS for s in STYLES}
 
 
@@ -75,8 +76,6 @@ def test_golden_files(request, realisation, style, limited):
 
 
 def test_generation_is_reproducible(paper_design):
-    from pygen.codegen.render import spec_from_design
-
     a = generate(spec_from_design(paper_design))
     b = generate(spec_from_design(paper_design))
     assert a.files == b.files
@@ -182,7 +181,7 @@ def test_host_build_matches_float64_design_on_random_vectors(paper_design, paper
     # controller integrates (the default rejects constant forces), so the scale comes
     # from the float64 reference: the largest force deviation stays at half the limit.
     E = rng.normal(size=(10_000, 3))
-    probe = Float64Controller.from_generated(code)
+    probe = Float64Reference.from_generated(code)
     tiny = 1e-4  # far below any limit, so the probe's map is linear: scale it back up
     dev1 = (np.array([probe.step(tiny * e) for e in E]) - paper_design.plant.trim_force) / tiny
     room = np.minimum(np.array(code.manifest.safety.u_max) - paper_design.plant.trim_force,
@@ -193,7 +192,7 @@ def test_host_build_matches_float64_design_on_random_vectors(paper_design, paper
     state = host.new_state()
     host.lib.hinf_run_batch(state, host.ffi.from_buffer("float[]", E), host.ffi.from_buffer("float[]", U),
                             host.ffi.from_buffer("int[]", status), len(E))
-    ref = Float64Controller.from_generated(code)
+    ref = Float64Reference.from_generated(code)
     F = np.array([ref.step(e) for e in E.astype(np.float64)])
     dev = F - paper_design.plant.trim_force
     rel = np.abs(U - F).max() / np.abs(dev).max()

@@ -19,7 +19,8 @@ from host_sim.fil.images import SlowStep
 from host_sim.fil.protocol import BAD_FRAMES, FrameParser
 from host_sim.fil.run import run_fil
 from pygen.cli.main import main
-from pygen.codegen.render import generate, spec_from_design
+from pygen.codegen.render import generate
+from pygen.codegen.spec import spec_from_design
 from pygen.core.config import config_from_dict
 from pygen.design.pipeline import run_design
 

@@ -3,12 +3,12 @@ import dataclasses
 import re
 import shutil
 import subprocess
-from pathlib import Path
 
 import pytest
 
 from pygen.codegen.fixed_c import MARKER, PLACEHOLDER, fixed_c, fixed_c_root
-from pygen.codegen.render import generate, spec_from_matrices, templates_root
+from pygen.codegen.render import generate, templates_root
+from pygen.codegen.spec import spec_from_matrices
 
 STRICT = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wdouble-promotion", "-Werror",
           "-Wno-unused-function", "-ffp-contract=off", "-fsyntax-only"]

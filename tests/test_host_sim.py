@@ -21,11 +21,11 @@ from host_sim.plant_fast import linear_plant, load_plant_module, nonlinear_plant
 from host_sim.scenarios import (
     Pulse, Scenario, ScenarioError, Wind, get_scenario, scaled, scenario_signals,
 )
-from host_sim.simulate import (
-    CController, DoubleController, Float32Controller, SimResult, SimState, SimulationError, simulate,
-)
+from host_sim.controllers import CController, Float64Controller, Float32Controller
+from host_sim.simulate import SimResult, SimState, SimulationError, simulate
 from pygen.cli.main import main
-from pygen.codegen.render import generate, spec_from_design
+from pygen.codegen.render import generate
+from pygen.codegen.spec import spec_from_design
 from pygen.core.config import config_from_dict
 from pygen.design.pipeline import run_design
 from pygen.core.model import PlantParams, hover_force, state_derivative
@@ -47,7 +47,7 @@ def _c(dt):
 
 
 def _f64(dt):
-    return DoubleController.from_code(_design(dt)[1])
+    return Float64Controller.from_code(_design(dt)[1])
 
 
 def _bits_equal(a, b):
@@ -293,7 +293,7 @@ def test_c_matches_float64_design_on_nonlinear_plant(dt, saturation):
     plant = nonlinear_plant(PARAMS)
     sc = get_scenario("paper")
     c = simulate(CController.from_code(code), plant, sc)
-    ref = simulate(DoubleController.from_code(code), plant, sc)
+    ref = simulate(Float64Controller.from_code(code), plant, sc)
     dev = deviation(c, ref)
     saturated = int(np.count_nonzero(c.status))
     note = (f"dt {dt:g}, realisation {code.realisation.kind}, {saturated} non-OK periods: C vs float64 "

@@ -17,7 +17,8 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
 from host_sim.fil.run import run_fil
-from pygen.codegen.render import generate, spec_from_design
+from pygen.codegen.render import generate
+from pygen.codegen.spec import spec_from_design
 from pygen.core.config import config_from_dict
 from pygen.core.errors import ConfigError
 from pygen.design.pipeline import run_design

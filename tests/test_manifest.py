@@ -13,7 +13,8 @@ from pygen.codegen.manifest import (
 )
 from pygen.codegen.realise import REALISATIONS
 from pygen.core.jsonfile import json_finite
-from pygen.codegen.render import STYLES, generate
+from pygen.codegen.render import generate
+from pygen.codegen.spec import STYLES
 from pygen.core.errors import BuildError, ConfigError
 from pygen.core.jsonfile import read_json_object
 from test_codegen import tiny_spec

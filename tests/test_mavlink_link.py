@@ -21,7 +21,8 @@ from libfuzzer import run_harness
 
 from host_sim.fil.protocol import BAD_FRAMES, HostLink
 from host_sim.setpoint import constants_from_manifest
-from pygen.codegen.render import generate, spec_from_design
+from pygen.codegen.render import generate
+from pygen.codegen.spec import spec_from_design
 from pygen.core.config import MavlinkSpec, config_from_dict
 from pygen.core.errors import ConfigError
 from pygen.design.pipeline import run_design

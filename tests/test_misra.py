@@ -14,7 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from pygen.codegen.render import STYLES, generate, spec_from_design, spec_from_matrices
+from pygen.codegen.render import generate
+from pygen.codegen.spec import STYLES, spec_from_design, spec_from_matrices
 from pygen.codegen.realise import REALISATIONS
 from user_controllers import large_coefficients, unstable_with_limits
 

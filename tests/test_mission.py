@@ -11,9 +11,11 @@ import pytest
 from host_sim.metrics import compute_metrics
 from host_sim.plant_fast import linear_plant, nonlinear_plant
 from host_sim.scenarios import Pulse, Scenario, get_scenario
-from host_sim.simulate import CController, simulate
+from host_sim.controllers import CController
+from host_sim.simulate import simulate
 from pygen.design.block_reduction import reduce_blocks_symmetric, tie_groups
-from pygen.codegen.render import generate, spec_from_design
+from pygen.codegen.render import generate
+from pygen.codegen.spec import spec_from_design
 from pygen.core.config import DesignConfig, config_from_dict
 from pygen.design.pipeline import run_design
 from pygen.core.errors import DesignError

@@ -11,7 +11,8 @@ import pytest
 from host_sim.controllers import CController
 from host_sim.mujoco_sim.flight import CSetpoint, MujocoVehicle, fly
 from host_sim.scenarios import Pulse, Scenario, sensor_noise
-from pygen.codegen.render import generate, spec_from_design
+from pygen.codegen.render import generate
+from pygen.codegen.spec import spec_from_design
 from pygen.design.pipeline import run_design
 from host_sim.mujoco_sim.model import attitude_gains, mjcf, rotors
 from pygen.analysis.mujoco_agreement import (design_agreement, fast_vehicle_agreement, format_agreement,

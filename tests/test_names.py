@@ -3,7 +3,8 @@ import re
 
 import pytest
 
-from pygen.codegen.render import generate, spec_from_matrices
+from pygen.codegen.render import generate
+from pygen.codegen.spec import spec_from_matrices
 from pygen.toolchain.firmware import firmware_root
 from pygen.core.names import FUNCTION_SUFFIXES, MACRO_SUFFIXES, generated_identifiers, name_problem
 

@@ -1,4 +1,5 @@
 """Output directories: pygen replaces only what pygen wrote, refuses a user's directory, survives signals."""
+import hashlib
 import json
 import os
 import signal
@@ -11,7 +12,8 @@ import pytest
 
 from pygen.cli.main import main
 from pygen.core.errors import BuildError
-from pygen.core.output_dir import MARKER, prepare_output_dir, write_output_dir
+from pygen.core.output_dir import (MARKER, PLOTS, prepare_output_dir, prepare_output_png, write_output_dir,
+                                   write_output_png)
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -180,7 +182,6 @@ def test_run_killed_while_moving_files_in_is_still_recognised(tmp_path):
     out = tmp_path / "out"
     write(out, FIRST)
     marker = json.loads((out / MARKER).read_text())
-    import hashlib
     marker["pending"] = {"hinf.c": hashlib.sha256(b"c2").hexdigest(), "new.txt": hashlib.sha256(b"n").hexdigest()}
     (out / MARKER).write_text(json.dumps(marker))
     (out / "hinf.c").write_bytes(b"c2")  # moved in before the kill
@@ -236,7 +237,7 @@ def _file(path: Path) -> None:
     (lambda t: (_file(t / "f"), t / "f")[1], "exists and is not a directory"),
     (lambda t: os.symlink(t / "nowhere", t / "dangling") or t / "dangling", "broken symbolic link"),
     (lambda t: (_file(t / "f"), t / "f" / "sub")[1], "cannot write output directory"),
-    (lambda t: "a\x00b", "NUL"),
+    (lambda t: "a\x00b", "NUL byte"),
 ])
 def test_bad_output_paths(tmp_path, make, needle):
     with pytest.raises(BuildError, match=needle):
@@ -389,9 +390,7 @@ def test_signal_during_the_firmware_build_leaves_nothing_behind(tmp_path, sig, c
 # ----------------------------------------------------------------------------- sim --plot
 
 
-def test_plot_replaces_only_a_png_pygen_drew(tmp_path, capsys):
-    from pygen.core.output_dir import prepare_output_png
-
+def test_plot_replaces_only_a_file_pygen_drew(tmp_path, capsys):
     users = tmp_path / "holiday.png"
     users.write_bytes(b"\x89PNG\r\n\x1a\n" + b"\x00" * 100)  # a PNG, but not pygen's
     before = users.read_bytes()
@@ -399,19 +398,58 @@ def test_plot_replaces_only_a_png_pygen_drew(tmp_path, capsys):
     one_error_line(capsys, "was not drawn by pygen")
     assert users.read_bytes() == before
     assert prepare_output_png(users, force=True) == users.resolve()
-    for bad, needle in [("", "empty"), (str(tmp_path), "is a directory")]:
+    for bad, needle in [("", "empty"), (str(tmp_path), "is a directory"), (str(tmp_path / PLOTS), "file list"),
+                        (str(tmp_path / MARKER), "file list")]:
         with pytest.raises(BuildError, match=needle):
-            prepare_output_png(bad)
+            prepare_output_png(bad, force=True)
 
 
-def test_plot_is_stamped_and_can_be_redrawn(tmp_path, capsys):
+def test_plot_is_listed_and_can_be_redrawn_but_not_once_edited(tmp_path, capsys):
     png = tmp_path / "paper.png"
     args = ["sim", "--plant", "linear", "--controller", "float64", "--plot", str(png)]
     assert main(args) == 0
     first = png.read_bytes()
     assert first[:8] == b"\x89PNG\r\n\x1a\n" and b"Software\x00pygen " in first
+    listed = json.loads((tmp_path / PLOTS).read_text())
+    assert listed["files"] == {"paper.png": hashlib.sha256(first).hexdigest()} and "pending" not in listed
     assert main(args) == 0  # pygen's own file: replaced without --force
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["paper.png"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [PLOTS, "paper.png"]
+    # a copy of pygen's plot, stamp and all, where pygen did not draw it is not pygen's file
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "copy.png").write_bytes(png.read_bytes())
+    with pytest.raises(BuildError, match="was not drawn by pygen"):
+        prepare_output_png(tmp_path / "sub" / "copy.png")
+    png.write_bytes(png.read_bytes() + b"edited")  # the user's now
+    with pytest.raises(BuildError, match="was not drawn by pygen"):
+        prepare_output_png(png)
+
+
+def _drawing(data: bytes):
+    def draw(path: Path) -> None:
+        path.write_bytes(data)
+    return draw
+
+
+def test_a_failed_drawing_changes_nothing_and_a_stopped_one_is_still_pygens(tmp_path):
+    png = tmp_path / "f.png"
+    write_output_png(prepare_output_png(png), _drawing(b"one"))
+    before = tree(tmp_path)
+
+    def failing(path: Path) -> None:
+        path.write_bytes(b"half")
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        write_output_png(prepare_output_png(png), failing)
+    assert tree(tmp_path) == before
+    # stopped between listing the new content as pending and the rename: old or new content is pygen's
+    listed = json.loads((tmp_path / PLOTS).read_text())
+    listed["pending"] = {"f.png": hashlib.sha256(b"two").hexdigest()}
+    (tmp_path / PLOTS).write_text(json.dumps(listed))
+    assert prepare_output_png(png) == png
+    png.write_bytes(b"two")
+    write_output_png(prepare_output_png(png), _drawing(b"three"))
+    assert png.read_bytes() == b"three" and "pending" not in json.loads((tmp_path / PLOTS).read_text())
 
 
 def test_concurrent_runs_into_one_directory_keep_a_consistent_tree(tmp_path):

@@ -28,7 +28,8 @@ import unicorn  # noqa: E402,F401
 from host_sim.pil import PilRunner, build_image, compile_controller, first_difference, paper_inputs  # noqa: E402
 from host_sim.reference import Float32Reference  # noqa: E402
 from host_sim.timing import TIMING_MODELS, mul_early_termination, time_instructions  # noqa: E402
-from pygen.codegen.render import generate, spec_from_design  # noqa: E402
+from pygen.codegen.render import generate  # noqa: E402
+from pygen.codegen.spec import spec_from_design  # noqa: E402
 from pygen.analysis.bench import dc_gain_error, host_outputs, measure_code  # noqa: E402
 from pygen.core.config import config_from_dict  # noqa: E402
 from pygen.design.pipeline import run_design  # noqa: E402

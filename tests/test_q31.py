@@ -29,8 +29,9 @@ import unicorn  # noqa: F401  (installed by scripts/setup: missing is a failure)
 from host_sim.cffi_build import build_host_module
 from host_sim.pil import PilRunner, build_image, compile_controller, first_difference, paper_inputs
 from host_sim.reference_q31 import STATUS, Q31OverflowError, Q31Reference, f32_from_q, q_from_f32
-from host_sim.simulate import DoubleController
-from pygen.codegen.render import generate, spec_from_design
+from host_sim.controllers import Float64Controller
+from pygen.codegen.render import generate
+from pygen.codegen.spec import spec_from_design
 from pygen.analysis.bench import closed_loop_accuracy, dc_gain_error_q31, measure_code, measure_q31
 from pygen.analysis.bench.q31 import ExactStepQuantisedIO
 from pygen.core.config import config_from_dict
@@ -454,7 +455,8 @@ def test_whole_paper_scenario_closed_loop_matches_the_twin(pair):
     """The q31 build in the closed loop (host C, nonlinear plant), replayed through the twin."""
     from host_sim.plant_fast import nonlinear_plant
     from host_sim.scenarios import get_scenario
-    from host_sim.simulate import CController, simulate
+    from host_sim.controllers import CController
+    from host_sim.simulate import simulate
 
     d, _f, code = pair
     res = simulate(CController.from_code(code), nonlinear_plant(d.config.plant), get_scenario("paper"))
@@ -687,10 +689,10 @@ def test_exact_io_floor_quantises_like_the_api(design10, code10):
     f32 = generate(spec_from_design(design10))
     frac = code10.q31.e_frac
     quantum = 2.0 ** -frac
-    floor_q31 = ExactStepQuantisedIO(inner=DoubleController.from_code(f32).inner, dt=0.01, e_frac=frac)
-    floor_f32 = ExactStepQuantisedIO(inner=DoubleController.from_code(f32).inner, dt=0.01)
-    exact = DoubleController.from_code(f32)
-    exact_f32 = DoubleController.from_code(f32)
+    floor_q31 = ExactStepQuantisedIO(inner=Float64Controller.from_code(f32).inner, dt=0.01, e_frac=frac)
+    floor_f32 = ExactStepQuantisedIO(inner=Float64Controller.from_code(f32).inner, dt=0.01)
+    exact = Float64Controller.from_code(f32)
+    exact_f32 = Float64Controller.from_code(f32)
     rng = np.random.default_rng(3)
     for e in [np.array([0.4 * quantum, -0.6 * quantum, 2.5 * quantum]), *rng.normal(0, 0.3, (50, 3))]:
         e32 = np.float32(e).astype(np.float64)
@@ -790,7 +792,7 @@ def test_q31_identifiers_are_in_the_name_lists():
     """The firmware-clash check of pygen.core.names sees every identifier the q31 files form."""
     import re
 
-    from pygen.codegen.render import spec_from_matrices
+    from pygen.codegen.spec import spec_from_matrices
     from pygen.core.names import generated_identifiers
 
     spec = spec_from_matrices("zq", [[0.5, 0.1], [0.0, 0.9]], [[1.0], [0.5]], [[1.0, 0.0]], [[0.1]], 0.01,

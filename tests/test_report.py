@@ -23,10 +23,12 @@ import scipy.linalg as sla
 from host_sim.metrics import compute_metrics
 from host_sim.plant_fast import linear_plant, nonlinear_plant
 from host_sim.scenarios import get_scenario
-from host_sim.reference import Float64Controller
-from host_sim.simulate import CController, DoubleController, simulate
+from host_sim.reference import Float64Reference
+from host_sim.controllers import CController, Float64Controller
+from host_sim.simulate import simulate
 from pygen.cli.main import main
-from pygen.codegen.render import generate, spec_from_design
+from pygen.codegen.render import generate
+from pygen.codegen.spec import spec_from_design
 from pygen.core.config import DesignConfig, config_from_dict
 from pygen.design.discretise import sample_controller
 from pygen.design.pipeline import run_design
@@ -215,7 +217,7 @@ def test_reduction_reason_matches_a_fresh_full_order_run(report):
     red = report["data"]["differences"]["reduction"]
     K = d.synthesis.controller
     Kd = ct.sample_system(ct.ss(K.A, K.B, K.C, K.D), d.discrete.dt, method=d.discrete.method)
-    ctrl = DoubleController(inner=Float64Controller(Kd.A, Kd.B, Kd.C, Kd.D, np.asarray(d.plant.trim_force)),
+    ctrl = Float64Controller(inner=Float64Reference(Kd.A, Kd.B, Kd.C, Kd.D, np.asarray(d.plant.trim_force)),
                             dt=d.discrete.dt)
     m = compute_metrics(simulate(ctrl, nonlinear_plant(d.config.plant), get_scenario("paper")), d.config.plant)
     swing = max(abs(a.peak_deg) for a in m.angles)

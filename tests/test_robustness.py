@@ -18,7 +18,8 @@ from pygen.analysis.cluster import local_or_remote_client
 from pygen.analysis.robustness import VEHICLE_RANGES, McSample, draw_samples, run_monte_carlo
 from pygen.cli.main import main
 from pygen.cli.report import ProgressBar
-from pygen.codegen.render import generate, spec_from_design
+from pygen.codegen.render import generate
+from pygen.codegen.spec import spec_from_design
 from pygen.core.config import load_config
 from pygen.core.errors import ConfigError
 from pygen.design.pipeline import run_design

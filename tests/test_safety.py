@@ -10,9 +10,10 @@ from hypothesis import strategies as st
 from libfuzzer import float_list, run_harness
 
 from host_sim.cffi_build import build_host_module
-from host_sim.reference import STATUS, Float32Reference, Float64Controller
+from host_sim.reference import STATUS, Float32Reference, Float64Reference
 from pygen.codegen.manifest import read_manifest
-from pygen.codegen.render import generate, spec_from_design
+from pygen.codegen.render import generate
+from pygen.codegen.spec import spec_from_design
 from pygen.cli.main import main
 from pygen.core.config import load_config
 from pygen.design.pipeline import run_design
@@ -192,7 +193,7 @@ def test_bumpless_set_output(code, host, u0):
     ref = Float32Reference(code.realisation, code.program)
     ref.set_output(u0, e0)
     assert np.array_equal(_bits(ref.step(e0)), _bits(u))
-    f64 = Float64Controller.from_generated(code)
+    f64 = Float64Reference.from_generated(code)
     f64.set_output(u0, e0)
     np.testing.assert_allclose(f64.step(e0), u0, atol=1e-9)
     bad = host.ffi.new("float[]", [np.nan, 0.0, 0.0])
@@ -202,7 +203,7 @@ def test_bumpless_set_output(code, host, u0):
 
 
 def test_float64_controller_mirrors_the_safety_logic(code):
-    f64 = Float64Controller.from_generated(code)
+    f64 = Float64Reference.from_generated(code)
     ref = Float32Reference(code.realisation, code.program)
     rng = np.random.default_rng(5)
     seq = rng.normal(scale=4.0, size=(2000, 3))

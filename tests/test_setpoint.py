@@ -12,7 +12,8 @@ from libfuzzer import run_harness
 
 from host_sim.cffi_build import build_host_module
 from host_sim.setpoint import constants_from_manifest, force_to_setpoint, rebuild_force
-from pygen.codegen.render import generate, spec_from_design, spec_from_matrices
+from pygen.codegen.render import generate
+from pygen.codegen.spec import spec_from_design, spec_from_matrices
 from pygen.codegen.setpoint import THRUST_CAP
 from pygen.core.config import config_from_dict, load_config
 from pygen.design.pipeline import run_design

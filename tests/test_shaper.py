@@ -169,7 +169,8 @@ def test_shaper_designed_with_the_inner_loop_holds_behind_a_first_order_attitude
     """Issue 13's first bullet: tau 0.1 s first-order lag + 20 ms delay, generated C, nonlinear plant."""
     from host_sim.plant_fast import nonlinear_plant
     from pygen.analysis.shaped import run_shaped, shaped_metrics
-    from pygen.codegen.render import generate, spec_from_design
+    from pygen.codegen.render import generate
+    from pygen.codegen.spec import spec_from_design
     from pygen.core.config import config_from_dict as cfd
 
     cfg = cfd({"reference": {"enabled": True, "max_rise_s": 0.0, "duration": 3.5, "max_swing_off_nominal_deg": 17.0},

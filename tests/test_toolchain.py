@@ -6,6 +6,7 @@ Tests that need arm-none-eabi-gcc fail when it is missing (scripts/setup install
 """
 from __future__ import annotations
 
+import re
 import shutil
 from pathlib import Path
 
@@ -20,6 +21,8 @@ from pygen.toolchain import targets as toolchain_targets
 from pygen.toolchain.link import link_image
 from pygen.toolchain.measure import stack_usage
 from pygen.toolchain.targets import (HOST_CFLAGS, STRICT_WARNINGS, TARGETS, firmware_root, load_target)
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 # ---- one source of targets and flags ---------------------------------------
@@ -42,12 +45,12 @@ def test_host_flags_hold_every_strict_warning():
     assert "-Werror" in HOST_CFLAGS and "-ffp-contract=off" in HOST_CFLAGS
 
 
-def test_other_layers_take_the_target_names_from_core():
-    from pygen.cli.bench import MCU_TARGETS as bench_targets
-    from pygen.codegen.render_q31 import Q31_TARGETS as codegen_q31
-    from pygen.core.config import MCU_TARGETS as config_targets
-
-    assert bench_targets is FIRMWARE_TARGETS and codegen_q31 is Q31_TARGETS and config_targets is BUILD_TARGETS
+def test_target_name_lists_are_defined_only_in_core():
+    """Every layer imports the target lists from pygen.core.targets: no module names a set of its own."""
+    defined = [f"{path.relative_to(ROOT)}: {line.strip()}" for path in sorted((ROOT / "pygen").rglob("*.py"))
+               if path != ROOT / "pygen" / "core" / "targets.py"
+               for line in path.read_text().splitlines() if re.match(r"[A-Z_]*TARGETS\b(: [^=]*)? =", line)]
+    assert defined == ["pygen/toolchain/targets.py: TARGETS: tuple[str, ...] = FIRMWARE_TARGETS"], defined
 
 
 # ---- first error line and run_tool ------------------------------------------

@@ -22,7 +22,8 @@ from host_sim.reference import STATUS
 from host_sim.track import CTrack, Float32Track, TrackAdapter
 from pygen.analysis.shaped import run_shaped, shaped_metrics
 from pygen.cli.main import main
-from pygen.codegen.render import STYLES, generate, spec_from_design
+from pygen.codegen.render import generate
+from pygen.codegen.spec import STYLES, spec_from_design
 from pygen.core.config import config_from_dict
 from pygen.core.errors import ConfigError
 from pygen.design.pipeline import run_design

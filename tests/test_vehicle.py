@@ -15,9 +15,11 @@ import pytest
 
 from host_sim.plant_fast import load_plant_module, nonlinear_plant
 from host_sim.scenarios import Pulse, Scenario, Wind, get_scenario, scenario_signals, sensor_noise
-from host_sim.simulate import CController, DoubleController, simulate
+from host_sim.controllers import CController, Float64Controller
+from host_sim.simulate import simulate
 from pygen.cli.main import main
-from pygen.codegen.render import generate, spec_from_design
+from pygen.codegen.render import generate
+from pygen.codegen.spec import spec_from_design
 from pygen.core.config import VehicleSpec, config_from_dict
 from pygen.core.model import PlantParams, state_derivative
 from pygen.design.pipeline import run_design
@@ -122,8 +124,8 @@ def _numpy_loop(controller, q, signals, nsub):
 def test_quadrotor_loop_matches_a_numpy_twin(order, tau):
     q = _quad(attitude_order=order, motor_tau=tau)
     signals = scenario_signals(PROBE, DT)
-    res = simulate(DoubleController.from_code(_code()), nonlinear_plant(PARAMS, q), PROBE, substeps=4)
-    xs, vs = _numpy_loop(DoubleController.from_code(_code()), q, signals, 4)
+    res = simulate(Float64Controller.from_code(_code()), nonlinear_plant(PARAMS, q), PROBE, substeps=4)
+    xs, vs = _numpy_loop(Float64Controller.from_code(_code()), q, signals, 4)
     np.testing.assert_allclose(res.state, xs, rtol=0, atol=1e-9 * np.abs(xs).max())
     np.testing.assert_allclose(res.vehicle_state, vs, rtol=0, atol=1e-9 * np.abs(vs).max())
     assert np.abs(res.vehicle_state[:, :2]).max() > 0.05  # the vehicle did tilt
@@ -176,14 +178,14 @@ def test_delay_and_hold_are_exact_to_the_step():
     sc = dataclasses.replace(PROBE, wind=None)
     for delay_periods, rate_hold in ((3, 1), (2, 4), (0, 5)):
         q = _quad(delay=delay_periods * DT, measurement_rate=0.0 if rate_hold == 1 else 1.0 / (rate_hold * DT))
-        res = simulate(DoubleController.from_code(_code()), nonlinear_plant(PARAMS, q), sc)
+        res = simulate(Float64Controller.from_code(_code()), nonlinear_plant(PARAMS, q), sc)
         v = res.velocity
         for k in range(res.time.size):
             sample_k = (k // rate_hold) * rate_hold - delay_periods
             want = v[sample_k] if sample_k >= 0 else np.zeros(3)
             assert np.array_equal(_bits(res.reference[k] - want), _bits(res.e[k])), (delay_periods, rate_hold, k)
     # a delay of whole plant steps inside a period differs from none and from a full period
-    runs = [simulate(DoubleController.from_code(_code()), nonlinear_plant(PARAMS, _quad(delay=d)), sc).force
+    runs = [simulate(Float64Controller.from_code(_code()), nonlinear_plant(PARAMS, _quad(delay=d)), sc).force
             for d in (0.0, 0.004, DT)]
     assert np.abs(runs[1] - runs[0]).max() > 1e-6 and np.abs(runs[1] - runs[2]).max() > 1e-6
 
@@ -192,9 +194,9 @@ def test_sensor_noise_is_seeded_reproducible_and_has_its_sigma():
     sc = dataclasses.replace(PROBE, wind=None, duration=30.0)
     q = _quad(noise=0.05)
     plant = nonlinear_plant(PARAMS, q)
-    a = simulate(DoubleController.from_code(_code()), plant, sc)
-    b = simulate(DoubleController.from_code(_code()), plant, sc)
-    c = simulate(DoubleController.from_code(_code()), plant, dataclasses.replace(sc, seed=4))
+    a = simulate(Float64Controller.from_code(_code()), plant, sc)
+    b = simulate(Float64Controller.from_code(_code()), plant, sc)
+    c = simulate(Float64Controller.from_code(_code()), plant, dataclasses.replace(sc, seed=4))
     assert np.array_equal(_bits(a.e), _bits(b.e)) and not np.array_equal(_bits(a.e), _bits(c.e))
     seen = _measured(a) - a.velocity  # the noise the sensor added, sample j = period j
     drawn = sensor_noise(sc, a.time.size, 0.05)

@@ -18,7 +18,7 @@ from pygen.toolchain.firmware import TARGETS
 
 from host_sim.plant_fast import nonlinear_plant
 from host_sim.scenarios import get_scenario, scenario_signals
-from host_sim.simulate import CController
+from host_sim.controllers import CController
 from host_sim.fil.lpc2148 import run_unicorn
 from host_sim.fil.images import TRANSPORTS, FilImage, SlowStep, build_fil_image
 from host_sim.fil.plant import HostLoop, LinkFault, LoopRecord

@@ -8,7 +8,8 @@ import numpy as np
 
 from host_sim.plant_fast import nonlinear_plant
 from host_sim.scenarios import get_scenario
-from host_sim.simulate import CController, simulate
+from host_sim.controllers import CController
+from host_sim.simulate import simulate
 from pygen.codegen.render import GeneratedCode
 from pygen.design.pipeline import Design
 

@@ -10,7 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pygen.codegen.render import generate, spec_from_design
+from pygen.codegen.render import generate
+from pygen.codegen.spec import spec_from_design
 from pygen.core.config import config_from_dict
 from pygen.design.pipeline import run_design
 from pygen.core.model import PlantParams
@@ -19,7 +20,8 @@ from host_sim.metrics import compute_metrics
 from host_sim.plant_fast import nonlinear_plant
 from host_sim.reference import STATUS
 from host_sim.scenarios import get_scenario
-from host_sim.simulate import CController, simulate
+from host_sim.controllers import CController
+from host_sim.simulate import simulate
 
 __all__ = ["AntiWindupRun", "saturation_run", "main"]
 

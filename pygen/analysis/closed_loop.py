@@ -21,13 +21,16 @@ import numpy as np
 from host_sim.metrics import Metrics, compute_metrics, deviation
 from host_sim.plant_fast import linear_plant, nonlinear_plant
 from host_sim.scenarios import Scenario, scenario_steps
-from host_sim.simulate import CController, DoubleController, SimResult, SimulationError, simulate
+from host_sim.controllers import CController, Float64Controller
+from host_sim.simulate import SimResult, SimulationError, simulate
 from pygen.analysis.robustness import MAX_ANGLE_DEG, MAX_SPEED
 from pygen.analysis.shaped import ShapedPulse, shaped_metrics, shaped_runs, with_shaper
-from pygen.codegen.render import generate, spec_from_design
+from pygen.codegen.render import generate
+from pygen.codegen.spec import spec_from_design
 from pygen.core.config import DesignConfig, config_from_dict, config_to_dict
 from pygen.core.errors import ConfigError
-from pygen.core.output_dir import PNG_SOFTWARE, write_output_png
+from pygen import __version__
+from pygen.core.output_dir import write_output_png
 from pygen.design.pipeline import Design, run_design
 
 __all__ = ["CONTROLLERS", "MAX_STEPS", "SLOW_STEPS", "SimRun", "with_dt", "simulate_design", "fly_design",
@@ -181,7 +184,7 @@ def fly_design(design: Design, scenario: Scenario, controller: str = "c", plant_
         reference, result = shaped_runs(code, design, plant, scenario, controller)
     else:
         log(f"flying the float64 design ({steps} steps)")
-        reference = simulate(DoubleController.from_code(code), plant, scenario)
+        reference = simulate(Float64Controller.from_code(code), plant, scenario)
         if controller == "c":
             log(f"building and flying the C ({steps} steps)")
         result = simulate(CController.from_code(code), plant, scenario) if controller == "c" else reference
@@ -291,8 +294,8 @@ def draw_flight(fig: Any, result: Any, reference: Any = None) -> None:
 def plot_result(result: Any, path: str | Path, reference: Any = None) -> None:
     """Velocity (with references) and load-angle traces, as in the paper's Figs. 6-9.
 
-    The PNG is written beside ``path`` and renamed into place, stamped as pygen's
-    (:func:`pygen.core.output_dir.prepare_output_png` replaces only such files).
+    The PNG is written beside ``path``, renamed into place and listed as pygen's
+    (:func:`pygen.core.output_dir.write_output_png`); its ``Software`` text names pygen.
 
     Parameters
     ----------
@@ -312,6 +315,6 @@ def plot_result(result: Any, path: str | Path, reference: Any = None) -> None:
     draw_flight(fig, result, reference)
     try:
         write_output_png(Path(path), lambda tmp: fig.savefig(tmp, dpi=110, format="png",
-                                                            metadata={"Software": PNG_SOFTWARE}))
+                                                            metadata={"Software": f"pygen {__version__}"}))
     finally:
         plt.close(fig)

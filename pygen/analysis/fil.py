@@ -14,7 +14,8 @@ from typing import Any, Callable
 
 from host_sim.fil.run import run_fil
 from host_sim.scenarios import Scenario
-from pygen.codegen.render import generate, spec_from_design
+from pygen.codegen.render import generate
+from pygen.codegen.spec import spec_from_design
 from pygen.core.config import DesignConfig
 from pygen.core.output_dir import OutputDir, write_output_dir
 from pygen.design.pipeline import run_design

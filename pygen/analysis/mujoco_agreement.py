@@ -33,14 +33,16 @@ from host_sim.metrics import compute_metrics
 from host_sim.mujoco_sim.flight import CSetpoint, fly, tilt_step
 from host_sim.plant_fast import nonlinear_plant
 from host_sim.scenarios import get_scenario, scenario_signals
-from host_sim.simulate import CController, simulate
+from host_sim.controllers import CController
+from host_sim.simulate import simulate
 from host_sim.track import CTrack, TrackAdapter
 from pygen.analysis.lqr import rise_time
 from pygen.analysis.module_command import config_command
 from pygen.analysis.mujoco_flight import mujoco_vehicle
 from pygen.analysis.report.vehicle import inner_loop_config
 from pygen.analysis.shaped import ShapedPulse, shaped_metrics, with_shaper
-from pygen.codegen.render import generate, spec_from_design
+from pygen.codegen.render import generate
+from pygen.codegen.spec import spec_from_design
 from pygen.core.config import REFERENCE_PRESETS, DesignConfig, VehicleSpec
 from pygen.design.pipeline import run_design
 

@@ -20,11 +20,13 @@ from host_sim.mujoco_sim.flight import CSetpoint, MujocoVehicle, fly
 from host_sim.mujoco_sim.model import TIMESTEP
 from host_sim.plant_fast import nonlinear_plant
 from host_sim.scenarios import Scenario, scenario_signals, scenario_steps
-from host_sim.simulate import CController, simulate
+from host_sim.controllers import CController
+from host_sim.simulate import simulate
 from host_sim.track import CTrack, TrackAdapter
 from pygen.analysis.closed_loop import SimRun
 from pygen.analysis.shaped import shaped_metrics, with_shaper
-from pygen.codegen.render import generate, spec_from_design
+from pygen.codegen.render import generate
+from pygen.codegen.spec import spec_from_design
 from pygen.core.config import DesignConfig
 from pygen.core.errors import BuildError, ConfigError, shown
 from pygen.core.output_dir import write_text_atomically

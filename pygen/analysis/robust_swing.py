@@ -21,15 +21,16 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
-import sys
+from collections.abc import Iterator
 
 import numpy as np
 
 from pygen.analysis.lqr import BRYSON_X_MAX, bryson_weights, dlqr, force_scale
+from pygen.analysis.module_command import config_command
 from pygen.analysis.shaped import shaped_plants
 from pygen.analysis.swing_bound import fraction_bound, least_rise_text, robust_transfer_bound
-from pygen.core.config import REFERENCE_PRESETS, DesignConfig, load_config
-from pygen.core.errors import ConfigError, DesignError, one_line
+from pygen.core.config import REFERENCE_PRESETS, DesignConfig
+from pygen.core.errors import ConfigError, DesignError
 from pygen.core.linearise import LinearPlant
 from pygen.design.pipeline import run_design
 from pygen.design.shaper import (box_corners, design_shaper, lateral_force_limit, loop_responses, spec_from_config,
@@ -75,17 +76,7 @@ def loop_rises(cfg: DesignConfig) -> list[tuple[str, float]]:
     return out
 
 
-class _OneLineParser(argparse.ArgumentParser):
-    """argparse, but a refused argument is one line, not usage plus error (as ``pygen``'s own)."""
-
-    def error(self, message: str):
-        self.exit(2, f"{self.prog}: error: {one_line(message)} (see {self.prog} --help)\n")
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Print the bounds (see the module)."""
-    parser = _OneLineParser(prog="python -m pygen.analysis.robust_swing")
-    parser.add_argument("--config", default=None)
+def _add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dt", type=float, default=None,
                         help="period of the bound's LPs [s] (default: the controller's, discretisation.dt)")
     parser.add_argument("--mc", type=int, default=100, help="plants (pygen report flies min(--mc, 100) of them)")
@@ -93,16 +84,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--fraction", type=float, default=0.95)
     parser.add_argument("--corners", action="store_true", help="also the corner bound (slow at 10 ms)")
     parser.add_argument("--loops", action="store_true", help="also the real loops' robust shapers")
-    args = parser.parse_args(argv)
-    problem = _bad_argument(args)
-    if problem:
-        print(f"robust_swing: {problem}", file=sys.stderr)
-        return 2
-    try:
-        return _report(args)
-    except (ConfigError, DesignError) as exc:
-        print(f"robust_swing: {exc}", file=sys.stderr)
-        return 2
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Print the bounds (see the module)."""
+    return config_command("pygen.analysis.robust_swing", argv, _report, add_arguments=_add_arguments)
 
 
 def _bad_argument(args: argparse.Namespace) -> str:
@@ -118,8 +104,11 @@ def _bad_argument(args: argparse.Namespace) -> str:
     return ""
 
 
-def _report(args: argparse.Namespace) -> int:
-    cfg = load_config(args.config)
+def _report(cfg: DesignConfig, args: argparse.Namespace) -> Iterator[str]:
+    """The bounds asked for, one line each as it is computed."""
+    problem = _bad_argument(args)
+    if problem:
+        raise ConfigError(problem)
     if args.dt is None:
         args.dt = cfg.discretisation.dt
         if not _DT_RANGE[0] <= args.dt <= _DT_RANGE[1]:
@@ -131,19 +120,18 @@ def _report(args: argparse.Namespace) -> int:
                         spec.max_swing_deg, spec.max_swing_off_nominal_deg)
     budget = spec.max_swing_off_nominal_deg
     groups = [None if r is None else round(r, 2) for r in fb["group_rise_s"]]
-    print(f"{100 * args.fraction:g} % of {args.mc} plants (seed {args.seed}) within {budget:g} deg, "
-          f"nominal within {spec.max_swing_deg:g} deg, {1e3 * args.dt:g} ms: "
-          f"nominal rise {least_rise_text(fb, '>=', '>')} (group bounds {groups})")
+    yield (f"{100 * args.fraction:g} % of {args.mc} plants (seed {args.seed}) within {budget:g} deg, "
+           f"nominal within {spec.max_swing_deg:g} deg, {1e3 * args.dt:g} ms: "
+           f"nominal rise {least_rise_text(fb, '>=', '>')} (group bounds {groups})")
     if args.corners:
         corners = box_corners(cfg.plant, spec.m_L_range, spec.L_range, spec.d_range)
         cb = robust_transfer_bound(cfg.plant, corners, limit, args.dt, spec.max_swing_deg, budget)
-        print(f"all {len(corners)} corners within {budget:g} deg: nominal rise {least_rise_text(cb, '>=', '>')}")
+        yield f"all {len(corners)} corners within {budget:g} deg: nominal rise {least_rise_text(cb, '>=', '>')}"
     if args.loops:
         for label, rise in loop_rises(cfg):
             taps = REFERENCE_PRESETS["robust"]["duration"]
             shown = f"nominal rise {rise:.3f} s" if math.isfinite(rise) else f"no {taps:g} s shaper meets it"
-            print(f"{label:45} corners within {budget:g} deg: {shown}")
-    return 0
+            yield f"{label:45} corners within {budget:g} deg: {shown}"
 
 
 if __name__ == "__main__":

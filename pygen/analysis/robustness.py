@@ -71,7 +71,8 @@ from host_sim.mujoco_sim.model import TIMESTEP
 from host_sim.plant_fast import nonlinear_plant
 from pygen.analysis.cluster import connect_scheduler, local_or_remote_client
 from host_sim.scenarios import get_scenario
-from host_sim.simulate import CController, SimulationError, default_substeps, simulate
+from host_sim.controllers import CController
+from host_sim.simulate import SimulationError, default_substeps, simulate
 from pygen.codegen.manifest import Manifest
 from pygen.core.errors import ConfigError
 from pygen.core.linearise import hover_linearisation, reduce_to_velocity_model

@@ -25,7 +25,8 @@ from host_sim.simulate import SimResult, simulate
 from host_sim.track import CTrack, Float64Track, TrackAdapter
 from pygen.analysis.lqr import rise_time
 from pygen.analysis.robustness import RANGES
-from pygen.codegen.render import generate, spec_from_design
+from pygen.codegen.render import generate
+from pygen.codegen.spec import spec_from_design
 from pygen.core.config import DesignConfig, load_config
 from pygen.core.errors import ConfigError
 from pygen.core.model import PlantParams

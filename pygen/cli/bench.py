@@ -15,11 +15,12 @@ import time
 from pathlib import Path
 
 from host_sim.scenarios import get_scenario, scenario_steps
-from pygen.analysis.bench import DEFAULT_DTS, MAX_QEMU_STEPS, MAX_STEPS, MCU_TARGETS, format_table, measure
+from pygen.analysis.bench import DEFAULT_DTS, MAX_QEMU_STEPS, MAX_STEPS, format_table, measure
 from pygen.cli.arguments import add_json, add_work_dir, bounded_steps, choice, seconds
 from pygen.cli.progress import StageLog
 from pygen.core.errors import ConfigError, shown
 from pygen.core.output_dir import prepare_output_dir, write_output_dir
+from pygen.core.targets import FIRMWARE_TARGETS
 
 __all__ = ["add_arguments", "run"]
 
@@ -29,7 +30,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dt", metavar="SECONDS", action="append", default=None,
                    help="controller period; repeat for several (default: 0.01 and 0.001)")
     p.add_argument("--target", action="append", default=None,
-                   help=f"one of {', '.join(MCU_TARGETS)}; repeat for several (default: all)")
+                   help=f"one of {', '.join(FIRMWARE_TARGETS)}; repeat for several (default: all)")
     add_json(p)
     add_work_dir(p, "--keep", "keep the objects and PIL images in DIR (as pygen build --out keeps its output)")
     p.add_argument("--qemu", metavar="STEPS", type=int, default=0,
@@ -42,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
     paper = get_scenario("paper")  # the scenario whose inputs every realisation is fed
     for dt in dts:
         bounded_steps("--dt", dt, paper.name, paper.duration, scenario_steps(paper, dt), MAX_STEPS, "pygen bench")
-    targets = tuple(choice(t, MCU_TARGETS, "target", flag="--target") for t in args.target or MCU_TARGETS)
+    targets = tuple(choice(t, FIRMWARE_TARGETS, "target", flag="--target") for t in args.target or FIRMWARE_TARGETS)
     start = time.perf_counter()
     if not 0 <= args.qemu <= MAX_QEMU_STEPS:
         raise ConfigError(f"--qemu: expected a number of steps in [0, {MAX_QEMU_STEPS}], got {shown(args.qemu)}")

@@ -14,9 +14,9 @@ from pathlib import Path
 from pygen.cli.arguments import add_config, add_out
 from pygen.codegen.manifest import Manifest
 from pygen.codegen.realise import REALISATIONS
-from pygen.codegen.render import STYLES
-from pygen.codegen.render_q31 import Q31_TARGETS
-from pygen.core.config import ARITHMETICS, MCU_TARGETS
+from pygen.codegen.spec import STYLES
+from pygen.core.config import ARITHMETICS
+from pygen.core.targets import BUILD_TARGETS, Q31_TARGETS
 from pygen.toolchain.build import BuildRequest
 from pygen.toolchain.build import build as run_build
 
@@ -29,7 +29,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--controller", metavar="FILE.json", help="emit this discrete controller instead of designing one")
     p.add_argument("--name", default=None, help="C name prefix (default: target.name of the config, 'hinf')")
     p.add_argument("--target", default=None,
-                   help=f"one of {', '.join(MCU_TARGETS)}, all (default: target.mcu of the config, all); "
+                   help=f"one of {', '.join(BUILD_TARGETS)}, all (default: target.mcu of the config, all); "
                         f"all in q31 arithmetic skips the FPU targets and says so")
     add_out(p, "build")
     p.add_argument("--realisation", default="modal", help=f"one of {', '.join(REALISATIONS)} (default: modal)")

@@ -2,17 +2,18 @@
 
 The templates lay out the file; the text of each literal, symbol, sum and
 statement they drop into it is formed here, so a change of C spelling (a
-suffix, a sign, a spacing) is made once. Float literals come from
-:func:`pygen.codegen.float32.c_literal`, which round-trips float32 exactly.
+suffix, a sign, a spacing) is made once. A float literal (:func:`float_literal`)
+round-trips float32 exactly.
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from pygen.codegen.float32 import c_literal, f32_hex, f32_key
+from pygen.codegen.float32 import CoefficientError, f32_hex
 from pygen.codegen.program import StepProgram
 from pygen.codegen.realise import Term
 
@@ -20,24 +21,23 @@ __all__ = [
     "StepStatements",
     "float_literal",
     "float_literals",
-    "bit_pattern",
     "bits_literal",
-    "order_key_literal",
     "symbol",
     "macro",
-    "element",
-    "assign",
     "signed_sum",
     "horner",
     "sum_expr",
     "step_statements",
 ]
 
-_ZERO = c_literal(0.0)
+_ZERO = "0.0f"
 
 
 def float_literal(value: float) -> str:
-    """A C ``float`` literal of ``value`` rounded to float32, e.g. ``-2.5e-05f``.
+    """A C99 ``float`` literal of ``value`` rounded to float32, exact on parsing.
+
+    Nine significant digits always identify a float32 uniquely; the shortest
+    representation that still round-trips is used when it is shorter.
 
     Parameters
     ----------
@@ -47,9 +47,32 @@ def float_literal(value: float) -> str:
     Returns
     -------
     str
-        The literal; parsing it gives back the float32 value exactly.
+        E.g. ``"0.5f"``, ``"-2.5e-05f"``, ``"-0.0f"``; parsing it gives back the float32 value exactly.
+
+    Raises
+    ------
+    CoefficientError
+        When ``value`` is not finite once rounded to float32.
     """
-    return c_literal(float(value))
+    value = float(value)
+    f = np.float32(value)
+    if not np.isfinite(f):
+        raise CoefficientError(f"cannot emit coefficient {value!r}: it is not finite in float32")
+    if f == 0:
+        return "-0.0f" if math.copysign(1.0, float(f)) < 0 else "0.0f"
+    text = np.format_float_scientific(f, unique=True, trim="0", exp_digits=2)
+    mantissa, exponent = text.split("e")
+    exp = int(exponent)
+    if -4 <= exp < 8:
+        text = np.format_float_positional(f, unique=True, trim="0")
+        if text.endswith("."):
+            text += "0"
+    else:
+        if mantissa.endswith("."):
+            mantissa += "0"
+        text = f"{mantissa}e{exp}"
+    assert np.float32(float(text)) == f
+    return text + "f"
 
 
 def float_literals(values: Iterable[float]) -> list[str]:
@@ -66,22 +89,6 @@ def float_literals(values: Iterable[float]) -> list[str]:
     return [float_literal(v) for v in values]
 
 
-def bit_pattern(value: float) -> str:
-    """The float32 bit pattern of ``value`` in hex without a suffix, e.g. ``0x3f800000``.
-
-    The templates append ``u`` where they define a macro from it.
-
-    Parameters
-    ----------
-    value : float
-
-    Returns
-    -------
-    str
-    """
-    return f32_hex(value)
-
-
 def bits_literal(value: float) -> str:
     """The float32 bit pattern of ``value`` as an unsigned C literal, e.g. ``0x3f800000u``.
 
@@ -93,21 +100,7 @@ def bits_literal(value: float) -> str:
     -------
     str
     """
-    return bit_pattern(value) + "u"
-
-
-def order_key_literal(value: float) -> str:
-    """``NAME_key(value)`` of the C as an ``int32_t`` literal: the signed integer with the float's order.
-
-    Parameters
-    ----------
-    value : float
-
-    Returns
-    -------
-    str
-    """
-    return str(f32_key(value))
+    return f32_hex(value) + "u"
 
 
 def symbol(name: str, key: str) -> str:
@@ -142,37 +135,6 @@ def macro(name: str, key: str) -> str:
     str
     """
     return f"{name.upper()}_{key}"
-
-
-def element(array: str, index: int | str) -> str:
-    """``array[index]``.
-
-    Parameters
-    ----------
-    array : str
-        A C array expression.
-    index : int or str
-
-    Returns
-    -------
-    str
-    """
-    return f"{array}[{index}]"
-
-
-def assign(target: str, value: str) -> str:
-    """The statement ``target = value;``.
-
-    Parameters
-    ----------
-    target, value : str
-        C expressions.
-
-    Returns
-    -------
-    str
-    """
-    return f"{target} = {value};"
 
 
 def signed_sum(parts: Iterable[tuple[bool, str]]) -> str:
@@ -239,7 +201,7 @@ def sum_expr(terms: Sequence[Term], tables: Mapping[str, np.ndarray], rename: Ma
     def part(t: Term) -> tuple[bool, str]:
         lit = float_literal(tables[t.table][t.row, t.col])
         var = (rename or {}).get(t.var, t.var)
-        return lit.startswith("-"), f"{lit.lstrip('-')} * {element(var, t.col)}"
+        return lit.startswith("-"), f"{lit.lstrip('-')} * {var}[{t.col}]"
 
     return signed_sum(part(t) for t in terms)
 
@@ -260,20 +222,20 @@ def _state_statements(prog: StepProgram, tables: Mapping[str, np.ndarray]) -> li
     for a in prog.states:
         expr = sum_expr(a.terms, tables)
         if prog.incremental:
-            rhs = f"{element('x', a.index)} + ({expr})" if expr else element("x", a.index)
+            rhs = f"x[{a.index}] + ({expr})" if expr else f"x[{a.index}]"
         else:
             rhs = expr or _ZERO
-        lines.append(assign(element("xn", a.index), rhs))
+        lines.append(f"xn[{a.index}] = {rhs};")
     return lines
 
 
 def _antiwindup_statements(prog: StepProgram, tables: Mapping[str, np.ndarray], n: int) -> list[str]:
     sprog = prog.safety
     if sprog.limits.freeze:
-        return [assign(element("xn", i), element("x", i)) for i in sprog.limits.freeze]
-    lines = [assign(element("dx", i), f"{element('xn', i)} - {element('x', i)}") for i in range(n)] if sprog.antiwindup else []
+        return [f"xn[{i}] = x[{i}];" for i in sprog.limits.freeze]
+    lines = [f"dx[{i}] = xn[{i}] - x[{i}];" for i in range(n)] if sprog.antiwindup else []
     lines += [
-        assign(element("xn", a.index), f"{element('xn', a.index)} - ({sum_expr(a.terms, tables)})")
+        f"xn[{a.index}] = xn[{a.index}] - ({sum_expr(a.terms, tables)});"
         for a in sprog.antiwindup if a.terms
     ]
     return lines
@@ -285,9 +247,9 @@ def _set_output_statements(prog: StepProgram, tables: Mapping[str, np.ndarray], 
     feedthrough = []
     for a in sprog.feedthrough:
         expr = sum_expr(a.terms, tables, {"e": "e0"})
-        base = f"{element('ut', a.index)} - {element(trim, a.index)}"
-        feedthrough.append(assign(element("d", a.index), f"({base}) - ({expr})" if expr else base))
-    set_state = [assign(element("xs", a.index), sum_expr(a.terms, tables) or _ZERO) for a in sprog.set_state]
+        base = f"ut[{a.index}] - {trim}[{a.index}]"
+        feedthrough.append(f"d[{a.index}] = " + (f"({base}) - ({expr})" if expr else base) + ";")
+    set_state = [f"xs[{a.index}] = {sum_expr(a.terms, tables) or _ZERO};" for a in sprog.set_state]
     if not any(a.terms for a in sprog.set_state):
         set_state.append("(void)d;  /* pinv(C) = 0: no state depends on the target */")
     return feedthrough, set_state
@@ -313,8 +275,8 @@ def step_statements(prog: StepProgram, tables: Mapping[str, np.ndarray], name: s
     outputs = []
     for a in prog.outputs:
         expr = sum_expr(a.terms, tables)
-        rhs = f"{expr} + {element(trim, a.index)}" if expr else element(trim, a.index)
-        outputs.append(assign(element("uc", a.index), rhs))
+        rhs = f"{expr} + {trim}[{a.index}]" if expr else f"{trim}[{a.index}]"
+        outputs.append(f"uc[{a.index}] = {rhs};")
     n = len(prog.states)
     feedthrough, set_state = _set_output_statements(prog, tables, name)
     return StepStatements(outputs=outputs, states=_state_statements(prog, tables),

@@ -9,8 +9,8 @@ from typing import Any
 import numpy as np
 
 from pygen import __version__
-from pygen.codegen.c_printer import (bit_pattern, bits_literal, float_literal, float_literals, macro, order_key_literal,
-                                     step_statements, symbol)
+from pygen.codegen.c_printer import bits_literal, float_literal, float_literals, macro, step_statements, symbol
+from pygen.codegen.float32 import f32_hex, f32_key
 from pygen.codegen.program import StepProgram
 from pygen.codegen.realise import Realisation
 from pygen.codegen.safety import FLOAT32_MAX, MARGINAL_TOLERANCE, Safety
@@ -98,10 +98,10 @@ def _safety_context(safety: Safety) -> dict[str, Any]:
         "x_bound": float_literals(safety.x_bound),
         "saturation": safety.saturation,
         "max_error_literal": float_literal(safety.max_error),
-        "max_error_bits": bit_pattern(safety.max_error),
-        "max_output_bits": bit_pattern(FLOAT32_MAX),
-        "u_min_keys": [order_key_literal(v) for v in safety.u_min],
-        "u_max_keys": [order_key_literal(v) for v in safety.u_max],
+        "max_error_bits": f32_hex(safety.max_error),
+        "max_output_bits": f32_hex(FLOAT32_MAX),
+        "u_min_keys": [str(f32_key(v)) for v in safety.u_min],
+        "u_max_keys": [str(f32_key(v)) for v in safety.u_max],
         "x_bound_bits": [bits_literal(v) for v in safety.x_bound],
         "max_error_text": f"{safety.max_error:g}",
         "fault_after": safety.fault_after,

@@ -1,14 +1,13 @@
 """Float32 literals that round-trip exactly, and their bit patterns."""
 from __future__ import annotations
 
-import math
 import struct
 
 import numpy as np
 
 from pygen.core.errors import BuildError
 
-__all__ = ["CoefficientError", "to_f32", "c_literal", "f32_hex", "f32_bits", "f32_key", "parse_c_literal"]
+__all__ = ["CoefficientError", "to_f32", "f32_hex", "f32_bits", "f32_key", "parse_c_literal"]
 
 
 class CoefficientError(BuildError, ValueError):
@@ -27,46 +26,6 @@ def to_f32(value: float) -> float:
     float
     """
     return float(np.float32(value))
-
-
-def c_literal(value: float) -> str:
-    """C99 ``float`` literal for ``value`` rounded to float32, exact on parsing.
-
-    Nine significant digits always identify a float32 uniquely; the shortest
-    representation that still round-trips is used when it is shorter.
-
-    Parameters
-    ----------
-    value : float
-
-    Returns
-    -------
-    str
-        E.g. ``"0.5f"``, ``"-2.5e-5f"``, ``"-0.0f"``.
-
-    Raises
-    ------
-    CoefficientError
-        When ``value`` is not finite once rounded to float32.
-    """
-    f = np.float32(value)
-    if not np.isfinite(f):
-        raise CoefficientError(f"cannot emit coefficient {value!r}: it is not finite in float32")
-    if f == 0:
-        return "-0.0f" if math.copysign(1.0, float(f)) < 0 else "0.0f"
-    text = np.format_float_scientific(f, unique=True, trim="0", exp_digits=2)
-    mantissa, exponent = text.split("e")
-    exp = int(exponent)
-    if -4 <= exp < 8:
-        text = np.format_float_positional(f, unique=True, trim="0")
-        if text.endswith("."):
-            text += "0"
-    else:
-        if mantissa.endswith("."):
-            mantissa += "0"
-        text = f"{mantissa}e{exp}"
-    assert np.float32(float(text)) == f
-    return text + "f"
 
 
 def f32_bits(value: float) -> int:
@@ -118,7 +77,7 @@ def parse_c_literal(text: str) -> np.float32:
     """Parse a C float literal (``1.5f``, ``-2e-05f``) the way a C compiler rounds it.
 
     Decimal -> nearest float64 -> nearest float32 agrees with direct rounding
-    for 9-digit literals (checked by the round-trip assertion in :func:`c_literal`).
+    for 9-digit literals (checked by the round-trip assertion in :func:`pygen.codegen.c_printer.float_literal`).
 
     Parameters
     ----------

@@ -6,8 +6,7 @@ provenance, :mod:`pygen.codegen.spec`) -> realisation
 -> the step program (:mod:`pygen.codegen.program`) -> a template context
 (:mod:`pygen.codegen.context`; all C text from :mod:`pygen.codegen.c_printer`)
 -> jinja2 templates in ``templates/`` that only loop over prepared data, and
-the manifest (:mod:`pygen.codegen.manifest`). This module runs those stages;
-it also re-exports the names callers have imported from it.
+the manifest (:mod:`pygen.codegen.manifest`). This module runs those stages.
 """
 from __future__ import annotations
 
@@ -19,39 +18,20 @@ import numpy as np
 
 from pygen.codegen.context import TEMPLATE_C, TEMPLATE_CDEF, TEMPLATE_H, template_context
 from pygen.codegen.fixed_c import fixed_c
-from pygen.codegen.controller_json import MAX_CONTROLLER_BYTES, read_controller_json
 from pygen.codegen.manifest import Manifest, build_manifest
 from pygen.codegen.program import StepProgram, program_of
 from pygen.codegen.q31 import Q31Program
 from pygen.codegen.realise import Realisation, realise
-from pygen.codegen.render_q31 import ARITHMETICS, render_q31
+from pygen.codegen.render_q31 import render_q31
 from pygen.codegen.safety import FLOAT32_MAX, FLOAT32_TINY, Safety, safety_for, spectral_radius
-from pygen.codegen.spec import (STYLES, ControllerSpec, spec_from_design, spec_from_json, spec_from_matrices,
-                                spec_from_statespace)
-from pygen.codegen.statuses import STATUSES
-from pygen.core.errors import BuildError, choice
 from pygen.codegen.setpoint import setpoint_context, setpoint_for, setpoint_manifest
+from pygen.codegen.spec import ControllerSpec
+from pygen.core.config import ARITHMETICS
+from pygen.core.errors import BuildError, choice
 from pygen.core.resources import data_root
 from pygen.core.stages import numerical_stage
 
-__all__ = [
-    "STYLES",
-    "STATUSES",
-    "ControllerSpec",
-    "GeneratedCode",
-    "spec_from_statespace",
-    "spec_from_matrices",
-    "spec_from_json",
-    "read_controller_json",
-    "MAX_CONTROLLER_BYTES",
-    "spec_from_design",
-    "generate",
-    "templates_root",
-    "realisation_of",
-    "program_of",
-    "safety_of",
-]
-
+__all__ = ["GeneratedCode", "generate", "templates_root", "realisation_of", "safety_of"]
 
 
 @dataclass(frozen=True)
@@ -158,7 +138,7 @@ def generate(spec: ControllerSpec) -> GeneratedCode:
     Parameters
     ----------
     spec : ControllerSpec
-        The checked controller (:func:`spec_from_matrices` and friends).
+        The checked controller (:func:`pygen.codegen.spec.spec_from_matrices` and friends).
 
     Returns
     -------

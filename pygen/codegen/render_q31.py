@@ -10,8 +10,6 @@ from typing import Any
 
 import jinja2
 
-from pygen.core.config import ARITHMETICS
-from pygen.core.targets import Q31_TARGETS  # the FPU-less parts and the host (cortex-m4f: use float32)
 from pygen.codegen.c_printer import signed_sum
 from pygen.codegen.context import TEMPLATE_CDEF
 from pygen.codegen.float32 import to_f32
@@ -19,7 +17,7 @@ from pygen.codegen.q31 import Q31Program, QSum, q31_program
 from pygen.codegen.realise import Realisation
 from pygen.codegen.safety import Safety
 
-__all__ = ["ARITHMETICS", "Q31_TARGETS", "render_q31", "q31_manifest", "sum_expression", "shifted_expression", "output_expression"]
+__all__ = ["render_q31", "q31_manifest", "sum_expression", "shifted_expression", "output_expression"]
 
 _C_VARS = {"v": "v", "e": "e", "u": "uq", "d": "d"}
 

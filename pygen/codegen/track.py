@@ -11,7 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from pygen.codegen.c_printer import bit_pattern, float_literal, float_literals
+from pygen.codegen.c_printer import float_literal, float_literals
+from pygen.codegen.float32 import f32_hex
 from pygen.codegen.safety import FLOAT32_TINY
 from pygen.core.errors import BuildError
 from pygen.design.shaper import Shaper
@@ -53,7 +54,7 @@ def track_context(shaper: Shaper | None) -> dict[str, Any] | None:
         "h_r": [float_literals(row) for row in h_r],
         "h_f": [float_literals(row) for row in h_f],
         "step_literal": float_literal(step),
-        "step_bits": bit_pattern(float(step)),
+        "step_bits": f32_hex(float(step)),
         "step_text": f"{float(step):g}",
         "swing_text": f"{shaper.spec.max_swing_deg:g}",
         "doc": doc,

@@ -46,7 +46,6 @@ __all__ = [
     "REDUCTION_METHODS",
     "DISCRETISATION_METHODS",
     "ANTI_WINDUP",
-    "MCU_TARGETS",
     "ARITHMETICS",
     "VEHICLE_MODELS",
     "CABLE_DAMPING",
@@ -67,7 +66,6 @@ REGULARISATIONS = ("shift", "none")
 REDUCTION_METHODS = ("matchdc", "truncate")
 DISCRETISATION_METHODS = ("tustin", "zoh")
 ANTI_WINDUP = ("conditional", "none")
-MCU_TARGETS = BUILD_TARGETS
 ARITHMETICS = ("float32", "q31")
 VEHICLE_MODELS = ("ideal", "quadrotor")
 # Where the MuJoCo model puts the cable damping d (docs/mujoco.md): a force pair on the
@@ -250,7 +248,7 @@ class TargetSpec:
         The controller name, prefix of every C symbol.
     mcu : str
         What ``pygen build`` builds when no ``--target`` is given: one of
-        :data:`MCU_TARGETS` or ``"all"`` (the default: every target).
+        :data:`pygen.core.targets.BUILD_TARGETS` or ``"all"`` (the default: every target).
     arithmetic : str
         ``"float32"``, or ``"q31"`` (fixed point, for FPU-less parts; ``docs/q31.md``).
     """
@@ -611,7 +609,7 @@ def _validate_target(t: TargetSpec) -> None:
     problem = name_problem(t.name)
     if problem:
         raise ConfigError(f"target.name: {shown(t.name, 24)} {problem}")
-    _choice("target.mcu", t.mcu, (*MCU_TARGETS, "all"))
+    _choice("target.mcu", t.mcu, (*BUILD_TARGETS, "all"))
     _choice("target.arithmetic", t.arithmetic, ARITHMETICS)
 
 

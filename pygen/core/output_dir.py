@@ -19,6 +19,11 @@ SHA-256. That list is what lets pygen tell its own files from a user's:
 While files are moved in, the marker lists the old and the new files, so a
 run killed half-way leaves a directory the next run still recognises. SIGINT,
 SIGTERM and SIGHUP are held during those few renames.
+
+A single file (``pygen sim --plot F.png``) goes into a directory that is usually the
+user's: the same kind of list, :data:`PLOTS` beside it, names the files pygen drew there
+with their SHA-256. An existing file is replaced only when that list names it with its
+current content, or under ``force``.
 """
 from __future__ import annotations
 
@@ -29,7 +34,7 @@ import os
 import shutil
 import tempfile
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -38,10 +43,12 @@ from pygen import __version__
 from pygen.core import interrupts
 from pygen.core.errors import BuildError, shown
 
-__all__ = ["MARKER", "OutputDir", "prepare_output_dir", "write_output_dir", "PNG_SOFTWARE",
-           "prepare_output_png", "write_output_png", "write_text_atomically"]
+__all__ = ["MARKER", "PLOTS", "OutputDir", "prepare_output_dir", "write_output_dir", "prepare_output_png",
+           "write_output_png", "write_text_atomically"]
 
 MARKER = ".pygen-output.json"
+#: The list of the single files pygen drew into a directory (``sim --plot``).
+PLOTS = ".pygen-plots.json"
 _FORMAT = 1
 _MAX_MARKER_BYTES = 4 * 1024 * 1024
 
@@ -73,9 +80,9 @@ def _sha256(path: Path) -> str:
     return digest.hexdigest()
 
 
-def _read_marker(directory: Path) -> dict | None:
-    """The marker's content, ``None`` when there is none; BuildError when it is not ours."""
-    marker = directory / MARKER
+def _read_marker(directory: Path, name: str = MARKER) -> dict | None:
+    """The file list's content, ``None`` when there is none; BuildError when it is not ours."""
+    marker = directory / name
     if not marker.exists() and not marker.is_symlink():
         return None
     try:
@@ -92,7 +99,7 @@ def _read_marker(directory: Path) -> dict | None:
                 if not (isinstance(rel, str) and isinstance(digest, str) and _safe_relative(rel)):
                     raise ValueError
     except (OSError, ValueError, UnicodeDecodeError, RecursionError):
-        raise BuildError(f"{marker} is not a pygen file list; remove it or choose another --out") from None
+        raise BuildError(f"{marker} is not a pygen file list; remove it or write elsewhere") from None
     return data
 
 
@@ -175,19 +182,22 @@ def prepare_output_dir(out: str | os.PathLike, command: str, *, force: bool = Fa
         raise BuildError(f"output path {shown(os.fspath(out), 80)}: {exc.strerror or exc}") from None
 
 
-def _prepare_output_dir(out: str | os.PathLike, command: str, force: bool) -> OutputDir:
-    text = os.fspath(out)
-    if not text.strip():
-        raise BuildError("--out: empty path; name the output directory")
-    if "\x00" in text:
-        raise BuildError("--out: path contains a NUL byte")
+def _resolved(path: str | os.PathLike, flag: str) -> Path:
+    """The absolute path the user named by ``flag``, links resolved; BuildError for none."""
+    text = os.fspath(path)
+    if not text.strip() or "\x00" in text:
+        raise BuildError(f"{flag}: empty path, or one with a NUL byte; name the output")
     given = Path(text)
     if given.is_symlink() and not given.exists():
-        raise BuildError(f"output path {given} is a broken symbolic link")
+        raise BuildError(f"{flag}: {given} is a broken symbolic link")
     try:
-        path = given.resolve()
-    except (OSError, RuntimeError) as exc:
-        raise BuildError(f"cannot resolve output path {given}: {exc}") from None
+        return given.resolve()
+    except (OSError, RuntimeError) as exc:  # a symbolic link loop is a RuntimeError before Python 3.13
+        raise BuildError(f"{flag}: cannot resolve {given}: {exc}") from None
+
+
+def _prepare_output_dir(out: str | os.PathLike, command: str, force: bool) -> OutputDir:
+    path = _resolved(out, "--out")
     if path.exists() and not path.is_dir():
         raise BuildError(f"output path {path} exists and is not a directory")
     if path == Path(path.anchor):
@@ -265,12 +275,13 @@ def _staged_files(tmp: Path) -> dict[str, str]:
     return files
 
 
-def _write_marker(directory: Path, command: str, files: dict[str, str], pending: dict[str, str] | None = None) -> None:
+def _write_marker(directory: Path, command: str, files: dict[str, str], pending: dict[str, str] | None = None,
+                  name: str = MARKER) -> None:
     data: dict = {"format": _FORMAT, "tool": "pygen", "version": __version__, "command": command,
                   "files": dict(sorted(files.items()))}
     if pending:
         data["pending"] = dict(sorted(pending.items()))
-    write_text_atomically(directory / MARKER, json.dumps(data, indent=1) + "\n", prefix=f"{MARKER}.")
+    write_text_atomically(directory / name, json.dumps(data, indent=1) + "\n", prefix=f"{name}.")
 
 
 def write_text_atomically(path: Path, text: str, prefix: str | None = None) -> None:
@@ -284,17 +295,9 @@ def write_text_atomically(path: Path, text: str, prefix: str | None = None) -> N
         os.chmod(tmp_name, 0o666 & ~_umask())
         os.replace(tmp_name, path)
     except BaseException:
-        with _ignored_os_errors():
+        with suppress(OSError):
             os.unlink(tmp_name)
         raise
-
-
-@contextmanager
-def _ignored_os_errors() -> Iterator[None]:
-    try:
-        yield
-    except OSError:
-        pass
 
 
 def _umask() -> int:
@@ -338,11 +341,11 @@ def _move_in(target: OutputDir, tmp: Path, new: dict[str, str], unchanged: dict[
         os.replace(tmp / rel, dest)
     removed_dirs: set[Path] = set()
     for rel in sorted(old_files - set(new)):
-        with _ignored_os_errors():
+        with suppress(OSError):
             (path / rel).unlink()
             removed_dirs.update(p for p in Path(rel).parents if p != Path("."))
     for rel_dir in sorted(removed_dirs, key=lambda p: len(p.parts), reverse=True):
-        with _ignored_os_errors():
+        with suppress(OSError):
             (path / rel_dir).rmdir()  # only when empty: a user's file keeps its directory
     _write_marker(path, target.command, new)
 
@@ -391,37 +394,19 @@ def write_output_dir(target: OutputDir, fill: Callable[[Path], None]) -> None:
 
 # ----------------------------------------------------------------------------- single files (sim --plot)
 
-PNG_SOFTWARE = f"pygen {__version__}"
-_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
-
-def _written_by_pygen_png(path: Path) -> bool:
-    """Whether ``path`` is a PNG whose tEXt ``Software`` chunk names pygen (what pygen stamps)."""
-    try:
-        with open(path, "rb") as fh:
-            if fh.read(8) != _PNG_SIGNATURE:
-                return False
-            for _ in range(64):  # the text chunks come before the image data
-                head = fh.read(8)
-                if len(head) < 8:
-                    return False
-                length, kind = int.from_bytes(head[:4], "big"), head[4:]
-                if kind in (b"IDAT", b"IEND") or length > 1 << 20:
-                    return False
-                body = fh.read(length)
-                fh.read(4)  # CRC
-                if kind == b"tEXt" and body.startswith(b"Software\x00pygen "):
-                    return True
-    except OSError:
-        return False
-    return False
+def _drawn_by_pygen(target: Path) -> bool:
+    """Whether the :data:`PLOTS` list beside ``target`` names it with its current content."""
+    plots = _read_marker(target.parent, PLOTS)
+    owned = {rel: digests for rel, digests in _owned_files(plots or {}).items() if rel == target.name}
+    return target.name in _unchanged_and_edited(target.parent, owned)[0]
 
 
 def prepare_output_png(path: str | os.PathLike, *, force: bool = False) -> Path:
     """Check a ``--plot FILE.png`` before any work.
 
-    An existing file is replaced only when pygen drew it (its PNG ``Software``
-    text says so) or under ``force``.
+    An existing file is replaced only when pygen drew it (the :data:`PLOTS` list beside it
+    names it with its current content) or under ``force``.
 
     Parameters
     ----------
@@ -438,7 +423,8 @@ def prepare_output_png(path: str | os.PathLike, *, force: bool = False) -> Path:
     Raises
     ------
     BuildError
-        The path is empty, a directory, not writable, or somebody else's file.
+        The path is empty, a directory (or a FIFO or device), pygen's own file list, not
+        writable, or somebody else's file.
     """
     try:
         return _prepare_output_png(path, force)
@@ -448,19 +434,12 @@ def prepare_output_png(path: str | os.PathLike, *, force: bool = False) -> Path:
 
 def _prepare_output_png(path: str | os.PathLike, force: bool) -> Path:
     """:func:`prepare_output_png` without its catch of OSError."""
-    text = os.fspath(path)
-    if not text.strip() or "\x00" in text:
-        raise BuildError("--plot: empty or malformed file name")
-    target = Path(text)
-    if target.is_symlink() and not target.exists():
-        raise BuildError(f"--plot: {target} is a broken symbolic link")
-    try:
-        target = target.resolve()
-    except (OSError, RuntimeError) as exc:  # a symbolic link loop is a RuntimeError before Python 3.13
-        raise BuildError(f"--plot: cannot resolve {target}: {exc}") from None
-    if target.is_dir():
-        raise BuildError(f"--plot: {target} is a directory")
-    if target.exists() and not force and not _written_by_pygen_png(target):
+    target = _resolved(path, "--plot")
+    if target.exists() and not target.is_file():  # a directory, or a FIFO or device: never read or replaced
+        raise BuildError(f"--plot: {target} is {'a directory' if target.is_dir() else 'not a regular file'}")
+    if target.name in (MARKER, PLOTS):
+        raise BuildError(f"--plot: {target.name} is the name of pygen's file list; choose another name")
+    if target.exists() and not force and not _drawn_by_pygen(target):
         raise BuildError(f"--plot: {target} exists and was not drawn by pygen; choose another name, "
                          "or pass --force to replace it")
     _check_writable(target)
@@ -468,7 +447,9 @@ def _prepare_output_png(path: str | os.PathLike, force: bool) -> Path:
 
 
 def write_output_png(target: Path, draw: Callable[[Path], None]) -> None:
-    """Let ``draw(tmp)`` write the PNG beside ``target``, then rename it into place.
+    """Let ``draw(tmp)`` write the PNG beside ``target``, then rename it into place and list it
+    in :data:`PLOTS` (listed as pending before the rename: a run stopped between the two still
+    leaves a file the next run may replace).
 
     Parameters
     ----------
@@ -482,8 +463,9 @@ def write_output_png(target: Path, draw: Callable[[Path], None]) -> None:
     BuildError
         When the file cannot be written; the temporary file is removed.
     """
+    directory = target.parent
     try:
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.tmp-", suffix=".png", dir=target.parent)
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.tmp-", suffix=".png", dir=directory)
         os.close(fd)
     except OSError as exc:
         raise BuildError(f"--plot: cannot write {target} ({exc.strerror or exc})") from None
@@ -492,9 +474,14 @@ def write_output_png(target: Path, draw: Callable[[Path], None]) -> None:
         draw(tmp)
         interrupts.check()
         os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, target)
+        digest = _sha256(tmp)
+        with interrupts.held(), _parent_locked(directory):
+            drawn = (_read_marker(directory, PLOTS) or {}).get("files", {})
+            _write_marker(directory, "sim", drawn, pending={target.name: digest}, name=PLOTS)
+            os.replace(tmp, target)
+            _write_marker(directory, "sim", {**drawn, target.name: digest}, name=PLOTS)
     except OSError as exc:
         raise BuildError(f"--plot: cannot write {target} ({exc.strerror or exc})") from None
     finally:
-        with _ignored_os_errors():
+        with suppress(OSError):
             tmp.unlink()

@@ -16,13 +16,13 @@ import numpy as np
 from pygen.codegen.float32 import to_f32
 from pygen.codegen.manifest import Manifest
 from pygen.codegen.realise import REALISATIONS
-from pygen.codegen.render import STYLES, GeneratedCode, generate, spec_from_json
-from pygen.codegen.render_q31 import Q31_TARGETS
-from pygen.codegen.spec import ControllerSpec, spec_from_lock
-from pygen.core.config import ARITHMETICS, MCU_TARGETS, DesignConfig, MavlinkSpec, load_config
+from pygen.codegen.render import GeneratedCode, generate
+from pygen.codegen.spec import STYLES, ControllerSpec, spec_from_json, spec_from_lock
+from pygen.core.config import ARITHMETICS, DesignConfig, MavlinkSpec, load_config
 from pygen.core.errors import BuildError, choice, shown
 from pygen.core.names import name_problem
 from pygen.core.output_dir import prepare_output_dir, write_output_dir
+from pygen.core.targets import BUILD_TARGETS, Q31_TARGETS
 from pygen.design.lock import DesignLock, check_lock_path, lock_from_design, read_lock, write_lock
 from pygen.design.margins import MAX_EXTRA_DELAY, LoopMargins
 from pygen.design.pipeline import Design, point_mass_loop_margins, run_design, vehicle_loop_margins
@@ -93,10 +93,10 @@ class BuildRequest:
 
 
 def _targets(arg: str, arithmetic: str = "float32", source: str = "--target") -> list[str]:
-    allowed = Q31_TARGETS if arithmetic == "q31" else MCU_TARGETS
+    allowed = Q31_TARGETS if arithmetic == "q31" else BUILD_TARGETS
     if arg == "all":
         return list(allowed)
-    choice(arg, MCU_TARGETS, "target", also=("all",), error=BuildError)
+    choice(arg, BUILD_TARGETS, "target", also=("all",), error=BuildError)
     if arg not in allowed:
         raise BuildError(f"q31 arithmetic is built for the FPU-less targets {', '.join(Q31_TARGETS)}; "
                          f"{arg} has an FPU{'' if source == '--target' else f' ({source} of the config)'}: "
@@ -106,7 +106,7 @@ def _targets(arg: str, arithmetic: str = "float32", source: str = "--target") ->
 
 def skipped_targets(target: str, arithmetic: str) -> list[str]:
     """The targets ``target`` names that ``arithmetic`` is not built for (``all`` in q31: cortex-m4f)."""
-    return [t for t in MCU_TARGETS if t not in _targets(target, arithmetic)] if target == "all" else []
+    return [t for t in BUILD_TARGETS if t not in _targets(target, arithmetic)] if target == "all" else []
 
 
 def _host_compile(directory: Path, name: str) -> dict:

@@ -16,7 +16,8 @@ import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
-from pygen.codegen.render import generate, spec_from_design
+from pygen.codegen.render import generate
+from pygen.codegen.spec import spec_from_design
 from pygen.core.config import MavlinkSpec, config_from_dict
 from pygen.design.pipeline import run_design
 from pygen.toolchain.firmware import TARGETS, build_firmware, load_target

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 from pygen.analysis.bench.common import BenchError, dc_gain_error, host_outputs, rms_error
 from pygen.analysis.bench.measure import (
-    BASELINE, CONFIGS, DEFAULT_DTS, MAX_QEMU_STEPS, MAX_STEPS, MCU_TARGETS, measure, measure_code, qemu_cross_check,
+    BASELINE, CONFIGS, DEFAULT_DTS, MAX_QEMU_STEPS, MAX_STEPS, measure, measure_code, qemu_cross_check,
 )
 from pygen.analysis.bench.q31 import Q31_ROWS, closed_loop_accuracy, dc_gain_error_q31, measure_q31
 from pygen.analysis.bench.table import format_table
@@ -37,7 +37,6 @@ __all__ = [
     "DEFAULT_DTS",
     "MAX_QEMU_STEPS",
     "MAX_STEPS",
-    "MCU_TARGETS",
     "BenchError",
     "dc_gain_error",
     "rms_error",

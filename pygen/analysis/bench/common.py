@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from host_sim.cffi_build import build_host_module
-from host_sim.reference import Float64Controller
+from host_sim.reference import Float64Reference
 from pygen.core.errors import PygenError
 
 __all__ = ["BenchError", "dc_gain_error", "host_outputs", "rms_error", "write_sources", "target_entry"]
@@ -83,11 +83,11 @@ def host_outputs(code: Any, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def rms_error(code: Any, e: np.ndarray, u32: np.ndarray) -> float:
     """Output RMS error of ``u32`` (the float32 C on ``e``) against the float64 design.
 
-    The reference is :class:`host_sim.reference.Float64Controller` with the
+    The reference is :class:`host_sim.reference.Float64Reference` with the
     same safety logic; the error is relative to the RMS of the float64 output
     minus the hover trim.
     """
-    ref = Float64Controller.from_generated(code)
+    ref = Float64Reference.from_generated(code)
     e64 = np.asarray(e, dtype=np.float64)
     u64 = np.array([ref.step(row) for row in e64])
     trim = np.asarray(code.manifest.trim.float64, dtype=float)

@@ -20,20 +20,19 @@ from host_sim.qemu_count import qemu_instruction_counts
 from host_sim.timing import TIMING_MODELS
 from pygen.analysis.bench.common import BenchError, dc_gain_error, host_outputs, rms_error, target_entry, write_sources
 from pygen.analysis.bench.q31 import closed_loop_accuracy, measure_q31
-from pygen.codegen.render import generate, spec_from_design
+from pygen.codegen.render import generate
+from pygen.codegen.spec import spec_from_design
 from pygen.core.config import config_from_dict
 from pygen.core.targets import FIRMWARE_TARGETS, FPU_LESS_TARGETS
 from pygen.design.pipeline import run_design
 
-__all__ = ["BASELINE", "CONFIGS", "MCU_TARGETS", "MAX_QEMU_STEPS", "MAX_STEPS", "DEFAULT_DTS",
+__all__ = ["BASELINE", "CONFIGS", "MAX_QEMU_STEPS", "MAX_STEPS", "DEFAULT_DTS",
            "measure_code", "qemu_cross_check", "measure"]
 
 #: The (realisation, style) every ratio is against.
 BASELINE = ("dense", "loops")
 #: Every (realisation, style) the table measures.
 CONFIGS = tuple((r, s) for r in ("dense", "delta", "modal") for s in ("loops", "straight"))
-#: The emulated targets.
-MCU_TARGETS = FIRMWARE_TARGETS
 #: The paper scenario has 6,000 steps at 10 ms and 60,000 at 1 ms; a QEMU check picks that many of them.
 MAX_QEMU_STEPS = 60_000
 #: Most steps of the paper scenario one sample time may emulate: 1 ms. Every realisation runs them on
@@ -136,7 +135,7 @@ def _add_ratios(rows: list[dict[str, Any]]) -> None:
             t["ratio_max"] = t["cycles"]["max"] / b["max"]
 
 
-def measure(dt: float, targets=MCU_TARGETS, work: Path | None = None, configs=CONFIGS,
+def measure(dt: float, targets=FIRMWARE_TARGETS, work: Path | None = None, configs=CONFIGS,
             qemu_steps: int = 0, log: Callable[[str], None] | None = None) -> dict[str, Any]:
     """The whole table at sample time ``dt`` (plain data, JSON-ready).
 

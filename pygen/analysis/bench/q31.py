@@ -16,10 +16,11 @@ from host_sim.pil import PilRunner, build_image, compile_controller, first_diffe
 from host_sim.plant_fast import nonlinear_plant
 from host_sim.reference_q31 import Q31Reference, q_from_f32
 from host_sim.scenarios import get_scenario
-from host_sim.simulate import CController, DoubleController, simulate
+from host_sim.controllers import CController, Float64Controller
+from host_sim.simulate import simulate
 from pygen.analysis.bench.common import BenchError, dc_gain_error, host_outputs, rms_error, target_entry, write_sources
 from pygen.codegen.q31 import quantised_realisation
-from pygen.codegen.render_q31 import Q31_TARGETS
+from pygen.core.targets import Q31_TARGETS
 
 __all__ = ["Q31_ROWS", "dc_gain_error_q31", "measure_q31", "closed_loop_accuracy", "ExactStepQuantisedIO"]
 
@@ -112,7 +113,7 @@ def measure_q31(code: Any, e: np.ndarray, targets, work: Path) -> list[dict[str,
 
 
 @dataclass
-class ExactStepQuantisedIO(DoubleController):
+class ExactStepQuantisedIO(Float64Controller):
     """The float64 step fed float32 ``e`` (rounded half away from zero to ``e_frac`` fraction
     bits when given, as the q31 step sees it), its force rounded to float32 as the float API
     returns it: exact arithmetic behind the API's own input and output quantisation, a floor
@@ -151,10 +152,10 @@ def closed_loop_accuracy(design: Any, default: Any, q31: Any, scenario: str = "p
     """
     plant = nonlinear_plant(design.config.plant)
     sc = get_scenario(scenario)
-    ref = simulate(DoubleController.from_code(default), plant, sc)
+    ref = simulate(Float64Controller.from_code(default), plant, sc)
 
     def exact(e_frac: int | None) -> ExactStepQuantisedIO:
-        twin = DoubleController.from_code(default)  # its own state, not shared with the reference run
+        twin = Float64Controller.from_code(default)  # its own state, not shared with the reference run
         return ExactStepQuantisedIO(inner=twin.inner, dt=twin.dt, e_frac=e_frac)
 
     runs = (("float32", CController.from_code(default), dc_gain_error(default)),

@@ -19,9 +19,10 @@ import numpy as np
 
 from host_sim.metrics import compute_metrics
 from host_sim.plant_fast import linear_plant, nonlinear_plant
-from host_sim.reference import Float64Controller
+from host_sim.reference import Float64Reference
 from host_sim.scenarios import get_scenario
-from host_sim.simulate import DoubleController, simulate
+from host_sim.controllers import Float64Controller
+from host_sim.simulate import simulate
 from pygen.analysis.frequency import db, frequency_grid, loop_response, singular_values
 from pygen.analysis.lqr import rise_time
 from pygen.analysis.report.study import Runs, Study, pulse, swing, variant, zero_thrust_plant
@@ -79,8 +80,8 @@ def gamma_linearisation(cfg: DesignConfig, main: Design) -> tuple[dict[str, floa
     return {"hover": hover, "zero_thrust": syn0.gamma}, p0, syn0.controller
 
 
-def _float64_loop(K: SS, dt: float, trim: np.ndarray) -> DoubleController:
-    return DoubleController(inner=Float64Controller(K.A, K.B, K.C, K.D, np.asarray(trim)), dt=dt)
+def _float64_loop(K: SS, dt: float, trim: np.ndarray) -> Float64Controller:
+    return Float64Controller(inner=Float64Reference(K.A, K.B, K.C, K.D, np.asarray(trim)), dt=dt)
 
 
 def zero_thrust_loop(cfg: DesignConfig, main: Design, p0: LinearPlant, K0: SS) -> dict[str, float]:
@@ -106,7 +107,7 @@ def reduction_effect(cfg: DesignConfig, main: Design) -> dict[str, float]:
     Kf = sample_controller(main.synthesis.controller, main.config.discretisation)
     mf = compute_metrics(simulate(_float64_loop(Kf, main.discrete.dt, main.plant.trim_force),
                                   nonlinear_plant(cfg.plant), scenario), cfg.plant)
-    mr = compute_metrics(simulate(DoubleController.from_design(main), nonlinear_plant(cfg.plant), scenario), cfg.plant)
+    mr = compute_metrics(simulate(Float64Controller.from_design(main), nonlinear_plant(cfg.plant), scenario), cfg.plant)
     w = frequency_grid(1e-3, 0.3 * math.pi / main.discrete.dt, 400)
     full = loop_response(main.plant, main.synthesis.controller, w)
     disc = loop_response(main.plant, main.discrete.sys, w, main.discrete.dt)

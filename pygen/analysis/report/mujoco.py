@@ -18,7 +18,8 @@ from host_sim.metrics import compute_metrics
 from host_sim.mujoco_sim.flight import CSetpoint, fly
 from host_sim.plant_fast import nonlinear_plant
 from host_sim.scenarios import get_scenario
-from host_sim.simulate import CController, SimulationError, simulate
+from host_sim.controllers import CController
+from host_sim.simulate import SimulationError, simulate
 from pygen.analysis.closed_loop import divergence
 from pygen.analysis.mujoco_flight import mujoco_vehicle
 from pygen.analysis.report.document import Doc, triple
@@ -26,7 +27,8 @@ from pygen.analysis.report.paper import AXES
 from pygen.analysis.report.study import Study, swing
 from pygen.analysis.report.vehicle import TARGET_STABLE, inner_loop_config, quadrotor
 from pygen.analysis.robustness import STABILITY_RULE, TRACKING_RULE, McResult, percentiles, run_monte_carlo
-from pygen.codegen.render import generate, spec_from_design
+from pygen.codegen.render import generate
+from pygen.codegen.spec import spec_from_design
 from pygen.design.pipeline import Design, run_design
 
 __all__ = ["MujocoData", "mujoco_data", "mujoco_prose"]

@@ -32,14 +32,16 @@ from scipy.optimize import linprog
 
 from host_sim.plant_fast import linear_plant, nonlinear_plant
 from host_sim.scenarios import get_scenario
-from host_sim.simulate import CController, simulate
+from host_sim.controllers import CController
+from host_sim.simulate import simulate
 from pygen.analysis.lqr import StateFeedback, rise_time, simulate_state_feedback, tune_lqr
 from pygen.analysis.report.document import Doc, fmt
 from pygen.analysis.report.paper import PAPER
 from pygen.analysis.report.study import Study
 from pygen.analysis.shaped import run_shaped, shaped_metrics, shaped_monte_carlo, shaped_plants, with_shaper
 from pygen.analysis.swing_bound import force_responses, fraction_bound, least_rise_text, robust_transfer_bound
-from pygen.codegen.render import generate, spec_from_design
+from pygen.codegen.render import generate
+from pygen.codegen.spec import spec_from_design
 from pygen.core.config import REFERENCE_PRESETS
 from pygen.core.errors import DesignError
 from pygen.core.model import PlantParams

@@ -17,9 +17,11 @@ import numpy as np
 from host_sim.metrics import Metrics, compute_metrics
 from host_sim.plant_fast import linear_plant, nonlinear_plant
 from host_sim.scenarios import Scenario, get_scenario
-from host_sim.simulate import CController, simulate
+from host_sim.controllers import CController
+from host_sim.simulate import simulate
 from pygen.analysis.report.paper import RECOVERY_BAND
-from pygen.codegen.render import GeneratedCode, generate, spec_from_design
+from pygen.codegen.render import GeneratedCode, generate
+from pygen.codegen.spec import spec_from_design
 from pygen.core.config import DesignConfig, WEIGHT_PRESETS, config_from_dict, config_to_dict
 from pygen.core.limits import force_limits
 from pygen.core.linearise import LinearPlant, numeric_jacobians, reduce_to_velocity_model

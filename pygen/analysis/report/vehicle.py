@@ -26,14 +26,16 @@ from typing import Any, Callable
 from host_sim.metrics import compute_metrics
 from host_sim.plant_fast import nonlinear_plant
 from host_sim.scenarios import get_scenario
-from host_sim.simulate import CController, SimulationError, simulate
+from host_sim.controllers import CController
+from host_sim.simulate import SimulationError, simulate
 from pygen.analysis.report.document import Doc, fmt, triple
 from pygen.analysis.report.paper import AXES
 from pygen.analysis.report.study import Study, swing, variant
 from pygen.analysis.robustness import (
     QUADROTOR_SUBSTEPS, STABILITY_RULE, TRACKING_RULE, VEHICLE_RANGES, McResult, percentiles, run_monte_carlo,
 )
-from pygen.codegen.render import generate, spec_from_design
+from pygen.codegen.render import generate
+from pygen.codegen.spec import spec_from_design
 from pygen.core.config import DesignConfig, VehicleSpec
 from pygen.design.pipeline import Design, run_design
 from pygen.design.summary import margins_to_json
