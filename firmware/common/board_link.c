@@ -108,6 +108,23 @@ static volatile uint8_t link_tx_ring[PYGEN_LINK_TX_RING];
 static volatile uint32_t link_tx_head; /* written by the thread */
 static volatile uint32_t link_tx_tail; /* written by the transmit interrupt */
 
+/* Up to cap bytes out of a ring of size mask + 1 (a power of two) into p, oldest first: the one
+ * consumer side of both rings. The producer's head is read again after every byte. */
+static uint32_t ring_take(const volatile uint8_t *ring, uint32_t mask, const volatile uint32_t *head,
+                          volatile uint32_t *tail_io, uint8_t *p, uint32_t cap)
+{
+    uint32_t n = 0u;
+    uint32_t tail = *tail_io;
+
+    while ((n < cap) && (tail != *head)) {
+        p[n] = ring[tail];
+        ++n;
+        tail = (tail + 1u) & mask;
+    }
+    *tail_io = tail;
+    return n;
+}
+
 uint32_t pygen_link_tx_put(const uint8_t *p, uint32_t n)
 {
     uint32_t head = link_tx_head;
@@ -131,16 +148,7 @@ uint32_t pygen_link_tx_put(const uint8_t *p, uint32_t n)
 
 uint32_t pygen_link_tx_take(uint8_t *p, uint32_t cap)
 {
-    uint32_t n = 0u;
-    uint32_t tail = link_tx_tail;
-
-    while ((n < cap) && (tail != link_tx_head)) {
-        p[n] = link_tx_ring[tail];
-        ++n;
-        tail = (tail + 1u) & (PYGEN_LINK_TX_RING - 1u);
-    }
-    link_tx_tail = tail;
-    return n;
+    return ring_take(link_tx_ring, PYGEN_LINK_TX_RING - 1u, &link_tx_head, &link_tx_tail, p, cap);
 }
 
 void pygen_link_ring_put(uint8_t byte)
@@ -156,16 +164,7 @@ void pygen_link_ring_put(uint8_t byte)
 
 uint32_t pygen_link_ring_take(uint8_t *p, uint32_t cap)
 {
-    uint32_t n = 0u;
-    uint32_t tail = link_ring_tail;
-
-    while ((n < cap) && (tail != link_ring_head)) {
-        p[n] = link_ring[tail];
-        ++n;
-        tail = (tail + 1u) & (PYGEN_LINK_RING - 1u);
-    }
-    link_ring_tail = tail;
-    return n;
+    return ring_take(link_ring, PYGEN_LINK_RING - 1u, &link_ring_head, &link_ring_tail, p, cap);
 }
 
 static void reject(uint32_t why)
