@@ -34,9 +34,8 @@ from pygen.analysis.robustness import McResult, run_monte_carlo
 from pygen.codegen.manifest import Manifest
 from pygen.codegen.realise import REALISATIONS
 from pygen.codegen.render import GeneratedCode
-from pygen.codegen.spec import spec_from_design, spec_from_statespace
 from pygen.codegen.render import generate as render
-from pygen.codegen.spec import ControllerSpec
+from pygen.codegen.spec import ControllerSpec, spec_from_design, spec_from_statespace
 from pygen.core.config import ARITHMETICS, VEHICLE_MODELS, DesignConfig, config_from_dict
 from pygen.core.config import load_config as read_config
 from pygen.core.errors import BuildError, ConfigError, DesignError, PygenError, choice, shown
