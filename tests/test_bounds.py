@@ -15,6 +15,7 @@ from pygen.design.pipeline import run_design
 from pygen.design.summary import design_to_json
 from pygen.core.errors import PygenError
 from pygen.codegen.realise import REALISATIONS
+from designs import point_mass
 from user_controllers import large_coefficients, unstable_with_limits
 
 CODES = [(r, s) for r in REALISATIONS for s in STYLES]
@@ -25,7 +26,7 @@ def design():
     # The tightness checks below (how close a sequence gets to the bound, the exact reach of a
     # real mode) were derived on the paper formulation's controller; the default (disturbance)
     # controller's freedom from resets is fuzzed in tests/test_safety.py.
-    return run_design(config_from_dict({"synthesis": {"formulation": "paper"}}))
+    return run_design(config_from_dict(point_mass(synthesis={"formulation": "paper"})))
 
 
 @pytest.fixture(scope="module")

@@ -11,6 +11,7 @@ import os
 
 import pytest
 
+from designs import POINT_MASS_TOML, point_mass
 from pygen.core.config import config_from_dict
 from pygen.design.pipeline import run_design
 from pygen.design.summary import design_to_json
@@ -47,7 +48,7 @@ CONFIG_CASES = {
     "thrust_to_weight = 1e300": (_toml("[limits]\nthrust_to_weight = 1e300\n"), "limits.thrust_to_weight: the thrust limit"),
     # accepted although wrong
     "gamma_max = 1e-6": (_toml("[synthesis]\ngamma_max = 1e-6\n"),
-                         "synthesis.gamma_max: infeasible: the best achievable gamma is 0.0134607"),
+                         "synthesis.gamma_max: infeasible: the best achievable gamma is 0.086366"),
     "max_error = 1e-46": (_toml("[limits]\nmax_error = 1e-46\n"), "limits.max_error: must be in [1e-06, 10000] m/s"),
     "max_error = 1e39": (_toml("[limits]\nmax_error = 1e39\n"), "limits.max_error: must be in [1e-06, 10000] m/s"),
     "fault_after = 2**40": (_toml(f"[limits]\nfault_after = {2**40}\n"),
@@ -57,7 +58,7 @@ CONFIG_CASES = {
                                   "limits.integrator_cutoff: 1e+300 rad/s is above the Nyquist frequency"),
     # misleading before
     "dt = 1e-300": (_toml("[discretisation]\ndt = 1e-300\n"), "discretisation.dt: 1e-300 s is below 1e-06 s"),
-    "d = 0": (_toml("[plant]\nd = 0\n"), "set reduction.order = 16 (the full order)"),
+    "d = 0": (_toml(POINT_MASS_TOML + "[plant]\nd = 0\n"), "set reduction.order = 16 (the full order)"),
 }
 
 
@@ -84,7 +85,7 @@ def test_empty_config_is_the_default_design(tmp_path, cli):
     path.write_bytes(b"")
     r = cli("design", "--config", path)
     default = cli("design")
-    assert r.code == 0 and "gamma              0.0134607" in r.out, r.err
+    assert r.code == 0 and "gamma              0.086366" in r.out, r.err
     assert [l for l in r.out.splitlines() if not l.startswith("  time")] == \
         [l for l in default.out.splitlines() if not l.startswith("  time")]
 
@@ -92,7 +93,7 @@ def test_empty_config_is_the_default_design(tmp_path, cli):
 def test_full_order_needs_no_stable_controller():
     """d = 0: the full controller is unstable, so it cannot be reduced (the error above says to keep
     the full order); at the full order the design goes through instead of repeating that advice."""
-    d = run_design(config_from_dict({"plant": {"d": 0.0}, "reduction": {"order": 16}}))
+    d = run_design(config_from_dict(point_mass(plant={"d": 0.0}, reduction={"order": 16})))
     assert d.reduction.controller.nstates == 16
     assert all(p.real < 0 for p in d.reduction.closed_loop_poles)
 
@@ -281,7 +282,7 @@ def test_report_out_file_is_refused_before_any_work(tmp_path, cli, monkeypatch):
 def test_build_prints_the_design_warnings_on_stderr(tmp_path, cli):
     """What pygen design prints as warnings (dt = 0.1 s), pygen build prints too, and keeps in the manifest."""
     cfg = tmp_path / "slow.toml"
-    cfg.write_text("[discretisation]\ndt = 0.1\n")
+    cfg.write_text(POINT_MASS_TOML + "[discretisation]\ndt = 0.1\n")
     design = cli("design", "--config", cfg)
     assert design.code == 0
     warnings = [line.split("warning: ", 1)[1] for line in design.out.splitlines() if "warning: " in line]

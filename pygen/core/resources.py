@@ -1,12 +1,14 @@
-"""Where the shipped data folders are: in an installed wheel ``pygen/_data/<name>``,
-in the repository the top-level ``<name>/`` (``templates``, ``firmware``)."""
+"""Where pygen's files are: the shipped data folders (in an installed wheel
+``pygen/_data/<name>``, in the repository the top-level ``<name>/``: ``templates``,
+``firmware``) and the user's cache (:func:`cache_root`)."""
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 from pygen.core.errors import BuildError
 
-__all__ = ["data_root"]
+__all__ = ["data_root", "cache_root"]
 
 _PACKAGE = Path(__file__).resolve().parents[1]
 
@@ -34,3 +36,20 @@ def data_root(name: str) -> Path:
         if candidate.is_dir():
             return candidate
     raise BuildError(f"{name} sources not found (looked in {packaged} and {repository})")
+
+
+def cache_root(name: str) -> Path:
+    """The cache folder ``name`` (``host``, ``mavlink``, ``shaper``), not created here.
+
+    Parameters
+    ----------
+    name : str
+        The kind of cached result.
+
+    Returns
+    -------
+    Path
+        ``$PYGEN_CACHE/NAME``, or ``~/.cache/pygen/NAME``.
+    """
+    root = os.environ.get("PYGEN_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "pygen")
+    return Path(root) / name

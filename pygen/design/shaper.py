@@ -75,6 +75,7 @@ from pygen.core.linearise import hover_linearisation, reduce_to_velocity_model
 from pygen.core.model import PlantParams
 from pygen.core.ss import SS
 from pygen.design.inner_loop import with_inner_loop
+from pygen.design.lp_cache import lp_key, solved_once
 
 __all__ = ["ShaperSpec", "Shaper", "design_shaper", "loop_step_responses", "loop_responses",
            "state_feedback_responses", "box_corners", "corner_plants", "identity_shaper", "shaped_step", "shaper_for",
@@ -349,17 +350,26 @@ def _solve(nom: dict[str, np.ndarray], rows: _Rows, off: np.ndarray, n_z: int, d
     big = 10.0 * lateral_limit / A
     tau_max = math.radians(spec.max_swing_off_nominal_deg) * spec.swing_margin / A - LP_BOUND_MARGIN
     cost = np.concatenate([-1e-3 * nom["v"].sum(axis=0), np.ones(n_s) * dt, [1e3 if spec.max_rise > 0 else 0.0]])
-    res = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=ends, b_eq=[1.0, 0.0],
-                  bounds=[(0.0, 1.0)] * n_z + [(-big, big)] * n_z + [(0.0, None)] * n_s
-                  + [(0.0, None if spec.max_rise > 0 else tau_max)],
-                  method="highs")
-    if res.status != 0:
+    bounds = ([(0.0, 1.0)] * n_z + [(-big, big)] * n_z + [(0.0, None)] * n_s
+              + [(0.0, None if spec.max_rise > 0 else tau_max)])
+    b_eq = np.array([1.0, 0.0])
+    failure = []
+
+    def solve() -> np.ndarray | None:
+        res = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=ends, b_eq=b_eq, bounds=bounds, method="highs")
+        if res.status != 0:
+            failure.append(res.message)
+            return None
+        return res.x
+
+    x = solved_once(lp_key(cost, A_ub, b_ub, ends, b_eq, bounds), solve)
+    if x is None:
         raise DesignError(
             f"reference.max_swing_deg: no {spec.duration:g} s shaper meets the budgets on this loop "
-            f"({res.message.split('.')[0].strip()}); raise reference.max_swing_deg, reference.max_rise_s "
+            f"({failure[0].split('.')[0].strip()}); raise reference.max_swing_deg, reference.max_rise_s "
             "or reference.duration"
         )
-    return res.x
+    return x
 
 
 def _clean_taps(h_r: np.ndarray, h_f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -138,7 +138,7 @@ def _shaper_lines(d: Design) -> list[str]:
         return ["  reference shaper   off (reference.enabled = false: no NAME_track)"]
     p = sh.predicted
     loop = "through the [vehicle] loop" if d.config.vehicle.model == "quadrotor" else "on the point mass"
-    return [f"  reference shaper   NAME_track, preset '{r.preset}', {p['taps']} taps, designed {loop} over "
+    return [f"  reference shaper   {d.config.target.name}_track, preset '{r.preset}', {p['taps']} taps, designed {loop} over "
             f"the payload corners",
             f"    predicted        {r.step:g} m/s step: swing {p['peak_swing_deg']:.2f} deg nominal "
             f"(<= {r.max_swing_deg:g}), {p['off_nominal_swing_deg']:.2f} deg on the corners, rise {p['rise_s']:.3g} s, "

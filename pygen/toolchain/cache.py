@@ -20,6 +20,7 @@ from types import ModuleType
 
 import cffi
 
+from pygen.core.resources import cache_root
 from pygen.toolchain.compile import compile_host_object
 
 __all__ = ["cache_dir", "content_key", "compile_cached", "native_module", "cdef_of"]
@@ -35,8 +36,7 @@ def cache_dir() -> Path:
     pathlib.Path
         ``$PYGEN_CACHE/host`` or ``~/.cache/pygen/host``, created if needed.
     """
-    root = os.environ.get("PYGEN_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "pygen")
-    path = Path(root) / "host"
+    path = cache_root("host")
     path.mkdir(parents=True, exist_ok=True)
     return path
 

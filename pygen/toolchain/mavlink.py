@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from pygen.core.errors import BuildError
+from pygen.core.resources import cache_root
 
 __all__ = ["PYMAVLINK_VERSION", "DIALECT", "STREAM_BUDGET", "STEP_MESSAGES", "LinkBudget", "mavlink_c_dir",
            "dialect_xml", "frame_bytes", "link_budget", "check_link_budget"]
@@ -75,8 +76,7 @@ def dialect_xml() -> Path:
 
 
 def _cache_root() -> Path:
-    root = os.environ.get("PYGEN_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "pygen")
-    return Path(root) / "mavlink"
+    return cache_root("mavlink")
 
 
 def _generate(out: Path) -> None:
