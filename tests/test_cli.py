@@ -24,7 +24,7 @@ from pygen.cli.progress import StageLog
 from pygen.core.config import config_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
-HEAVY = ("control", "matplotlib", "scipy.signal")
+HEAVY = ("control", "matplotlib", "scipy.signal", "dask")
 
 
 def _fresh_python(code: str, timeout: float = 120) -> subprocess.CompletedProcess:
@@ -48,6 +48,17 @@ def test_version_and_help_load_no_heavy_module(argv):
     assert r.returncode == 0, r.stderr
     loaded, numpy = r.stdout.strip().splitlines()[-2:]
     assert loaded == "[]" and numpy == "False", r.stdout
+
+
+@pytest.mark.parametrize("argv", [["design"], ["build", "--target", "host", "--out", "{tmp}/b"]], ids=["design", "build"])
+def test_design_and_a_host_build_load_no_plotting_signal_or_cluster_module(argv, tmp_path):
+    # python-control would bring scipy.signal and matplotlib; the design samples and reduces
+    # without it (pygen.design.sampling)
+    argv = [a.format(tmp=tmp_path) for a in argv]
+    r = _fresh_python(f"import sys\nfrom pygen.cli.main import main\ncode = main({argv!r})\n"
+                      f"print(code, sorted(m for m in {HEAVY!r} if m in sys.modules))\n", timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip().splitlines()[-1] == "0 []", r.stdout[-2000:]
 
 
 def test_a_command_loads_only_its_own_module():

@@ -133,15 +133,18 @@ def prepare_mjcf(path: str | os.PathLike, force: bool = False) -> Path:
     Raises
     ------
     BuildError
-        An empty name, a directory, a missing or unwritable folder, somebody else's file.
+        An empty name, a directory, FIFO or device, a missing or unwritable folder, somebody else's file.
     """
     text = os.fspath(path)
     if not text.strip() or "\x00" in text:
         raise BuildError("--mjcf: empty or malformed file name")
     target = Path(text)
-    if target.is_dir():
-        raise BuildError(f"--mjcf: {target} is a directory")
-    parent = target.resolve().parent
+    try:
+        parent = target.resolve().parent
+    except (OSError, RuntimeError) as exc:  # a symbolic link loop is a RuntimeError before Python 3.13
+        raise BuildError(f"--mjcf: cannot resolve {target}: {exc}") from None
+    if target.exists() and not target.is_file():  # a directory, or a FIFO or device: never read or replaced
+        raise BuildError(f"--mjcf: {target} is {'a directory' if target.is_dir() else 'not a regular file'}")
     if not parent.is_dir() or not os.access(parent, os.W_OK):
         raise BuildError(f"--mjcf: cannot write into {shown(str(parent), 80)}")
     if target.exists() and not force:

@@ -33,7 +33,6 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
-import control as ct
 import numpy as np
 from scipy import sparse
 from scipy.optimize import linprog
@@ -41,6 +40,8 @@ from scipy.optimize import linprog
 from pygen.core.errors import DesignError
 from pygen.core.linearise import hover_linearisation, reduce_to_velocity_model
 from pygen.core.model import PlantParams
+from pygen.core.ss import SS
+from pygen.design.sampling import sample_system
 
 __all__ = ["force_responses", "robust_transfer_bound", "swing_damping_rate", "fraction_bound", "least_rise_text"]
 
@@ -52,7 +53,7 @@ def force_responses(p: PlantParams, dt: float, n: int) -> np.ndarray:
     """``X[k] @ f``: the 7-state hover model's state at sample ``k`` for the x force ``f[0..n-1]``
     held per period (ZOH at ``dt``); shape ``(n + 1, 7, n)``."""
     plant = reduce_to_velocity_model(*hover_linearisation(p), p)
-    G = ct.sample_system(ct.ss(plant.A, plant.B, plant.C, plant.D), dt, method="zoh")
+    G = sample_system(SS(plant.A, plant.B, plant.C, plant.D), dt, "zoh")
     A, b = np.asarray(G.A), np.asarray(G.B)[:, 0]
     X = np.zeros((n + 1, A.shape[0], n))
     for k in range(1, n + 1):

@@ -24,6 +24,7 @@ from typing import Any
 from pygen.core.errors import ConfigError, PygenError, choice, one_line, shown
 from pygen.core.model import PlantParams
 from pygen.core.names import name_problem
+from pygen.core.pipes import open_input
 from pygen.core.targets import BUILD_TARGETS
 
 __all__ = [
@@ -759,7 +760,8 @@ def read_text_limited(path: str | Path, limit: int, what: str, limit_text: str,
     Parameters
     ----------
     path : str or Path
-        The file (a pipe or ``/dev/stdin`` works too: one byte past the limit is read).
+        The file (a pipe or ``/dev/stdin`` works too: one byte past the limit is read; a FIFO that
+        stays silent for :data:`pygen.core.pipes.PIPE_WAIT_SECONDS` is refused).
     limit : int
         Largest accepted size in bytes.
     what : str
@@ -779,7 +781,7 @@ def read_text_limited(path: str | Path, limit: int, what: str, limit_text: str,
         ``error``, one line: unreadable, larger than ``limit``, or not UTF-8.
     """
     try:
-        with open(path, "rb") as f:  # a pipe or /dev/stdin has no size: read one byte past the limit
+        with open_input(path) as f:  # a pipe or /dev/stdin has no size: read one byte past the limit
             data = f.read(limit + 1)
     except OSError as exc:
         raise error(f"{path}: cannot read {what} ({exc.strerror or exc})") from None

@@ -438,7 +438,7 @@ def prepare_output_png(path: str | os.PathLike, *, force: bool = False) -> Path:
     Raises
     ------
     BuildError
-        The path is empty, a directory, not writable, or somebody else's file.
+        The path is empty, a directory (or a FIFO or device), not writable, or somebody else's file.
     """
     try:
         return _prepare_output_png(path, force)
@@ -458,8 +458,8 @@ def _prepare_output_png(path: str | os.PathLike, force: bool) -> Path:
         target = target.resolve()
     except (OSError, RuntimeError) as exc:  # a symbolic link loop is a RuntimeError before Python 3.13
         raise BuildError(f"--plot: cannot resolve {target}: {exc}") from None
-    if target.is_dir():
-        raise BuildError(f"--plot: {target} is a directory")
+    if target.exists() and not target.is_file():  # a directory, or a FIFO or device: never read or replaced
+        raise BuildError(f"--plot: {target} is {'a directory' if target.is_dir() else 'not a regular file'}")
     if target.exists() and not force and not _written_by_pygen_png(target):
         raise BuildError(f"--plot: {target} exists and was not drawn by pygen; choose another name, "
                          "or pass --force to replace it")

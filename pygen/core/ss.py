@@ -7,10 +7,13 @@ and :func:`from_control`.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import control as ct
 import numpy as np
 import scipy.linalg as sla
+
+if TYPE_CHECKING:  # python-control is imported by to_control, when a caller crosses the boundary
+    import control as ct
 
 __all__ = ["SS", "ss_series", "ss_blockdiag", "ss_freqresp", "to_control", "from_control"]
 
@@ -97,6 +100,8 @@ def to_control(sys: SS, dt: float | None = None) -> ct.StateSpace:
     -------
     control.StateSpace
     """
+    import control as ct  # about 1.5 s (scipy.signal, matplotlib): only for callers that want its type
+
     if dt is None:
         return ct.ss(sys.A, sys.B, sys.C, sys.D)
     return ct.ss(sys.A, sys.B, sys.C, sys.D, dt)

@@ -42,14 +42,13 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import control as ct
 import numpy as np
 
 from pygen.core.config import REDUCTION_METHODS
 from pygen.core.errors import DesignError, shown
 from pygen.core.linearise import LinearPlant
 from pygen.design.reduction import hankel_singular_values, loop_poles, unstable_controller_error
-from pygen.core.ss import from_control, to_control
+from pygen.design.sampling import balanced_reduction
 from pygen.core.ss import SS
 
 __all__ = ["BlockReduction", "reduce_blocks_symmetric", "tie_groups", "TIE_RTOL"]
@@ -169,7 +168,7 @@ def reduce_blocks_symmetric(
             return K, None
         key = (b, order, m)
         if key not in reduced:
-            Kr = from_control(ct.balanced_reduction(to_control(K), order, method=m))
+            Kr = balanced_reduction(K, order, m)
             reduced[key] = Kr if Kr.nstates == order else None  # SLICOT lowers a non-minimal order
         Kr = reduced[key]
         if Kr is None:

@@ -4,14 +4,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import control as ct
 import numpy as np
 
 from pygen.core.config import DiscretisationSpec
 from pygen.core.errors import DesignError
 from pygen.core.linearise import LinearPlant
 from pygen.design.reduction import loop_poles
-from pygen.core.ss import from_control, to_control
+from pygen.design.sampling import sample_system
 from pygen.core.ss import SS, ss_freqresp
 
 __all__ = ["DiscreteController", "discretise", "sample_controller", "crossover_frequency", "discrete_loop_poles"]
@@ -91,7 +90,7 @@ def discrete_loop_poles(plant: LinearPlant, Kd: SS, dt: float) -> np.ndarray:
     ndarray
         z-plane poles (stable when all lie inside the unit circle).
     """
-    Gd = ct.sample_system(ct.ss(plant.A, plant.B, plant.C, plant.D), dt, method="zoh")
+    Gd = sample_system(SS(plant.A, plant.B, plant.C, plant.D), dt, "zoh")
     A, B, C = Gd.A, Gd.B, Gd.C
     Acl = np.block([[A - B @ Kd.D @ C, B @ Kd.C], [-Kd.B @ C, Kd.A]])
     return np.linalg.eigvals(Acl)
@@ -122,10 +121,8 @@ def sample_controller(K: SS, spec: DiscretisationSpec) -> SS:
     analyses that sample a controller whose loop is marginal by construction
     (the report's zero-thrust model).
     """
-    kwargs = {}
-    if spec.method == "tustin" and spec.prewarp:
-        kwargs["prewarp_frequency"] = spec.prewarp
-    return from_control(ct.sample_system(to_control(K), spec.dt, method=spec.method, **kwargs))
+    prewarp = spec.prewarp if spec.method == "tustin" and spec.prewarp else None
+    return sample_system(K, spec.dt, spec.method, prewarp)
 
 
 def discretise(K: SS, plant: LinearPlant, spec: DiscretisationSpec) -> DiscreteController:

@@ -11,8 +11,8 @@ import functools
 import math
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import control as ct
 import numpy as np
 
 from pygen.core.config import DesignConfig
@@ -38,6 +38,9 @@ from pygen.design.synthesis import (
 from pygen.core.stages import describe, numerical_stage
 from pygen.design.weights import WeightSet, build_weights
 from pygen.core.ss import SS, ss_freqresp, to_control
+
+if TYPE_CHECKING:  # the python-control views below import it when first used (pygen.core.ss.to_control)
+    import control as ct
 
 __all__ = ["Design", "LoopMetrics", "run_design", "loop_metrics"]
 

@@ -3,14 +3,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import control as ct
 import numpy as np
 from slycot import ab09ad
 
 from pygen.core.config import REDUCTION_METHODS, ReductionSpec
 from pygen.core.errors import DesignError, shown
 from pygen.core.linearise import LinearPlant
-from pygen.core.ss import SS, from_control, to_control
+from pygen.core.ss import SS
+from pygen.design.sampling import balanced_reduction
 
 __all__ = ["ReductionResult", "reduce_controller", "is_stable", "unstable_controller_error", "hankel_singular_values", "loop_poles"]
 
@@ -185,7 +185,7 @@ def reduce_controller(K: SS, plant: LinearPlant, spec: ReductionSpec) -> Reducti
         raise unstable_controller_error(n)
     else:
         hsv = hankel_singular_values(K)
-        Kr = from_control(ct.balanced_reduction(to_control(K), spec.order, method=spec.method))
+        Kr = balanced_reduction(K, spec.order, spec.method)
     poles = loop_poles(plant, Kr)
     if not np.all(poles.real < 0):
         worst = poles[np.argmax(poles.real)]

@@ -64,7 +64,6 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-import control as ct
 import numpy as np
 from scipy import sparse
 from scipy.optimize import linprog
@@ -74,6 +73,7 @@ from pygen.core.errors import DesignError
 from pygen.core.linearise import hover_linearisation, reduce_to_velocity_model
 from pygen.core.model import PlantParams
 from pygen.core.ss import SS
+from pygen.design.sampling import sample_system
 from pygen.design.inner_loop import with_inner_loop
 
 __all__ = ["ShaperSpec", "Shaper", "design_shaper", "loop_step_responses", "loop_responses",
@@ -151,7 +151,7 @@ def loop_responses(params: PlantParams, Kd: SS, dt: float, axis: int, n: int,
     if vehicle is not None:
         plant = with_inner_loop(plant, vehicle)
         lag = int(round(vehicle.delay / dt))
-    Gd = ct.sample_system(ct.ss(plant.A, plant.B, plant.C, plant.D), dt, method="zoh")
+    Gd = sample_system(SS(plant.A, plant.B, plant.C, plant.D), dt, "zoh")
     A, B, C = np.asarray(Gd.A), np.asarray(Gd.B), np.asarray(Gd.C)
     KA, KB, KC, KD = (np.asarray(m, float) for m in (Kd.A, Kd.B, Kd.C, Kd.D))
     x = np.zeros((A.shape[0], 2))
@@ -190,7 +190,7 @@ def state_feedback_responses(params: PlantParams, K: np.ndarray, dt: float, axis
     (3 x 7) acts on the 7-state hover model of ``params`` (ZOH at ``dt``).
     """
     plant = reduce_to_velocity_model(*hover_linearisation(params), params)
-    Gd = ct.sample_system(ct.ss(plant.A, plant.B, plant.C, plant.D), dt, method="zoh")
+    Gd = sample_system(SS(plant.A, plant.B, plant.C, plant.D), dt, "zoh")
     A, B = np.asarray(Gd.A), np.asarray(Gd.B)
     K = np.asarray(K, float)
     x = np.zeros((A.shape[0], 2))
