@@ -20,6 +20,7 @@ from host_sim.scenarios import get_scenario
 from pygen.analysis.closed_loop import divergence, simulate_design
 import pygen.cli.sim as sim_command
 from pygen.cli.main import COMMANDS
+import pygen.cli.progress as progress
 from pygen.cli.progress import StageLog
 from pygen.core.config import config_from_dict
 
@@ -71,7 +72,8 @@ def test_a_command_loads_only_its_own_module():
             "print(sorted(m for m in sys.modules if m.startswith('pygen.cli.')))\n")
     r = _fresh_python(code)
     assert r.returncode == 0, r.stderr
-    assert r.stdout.strip().splitlines()[-1] == "['pygen.cli.arguments', 'pygen.cli.design', 'pygen.cli.main']"
+    assert r.stdout.strip().splitlines()[-1] == ("['pygen.cli.arguments', 'pygen.cli.design', 'pygen.cli.main', "
+                                                 "'pygen.cli.progress']")
 
 
 def test_help_is_plain_text_listing_every_command_on_one_line(cli):
@@ -190,6 +192,58 @@ def test_stage_log_prints_each_stage_and_repeats_a_long_one():
         log("designing")
         time.sleep(0.05)
     assert quiet.getvalue() == ""
+
+
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_a_quiet_stage_log_speaks_to_a_terminal_once_the_run_lasts(monkeypatch):
+    monkeypatch.setattr(progress, "QUIET_SECONDS", 0.2)
+    quick = _Terminal()
+    with StageLog("design", quiet=True, stream=quick) as log:
+        log("H-infinity synthesis")
+        log("discretisation")
+    assert quick.getvalue() == ""
+    slow, pipe = _Terminal(), io.StringIO()
+    with StageLog("design", quiet=True, every=60, stream=slow) as log, \
+            StageLog("design", quiet=True, every=60, stream=pipe) as piped:
+        log("H-infinity synthesis")
+        piped("H-infinity synthesis")
+        for _ in range(400):  # wait for the line (a loaded machine may be late), not a fixed time
+            if slow.getvalue():
+                break
+            time.sleep(0.05)
+        log("discretisation")
+        piped("discretisation")
+    lines = slow.getvalue().splitlines()
+    assert [line.rsplit(" (", 1)[0] for line in lines] == ["pygen design: H-infinity synthesis",
+                                                           "pygen design: discretisation"]
+    assert pipe.getvalue() == ""  # a pipe or a log file: stderr does not depend on how long it took
+
+
+@pytest.mark.parametrize("argv, first, last", [
+    (["design", "--json"], "hover linearisation", "summary"),
+    (["build", "--target", "host", "--out", "{tmp}/b"], "hover linearisation", "compiling for the host"),
+], ids=["design", "build"])
+def test_a_design_or_build_that_lasts_tells_a_terminal_its_stages_and_keeps_stdout(cli, monkeypatch, tmp_path, argv,
+                                                                                   first, last):
+    argv = [a.format(tmp=tmp_path) for a in argv]
+    quiet = cli(*argv)
+    monkeypatch.setattr(progress, "QUIET_SECONDS", 0.0)  # as if the run had lasted
+    monkeypatch.setattr(progress, "_is_terminal", lambda stream: True)
+    r = cli(*argv)
+    assert r.code == quiet.code == 0, r.err
+    stages = [line.split(": ", 1)[1].rsplit(" (", 1)[0] for line in r.err.splitlines()
+              if line.startswith(f"pygen {argv[0]}: ") and "warning" not in line]
+    stages = [s for s in stages if "still running" not in s]
+    assert stages[0] == first and stages[-1] == last and "H-infinity synthesis" in stages, r.err
+    assert "H-infinity synthesis" not in quiet.err
+    if argv[0] == "design":
+        loud, still = json.loads(r.out), json.loads(quiet.out)
+        loud["report"].pop("seconds"), still["report"].pop("seconds")  # the design's own time
+        assert loud == still
 
 
 def test_a_short_sim_prints_no_stage_lines(cli):

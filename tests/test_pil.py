@@ -441,6 +441,36 @@ def test_lpc2148_default_within_6000_cycles(measured):
     assert measured["modal", "straight"]["targets"]["lpc2148"]["cycles"]["max"] <= 6000
 
 
+def _bench_line(measured, real: str, style: str, target: str) -> str:
+    """The line ``pygen bench`` prints for one realisation on one target (pygen.analysis.bench.table)."""
+    row, base = measured[real, style], measured["dense", "loops"]["targets"][target]["cycles"]
+    t = row["targets"][target]
+    i, c = t["instructions"], t["cycles"]
+    head = (f"{real + '/' + style:<15} {row['multiply_adds']:>4} {row['dc_gain_error']:>9.2e} "
+            f"{row['rms_error']:>9.2e}") if target == "lpc2148" else " " * 40
+    return (f"{head}  {target:<10} {i['min']:>5}/{i['median']:>6.0f}/{i['max']:>6} "
+            f"{c['min']:>6}/{c['median']:>6.0f}/{c['max']:>6} {c['median'] / base['median']:>10.3f} "
+            f"{c['max'] / base['max']:>10.3f} {t['flash']:>6} {t['ram']:>4} {t['stack']:>5}")
+
+
+@pytest.mark.slow
+def test_the_bench_table_docs_measured_quotes_is_what_pygen_bench_measures(measured):
+    """docs/measured.md quotes ``pygen bench``'s 10 ms table: its dense/loops and modal/straight
+    lines on lpc2148 and cortex-m4f, and the prose figures taken from them, are these measurements."""
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "measured.md").read_text()
+    lines = doc.splitlines()
+    for real, style in measured:
+        for target in ("lpc2148", "cortex-m4f"):
+            line = _bench_line(measured, real, style, target)
+            assert line in lines, f"docs/measured.md does not quote pygen bench's line\n{line}"
+    default = measured["modal", "straight"]["targets"]
+    lpc, m4 = default["lpc2148"]["cycles"], default["cortex-m4f"]["cycles"]
+    prose = " ".join(doc.split())
+    assert f"LPC2148 {lpc['median']:.0f} ({lpc['max']})" in prose
+    assert f"Cortex-M4F {m4['median']:.0f} ({m4['max']}), {_ratio(measured, 'cortex-m4f', 'median'):.3f}x" in prose
+    assert f"{_ratio(measured, 'lpc2148', 'median'):.3f}x the dense table-loop baseline" in prose
+
+
 def test_default_dc_gain_error_at_1ms():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -680,6 +680,23 @@ def test_cortex_m3_at_most_0_5_of_float32(cycles):
     assert _x_default(cycles, "step_q31", "cortex-m3") <= 0.5
 
 
+@pytest.mark.slow
+def test_the_cycle_table_docs_q31_quotes_is_what_pygen_bench_measures(pair, cycles):
+    """docs/q31.md's table of median (max) cycles, float32 against both q31 entries, per target
+    and dt, is these measurements (the rows ``pygen bench`` prints)."""
+    d = pair[0]
+    default, rows = cycles
+    doc = (ROOT / "docs" / "q31.md").read_text().splitlines()
+    for target in ("lpc2148", "cortex-m3"):
+        f = default["targets"][target]["cycles"]
+        cells = [f"{f['median']:.0f} ({f['max']})"]
+        for entry in ("step", "step_q31"):
+            c = rows[entry]["targets"][target]["cycles"]
+            cells.append(f"{c['median']:.0f} ({c['max']}) = {_x_default(cycles, entry, target):.3f}x")
+        row = f"| {target} | {d.discrete.dt * 1e3:g} ms | " + " | ".join(cells) + " |"
+        assert row in doc, f"docs/q31.md does not quote what pygen bench measures:\n{row}"
+
+
 def test_exact_io_floor_quantises_like_the_api(design10, code10):
     """The floor's controller is the float64 step behind the float API's rounding: e at the
     q31 input format (half away from zero), force rounded to float32; without e_frac, e is

@@ -9,9 +9,11 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from pygen.cli.arguments import add_config, add_out
+from pygen.cli.progress import StageLog
 from pygen.codegen.manifest import Manifest
 from pygen.codegen.realise import REALISATIONS
 from pygen.codegen.render import STYLES
@@ -49,21 +51,22 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="with --lock: design anew and rewrite the lock once the build succeeded")
 
 
-def build(args: argparse.Namespace, notes: list[str] | None = None) -> Manifest:
-    """Run the build for the parsed flags; returns the manifest that was written (``notes``: see
-    :func:`pygen.toolchain.build.build`)."""
+def build(args: argparse.Namespace, notes: list[str] | None = None, log: Callable[[str], None] | None = None) -> Manifest:
+    """Run the build for the parsed flags; returns the manifest that was written (``notes``, ``log``:
+    see :func:`pygen.toolchain.build.build`)."""
     return run_build(BuildRequest(
         out=args.out, config=args.config, controller=args.controller, name=args.name, target=args.target,
         realisation=args.realisation, style=args.style, arithmetic=args.arithmetic,
         allow_unstable=args.allow_unstable, allow_unstable_loop=args.allow_unstable_loop, lock=args.lock,
-        redesign=args.redesign, force=args.force), notes)
+        redesign=args.redesign, force=args.force), notes, log)
 
 
 def run(args: argparse.Namespace) -> int:
     """Build, then print what was written and each target's sizes (warnings last, on stderr)."""
     start = time.perf_counter()
     notes: list[str] = []
-    manifest = build(args, notes)
+    with StageLog("build", quiet=True) as log:  # stage lines only when the build lasts (a long design)
+        manifest = build(args, notes, log)
     elapsed = time.perf_counter() - start
     out = Path(args.out)
     name = manifest.name

@@ -1,4 +1,8 @@
-"""``pygen design``: run the design pipeline and print its summary or JSON."""
+"""``pygen design``: run the design pipeline and print its summary or JSON.
+
+A design that lasts past :data:`pygen.cli.progress.QUIET_SECONDS` (some configs take minutes)
+prints its stages on stderr from then on; a quicker one prints nothing there.
+"""
 from __future__ import annotations
 
 import argparse
@@ -6,6 +10,7 @@ import json
 import sys
 
 from pygen.cli.arguments import add_config, add_json
+from pygen.cli.progress import StageLog
 from pygen.core.config import load_config
 from pygen.design.lock import check_lock_path, lock_from_design, write_lock
 from pygen.design.pipeline import run_design
@@ -28,14 +33,16 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_config(args.config)
     if args.lock is not None:
         check_lock_path(args.lock)  # refused before the design's work
-    design = run_design(cfg)
-    if args.lock is not None:
-        write_lock(lock_from_design(design), args.lock)
+    with StageLog("design", quiet=True) as log:
+        design = run_design(cfg, log=log)
+        if args.lock is not None:
+            write_lock(lock_from_design(design), args.lock)
+        log("summary")
+        text = json.dumps(design_to_json(design), indent=1) if args.json else format_summary(design)
     if args.json:
-        json.dump(design_to_json(design), sys.stdout, indent=1)
-        sys.stdout.write("\n")
+        sys.stdout.write(text + "\n")
     else:
-        print(format_summary(design))
+        print(text)
         if args.lock is not None:
             print(f"wrote lock {args.lock} (config {lock_from_design(design).config_hash})")
     return 0

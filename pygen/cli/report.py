@@ -6,7 +6,8 @@ Writes PNG figures, ``report.md``, ``report.html`` and ``report.json`` into
 succeeded (:mod:`pygen.core.output_dir`), so a failed run never leaves a
 half-written report, and only files pygen wrote are ever replaced. The Monte Carlo runs on dask.distributed
 (a LocalCluster of ``--jobs`` worker processes on 127.0.0.1, or the cluster of ``--scheduler ADDRESS``) and
-prints a progress bar when stderr is a terminal; the elapsed time is printed at the end. ``--vehicle-mc N``
+prints a progress bar when stderr is a terminal; each section's name goes to stderr as it starts, and
+again every few seconds while it lasts; the elapsed time is printed at the end. ``--vehicle-mc N``
 sets the samples of section 8's quadrotor Monte Carlo (default 10,000, the size issue 13 asks for),
 ``--mujoco-mc N`` those of section 9's MuJoCo Monte Carlo (default 1,000).
 """
@@ -22,6 +23,7 @@ from typing import TextIO
 from pygen.analysis.report import FIGURES, build_report, write_report
 from pygen.analysis.cluster import connect_scheduler
 from pygen.cli.arguments import add_config, add_out, seed, whole
+from pygen.cli.progress import StageLog
 from pygen.core.config import load_config
 from pygen.core.errors import ConfigError
 from pygen.core.output_dir import prepare_output_dir, write_output_dir
@@ -99,9 +101,6 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     written: list[str] = []
 
-    def log(section: str) -> None:
-        print(f"pygen report: {section} ({time.perf_counter() - start:.1f} s)", file=sys.stderr, flush=True)
-
     def fill(tmp: Path) -> None:
         bar = ProgressBar("monte carlo") if sys.stderr.isatty() else None  # no bar in logs and pipes
         report = build_report(cfg, tmp, mc=mc, seed=mc_seed, jobs=jobs, log=log, progress=bar, scheduler=args.scheduler,
@@ -109,7 +108,8 @@ def run(args: argparse.Namespace) -> int:
         written.extend(report.figures)
         written.extend(write_report(report, tmp))
 
-    write_output_dir(target, fill)
+    with StageLog("report") as log:  # each section as it starts, and again every 5 s while it lasts
+        write_output_dir(target, fill)
     missing = [f for f in FIGURES if f not in written]
     print(f"pygen report: wrote {len(written)} files to {out}")
     for name in written:

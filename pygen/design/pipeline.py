@@ -11,6 +11,7 @@ import functools
 import math
 import time
 from dataclasses import dataclass
+from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -371,7 +372,14 @@ def _check_inner_loop(cfg: DesignConfig, plant: LinearPlant, disc: DiscreteContr
     return vehicle
 
 
-def run_design(cfg: DesignConfig) -> Design:
+def _stage(log: Callable[[str], None] | None, stage: str, inputs: str):
+    """``numerical_stage(stage, inputs)``, after telling ``log`` that ``stage`` starts."""
+    if log is not None:
+        log(stage)
+    return numerical_stage(stage, inputs)
+
+
+def run_design(cfg: DesignConfig, log: Callable[[str], None] | None = None) -> Design:
     """Run every design stage for ``cfg``.
 
     Each stage runs inside :func:`pygen.core.stages.numerical_stage`, so values that
@@ -381,6 +389,8 @@ def run_design(cfg: DesignConfig) -> Design:
     Parameters
     ----------
     cfg : DesignConfig
+    log : callable, optional
+        Called with each stage's name as it starts (``"H-infinity synthesis"``, ...).
 
     Returns
     -------
@@ -394,11 +404,11 @@ def run_design(cfg: DesignConfig) -> Design:
     start = time.perf_counter()
     plant_in = describe("plant", cfg.plant)
     design_in = f"{describe('weights', cfg.weights)} {describe('synthesis', cfg.synthesis)}"
-    with numerical_stage("hover linearisation", plant_in):
+    with _stage(log, "hover linearisation", plant_in):
         A10, B10 = hover_linearisation(cfg.plant)
         plant = reduce_to_velocity_model(A10, B10, cfg.plant)
         check_minimal(plant)
-    with numerical_stage("H-infinity synthesis", f"{design_in} {describe('vehicle', cfg.vehicle)}"):
+    with _stage(log, "H-infinity synthesis", f"{design_in} {describe('vehicle', cfg.vehicle)}"):
         synth_plant, sampled_check, dist_in = _design_plants(cfg, plant)
         weights = build_weights(cfg.weights, cfg.synthesis.max_weight_pole)
         P = generalised_plant(synth_plant, weights, cfg.synthesis, dist_in)
@@ -410,26 +420,26 @@ def run_design(cfg: DesignConfig) -> Design:
             syn, parts = _synthesise_blocks(cfg, synth_plant, blocks, dist_in)
         else:
             syn = synthesise(P, cfg.synthesis)
-    with numerical_stage("controller reduction", describe("reduction", cfg.reduction)):
+    with _stage(log, "controller reduction", describe("reduction", cfg.reduction)):
         if len(blocks) > 1:
             red = _reduce_blocks(cfg, synth_plant, blocks, parts,
                                  sampled_check if cfg.synthesis.inner_loop else None)
         else:
             red = reduce_controller(syn.controller, synth_plant, cfg.reduction)
-    with numerical_stage("closed-loop analysis", design_in):
+    with _stage(log, "closed-loop analysis", design_in):
         P_uncapped = generalised_plant(synth_plant, build_weights(cfg.weights, None), cfg.synthesis, dist_in)
         norm_uncapped = closed_loop_hinf_norm(P_uncapped, syn.controller, _W_NORM)
         full_poles = loop_poles(synth_plant, syn.controller)
         loop = loop_metrics(synth_plant, red.controller)
-    with numerical_stage("discretisation", describe("discretisation", cfg.discretisation)):
+    with _stage(log, "discretisation", describe("discretisation", cfg.discretisation)):
         disc = discretise(red.controller, sampled_check, cfg.discretisation)
     checked = None
     if cfg.synthesis.inner_loop:
-        with numerical_stage("margins", describe("vehicle", cfg.vehicle)):
+        with _stage(log, "margins", describe("vehicle", cfg.vehicle)):
             checked = _check_inner_loop(cfg, plant, disc)
     shaper = None
     if cfg.reference.enabled:
-        with numerical_stage("reference shaper", describe("reference", cfg.reference)):
+        with _stage(log, "reference shaper", describe("reference", cfg.reference)):
             shaper = shaper_for(cfg, disc.sys, disc.dt)
     return Design(
         config=cfg,

@@ -9,6 +9,7 @@ turns its flags into a :class:`BuildRequest`, calls :func:`build` and prints.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +34,10 @@ from pygen.toolchain.mavlink import check_link_budget
 from pygen.toolchain.uart import check_uart_baud
 
 __all__ = ["BuildRequest", "build", "build_artefacts", "skipped_targets"]
+
+
+def _silent(stage: str) -> None:
+    """The default ``log``: stages are not reported."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -132,7 +137,8 @@ def _check_firmware_shape(spec: ControllerSpec, mcus: list[str]) -> None:
 
 
 def build_artefacts(code: GeneratedCode, dt: float, targets: list[str], staging: Path,
-                    warnings: list[str], mavlink: MavlinkSpec = MavlinkSpec()) -> Manifest:
+                    warnings: list[str], mavlink: MavlinkSpec = MavlinkSpec(),
+                    log: Callable[[str], None] | None = None) -> Manifest:
     """Write the generated C, its host object and firmware images into ``staging``.
 
     Parameters
@@ -149,19 +155,24 @@ def build_artefacts(code: GeneratedCode, dt: float, targets: list[str], staging:
         The design's warnings, recorded in the manifest.
     mavlink : MavlinkSpec, optional
         The firmware's MAVLink board link settings (the config's ``[mavlink]``).
+    log : callable, optional
+        Called with each compilation's name as it starts.
 
     Returns
     -------
     Manifest
         The manifest written as ``NAME.json``, with one entry per built target.
     """
+    log = log or _silent
     name = code.manifest.name
     for fname, text in code.files.items():
         (staging / fname).write_text(text, encoding="utf-8")
     built: dict[str, dict] = {}  # target -> its manifest entry
     if "host" in targets:
+        log("compiling for the host")
         built["host"] = _host_compile(staging, name)
     for target in (t for t in targets if t != "host"):
+        log(f"building the {target} firmware")
         image = build_firmware(target, staging, name, staging / target, dt, mavlink=mavlink)
         built[target] = image.manifest_entry(staging)
     manifest = dataclasses.replace(code.manifest, warnings=warnings, targets=built)
@@ -182,7 +193,8 @@ def _arithmetic_and_targets(request: BuildRequest, default: str, target: str, so
     return arithmetic, _targets(target, arithmetic, source)
 
 
-def build(request: BuildRequest, notes: list[str] | None = None) -> Manifest:
+def build(request: BuildRequest, notes: list[str] | None = None,
+          log: Callable[[str], None] | None = None) -> Manifest:
     """Run ``pygen build``: check the request, design or load, emit C, build every target.
 
     Parameters
@@ -193,6 +205,8 @@ def build(request: BuildRequest, notes: list[str] | None = None) -> Manifest:
         Gets one line per target that the request names but was not built, and why
         (``all`` in q31 arithmetic skips cortex-m4f, which has an FPU), for the caller to
         print once the build succeeded.
+    log : callable, optional
+        Called with each stage's name as it starts (the design's stages among them).
 
     Returns
     -------
@@ -204,6 +218,7 @@ def build(request: BuildRequest, notes: list[str] | None = None) -> Manifest:
     BuildError, ConfigError
         On bad input, before any output is touched.
     """
+    log = log or _silent
     if request.arithmetic is not None:  # an unknown value is refused before any work
         choice(request.arithmetic, ARITHMETICS, "arithmetic", error=BuildError)
     if request.target is not None:
@@ -260,8 +275,9 @@ def build(request: BuildRequest, notes: list[str] | None = None) -> Manifest:
         spec = spec_from_json(request.controller, name=name, realisation=request.realisation,
                               style=request.style, allow_unstable=request.allow_unstable)
     else:
-        lock = _design_or_lock(cfg, request)
+        lock = _design_or_lock(cfg, request, log)
         warnings = list(lock.warnings)
+        log("checking the sampled loop through [vehicle]")
         loop = _checked_loop(cfg, lock, request.allow_unstable_loop)
         if not loop.stable:
             warnings.append(_unstable_loop_text(loop) + (
@@ -271,13 +287,14 @@ def build(request: BuildRequest, notes: list[str] | None = None) -> Manifest:
         spec = spec_from_lock(lock, cfg, name=name, realisation=request.realisation, style=request.style,
                               allow_unstable=request.allow_unstable)
     _check_firmware_shape(spec, mcus)
+    log("emitting the C")
     code = generate(dataclasses.replace(spec, arithmetic=arithmetic))
     if lock is not None:
         code = dataclasses.replace(code, manifest=dataclasses.replace(code.manifest, loop=loop_record(loop)))
     written: list[Manifest] = []
     link = cfg.mavlink if cfg is not None else MavlinkSpec()
     write_output_dir(out, lambda staging: written.append(build_artefacts(code, spec.dt, targets, staging,
-                                                                          warnings, link)))
+                                                                          warnings, link, log)))
     if request.redesign and lock is not None:  # only once the build it locks has succeeded
         write_lock(lock, request.lock)
     return written[0]
@@ -343,7 +360,7 @@ def _check_lock_beside(lock: str | Path, out: str | Path, redesign: bool) -> Non
         check_lock_path(lock)
 
 
-def _design_or_lock(cfg, request: BuildRequest) -> DesignLock:
+def _design_or_lock(cfg, request: BuildRequest, log: Callable[[str], None]) -> DesignLock:
     """The numbers to generate from: the request's lock, checked against ``cfg``, or a new design."""
     if request.design is not None:
         return lock_from_design(request.design)
@@ -356,4 +373,4 @@ def _design_or_lock(cfg, request: BuildRequest) -> DesignLock:
                              f"plant is unstable (largest |z| {ideal.spectral_radius:.6g}); re-run pygen design "
                              "--lock, or build with --allow-unstable-loop")
         return lock
-    return lock_from_design(run_design(cfg))
+    return lock_from_design(run_design(cfg, log=log))
