@@ -58,7 +58,7 @@ def build(args: argparse.Namespace, notes: list[str] | None = None, log: Callabl
         out=args.out, config=args.config, controller=args.controller, name=args.name, target=args.target,
         realisation=args.realisation, style=args.style, arithmetic=args.arithmetic,
         allow_unstable=args.allow_unstable, allow_unstable_loop=args.allow_unstable_loop, lock=args.lock,
-        redesign=args.redesign, force=args.force), notes, log)
+        redesign=args.redesign, force=args.force), notes, log or (lambda stage: None))
 
 
 def run(args: argparse.Namespace) -> int:

@@ -138,7 +138,7 @@ def _check_firmware_shape(spec: ControllerSpec, mcus: list[str]) -> None:
 
 def build_artefacts(code: GeneratedCode, dt: float, targets: list[str], staging: Path,
                     warnings: list[str], mavlink: MavlinkSpec = MavlinkSpec(),
-                    log: Callable[[str], None] | None = None) -> Manifest:
+                    log: Callable[[str], None] = _silent) -> Manifest:
     """Write the generated C, its host object and firmware images into ``staging``.
 
     Parameters
@@ -163,7 +163,6 @@ def build_artefacts(code: GeneratedCode, dt: float, targets: list[str], staging:
     Manifest
         The manifest written as ``NAME.json``, with one entry per built target.
     """
-    log = log or _silent
     name = code.manifest.name
     for fname, text in code.files.items():
         (staging / fname).write_text(text, encoding="utf-8")
@@ -193,8 +192,7 @@ def _arithmetic_and_targets(request: BuildRequest, default: str, target: str, so
     return arithmetic, _targets(target, arithmetic, source)
 
 
-def build(request: BuildRequest, notes: list[str] | None = None,
-          log: Callable[[str], None] | None = None) -> Manifest:
+def build(request: BuildRequest, notes: list[str] | None = None, log: Callable[[str], None] = _silent) -> Manifest:
     """Run ``pygen build``: check the request, design or load, emit C, build every target.
 
     Parameters
@@ -218,7 +216,6 @@ def build(request: BuildRequest, notes: list[str] | None = None,
     BuildError, ConfigError
         On bad input, before any output is touched.
     """
-    log = log or _silent
     if request.arithmetic is not None:  # an unknown value is refused before any work
         choice(request.arithmetic, ARITHMETICS, "arithmetic", error=BuildError)
     if request.target is not None:
