@@ -158,6 +158,17 @@ def test_a_dt_asking_for_too_many_steps_is_refused_with_the_count_and_the_limit(
     assert needle in r.err
 
 
+@pytest.mark.parametrize("flag, n, needle", [
+    ("--mc", "2000000", "at 22 ms of CPU a flight of 2 controller(s) that is about 24.4 h of CPU"),
+    ("--vehicle-mc", "1000001", "at 7.3 ms of CPU a flight of 1 controller(s) that is about 2.03 h of CPU"),
+    ("--mujoco-mc", "5000000", "at 400 ms of CPU a flight of 1 controller(s) that is about 23.1 days of CPU"),
+])
+def test_a_monte_carlo_beyond_the_bound_is_refused_with_what_it_would_cost(cli, tmp_path, flag, n, needle):
+    r = cli("report", "--out", tmp_path / "rep", flag, n)
+    r.assert_one_line_error("report", f"{flag}: must be in [1, 1000000], got {n}; {needle}")
+    assert not (tmp_path / "rep").exists()
+
+
 def test_a_config_dt_asking_for_too_many_steps_names_the_key(cli, tmp_path):
     cfg = tmp_path / "fine.toml"
     cfg.write_text("[discretisation]\ndt = 1e-5\n")

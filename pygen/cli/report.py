@@ -22,10 +22,10 @@ from typing import TextIO
 
 from pygen.analysis.report import FIGURES, build_report, write_report
 from pygen.analysis.cluster import connect_scheduler
-from pygen.cli.arguments import add_config, add_out, seed, whole
+from pygen.cli.arguments import add_config, add_out, seed, whole, whole_number
 from pygen.cli.progress import StageLog
 from pygen.core.config import load_config
-from pygen.core.errors import ConfigError
+from pygen.core.errors import ConfigError, shown
 from pygen.core.output_dir import prepare_output_dir, write_output_dir
 
 __all__ = ["add_arguments", "run", "ProgressBar", "DEFAULT_MC", "DEFAULT_VEHICLE_MC"]
@@ -61,6 +61,30 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 _MAX_MC = 1_000_000
 _MAX_JOBS = 256
 
+#: Per Monte Carlo flag: the controllers each sample flies, and the CPU seconds one flight costs,
+#: for the estimate a refusal gives (``python benchmarks/bench_monte_carlo.py N ideal`` and
+#: ``... N quadrotor`` print "one sample in-process"; docs/measured.md and docs/mujoco.md quote them).
+_SAMPLE_COST = {"--mc": (2, 0.022), "--vehicle-mc": (1, 0.0073), "--mujoco-mc": (1, 0.4)}
+
+
+def _cpu_time(seconds: float) -> str:
+    """``seconds`` of CPU as a person reads a long time (s, min, h or days)."""
+    for unit, size in (("days", 86400.0), ("h", 3600.0), ("min", 60.0)):
+        if seconds >= 2 * size:
+            return f"{seconds / size:.3g} {unit}"
+    return f"{seconds:.3g} s"
+
+
+def _samples(flag: str, text: str) -> int:
+    """A Monte Carlo size in [1, 1,000,000]; a larger one is refused with what it would cost."""
+    n = whole_number(flag, text)
+    if not 1 <= n <= _MAX_MC:
+        controllers, cpu = _SAMPLE_COST[flag]
+        cost = (f"; at {cpu * 1e3:.3g} ms of CPU a flight of {controllers} controller(s) that is about "
+                f"{_cpu_time(n * controllers * cpu)} of CPU" if n > _MAX_MC else "")
+        raise ConfigError(f"{flag}: must be in [1, {_MAX_MC}], got {shown(n)}{cost}")
+    return n
+
 
 class ProgressBar:
     """``label [#####.....] done/total`` on one stderr line, redrawn in place."""
@@ -86,9 +110,9 @@ class ProgressBar:
 def run(args: argparse.Namespace) -> int:
     """Check the arguments and the output directory, build and write the report, list the files."""
     start = time.perf_counter()
-    mc = whole("--mc", args.mc, 1, _MAX_MC)
-    vehicle_mc = whole("--vehicle-mc", args.vehicle_mc, 1, _MAX_MC)
-    mujoco_mc = whole("--mujoco-mc", args.mujoco_mc, 1, _MAX_MC)
+    mc = _samples("--mc", args.mc)
+    vehicle_mc = _samples("--vehicle-mc", args.vehicle_mc)
+    mujoco_mc = _samples("--mujoco-mc", args.mujoco_mc)
     mc_seed = seed("--seed", args.seed)
     jobs = whole("--jobs", args.jobs, 1, _MAX_JOBS) if args.jobs is not None else min(os.cpu_count() or 1, _MAX_JOBS)
     if args.jobs is not None and args.scheduler is not None:
