@@ -187,7 +187,12 @@ def test_work_folder_of_a_user_is_refused_and_kept(tmp_path, capsys):
 
 def test_work_folder_is_kept_and_reused(tmp_path, capsys):
     work = tmp_path / "w"
+    capsys.readouterr()
     assert main(["fil", "--target", "lpc2148", "--steps", "20", "--work", str(work)]) == 0
+    # each stage on stderr as it starts (a run of minutes is never silent), the table on stdout
+    stages = [line.rsplit(" (", 1)[0] for line in capsys.readouterr().err.splitlines() if "still running" not in line]
+    assert stages == ["pygen fil: designing",
+                      "pygen fil: lpc2148: building the image, booting it and flying 20 steps over semihosting"]
     (work / "user.txt").write_bytes(b"u")
     assert main(["fil", "--target", "lpc2148", "--steps", "20", "--work", str(work)]) == 0
     assert (work / "user.txt").read_bytes() == b"u" and (work / ".pygen-output.json").is_file()

@@ -77,3 +77,34 @@ def test_an_mjcf_path_through_a_symlink_loop_is_one_line(cli, tmp_path):
     os.symlink("loop", tmp_path / "loop")
     r = cli("sim", "--engine", "mujoco", "--mjcf", tmp_path / "loop" / "x.xml")
     r.assert_one_line_error("sim", "--mjcf: cannot resolve")
+
+
+LONG = "n" * 300  # longer than any file name the filesystem takes (NAME_MAX is 255 on Linux)
+
+
+@pytest.mark.parametrize("argv", [
+    ["design", "--lock", "{long}"],
+    ["design", "--config", "{long}.toml"],
+    ["build", "--target", "host", "--lock", "{long}"],
+    ["build", "--target", "host", "--redesign", "--lock", "{long}"],
+    ["build", "--target", "host", "--controller", "{long}.json"],
+    ["build", "--target", "host", "--out", "{long}"],
+    ["sim", "--plot", "{long}.png"],
+    ["sim", "--engine", "mujoco", "--mjcf", "{long}.xml"],
+    ["bench", "--keep", "{long}"],
+    ["fil", "--target", "lpc2148", "--work", "{long}"],
+    ["report", "--out", "{long}"],
+], ids=lambda argv: "-".join(a.lstrip("-") for a in argv if a.startswith("--") and a != "--target"))
+def test_a_file_name_too_long_for_the_filesystem_is_one_line(cli, tmp_path, monkeypatch, argv):
+    monkeypatch.chdir(tmp_path)
+    r = cli(*(a.format(long=LONG) for a in argv))
+    r.assert_one_line_error(argv[0], "too long")
+
+
+@pytest.mark.parametrize("argv", [["bench", "--keep", ""], ["fil", "--target", "lpc2148", "--work", ""],
+                                  ["report", "--out", ""], ["build", "--target", "host", "--out", ""]],
+                         ids=["bench-keep", "fil-work", "report-out", "build-out"])
+def test_an_empty_output_directory_name_is_refused_without_naming_another_flag(cli, argv):
+    r = cli(*argv)
+    r.assert_one_line_error(argv[0], "output directory: empty path")
+    assert "--out" not in r.err

@@ -135,6 +135,14 @@ def prepare_mjcf(path: str | os.PathLike, force: bool = False) -> Path:
     BuildError
         An empty name, a directory, FIFO or device, a missing or unwritable folder, somebody else's file.
     """
+    try:
+        return _prepare_mjcf(path, force)
+    except OSError as exc:  # e.g. a name too long for the filesystem
+        raise BuildError(f"--mjcf {shown(os.fspath(path), 80)}: {exc.strerror or exc}") from None
+
+
+def _prepare_mjcf(path: str | os.PathLike, force: bool) -> Path:
+    """:func:`prepare_mjcf` without its catch of OSError."""
     text = os.fspath(path)
     if not text.strip() or "\x00" in text:
         raise BuildError("--mjcf: empty or malformed file name")

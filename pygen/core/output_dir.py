@@ -178,9 +178,9 @@ def prepare_output_dir(out: str | os.PathLike, command: str, *, force: bool = Fa
 def _prepare_output_dir(out: str | os.PathLike, command: str, force: bool) -> OutputDir:
     text = os.fspath(out)
     if not text.strip():
-        raise BuildError("--out: empty path; name the output directory")
+        raise BuildError("output directory: empty path; name the directory")
     if "\x00" in text:
-        raise BuildError("--out: path contains a NUL byte")
+        raise BuildError("output directory: the path contains a NUL byte")
     given = Path(text)
     if given.is_symlink() and not given.exists():
         raise BuildError(f"output path {given} is a broken symbolic link")

@@ -177,7 +177,14 @@ def check_lock_path(path: str | Path) -> Path:
     ------
     BuildError
     """
-    path = Path(path)
+    try:
+        return _check_lock_path(Path(path))
+    except OSError as exc:  # e.g. a name too long for the filesystem
+        raise BuildError(f"--lock {shown(str(path), 60)}: {exc.strerror or exc}") from None
+
+
+def _check_lock_path(path: Path) -> Path:
+    """:func:`check_lock_path` without its catch of OSError."""
     if not str(path).strip():
         raise BuildError("--lock: empty file name")
     if path.is_symlink():
@@ -290,7 +297,11 @@ def read_lock(path: str | Path, cfg: DesignConfig) -> DesignLock:
         One line: a missing or malformed file, or a lock made from another config.
     """
     path = Path(path)
-    if not path.exists():
+    try:
+        missing = not path.exists()
+    except OSError:  # e.g. a name too long for the filesystem: the read below names it
+        missing = False
+    if missing:
         raise _bad(path, "no such file; write it with pygen design --lock FILE (same --config)")
     data = read_json_object(path, MAX_LOCK_BYTES, "pygen lock", f"{MAX_LOCK_BYTES >> 20} MB", BuildError)
     if type(data.get("pygen_lock")) is not int or data.get("pygen_lock") != LOCK_FORMAT:
