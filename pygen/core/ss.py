@@ -1,8 +1,9 @@
 """The one state-space type of pygen, and its conversions at the python-control boundary.
 
 Every stage passes :class:`SS` (plain numpy matrices, continuous time unless a stage says
-otherwise); python-control objects appear only inside a stage, via :func:`to_control`
-and :func:`from_control`.
+otherwise) and samples and reduces it with :mod:`pygen.design.sampling`; python-control
+objects appear only where a caller asks for one (the ``Design``'s views, the API), via
+:func:`to_control` and :func:`from_control`, which import python-control when first used.
 """
 from __future__ import annotations
 
