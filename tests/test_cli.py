@@ -51,13 +51,19 @@ def test_version_and_help_load_no_heavy_module(argv):
     assert loaded == "[]" and numpy == "False", r.stdout
 
 
-@pytest.mark.parametrize("argv", [["design"], ["build", "--target", "host", "--out", "{tmp}/b"]], ids=["design", "build"])
-def test_design_and_a_host_build_load_no_plotting_signal_or_cluster_module(argv, tmp_path):
+@pytest.mark.parametrize("argv, heavy", [
+    (["design"], HEAVY),
+    (["build", "--target", "host", "--out", "{tmp}/b"], HEAVY),
+    (["sim", "--json"], ("control", "matplotlib", "dask")),  # its scenarios filter the wind with scipy.signal
+    (["report", "--help"], ("control", "matplotlib", "dask")),  # its Monte Carlo loads dask, its figures matplotlib
+], ids=["design", "build", "sim", "report-help"])
+def test_a_command_loads_no_plotting_control_or_cluster_module_it_does_not_use(argv, heavy, tmp_path):
     # python-control would bring scipy.signal and matplotlib; the design samples and reduces
-    # without it (pygen.design.sampling)
+    # without it (pygen.design.sampling); dask.distributed is loaded by a Monte Carlo only
     argv = [a.format(tmp=tmp_path) for a in argv]
-    r = _fresh_python(f"import sys\nfrom pygen.cli.main import main\ncode = main({argv!r})\n"
-                      f"print(code, sorted(m for m in {HEAVY!r} if m in sys.modules))\n", timeout=600)
+    r = _fresh_python(f"import sys\nfrom pygen.cli.main import main\ntry:\n    code = main({argv!r})\n"
+                      f"except SystemExit as exc:\n    code = exc.code\n"
+                      f"print(code, sorted(m for m in {heavy!r} if m in sys.modules))\n", timeout=600)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip().splitlines()[-1] == "0 []", r.stdout[-2000:]
 

@@ -2,6 +2,8 @@
 127.0.0.1, or a client of an existing scheduler (refused with one line when there is none).
 
 The campaign itself (samples, runs, verdicts) is :mod:`pygen.analysis.robustness`.
+dask.distributed is imported when a client is made, so that the commands which only read
+this package's constants (``pygen sim``) do not load it.
 """
 from __future__ import annotations
 
@@ -11,11 +13,12 @@ import os
 import signal
 import threading
 from collections.abc import Iterator
-
-import distributed
-from distributed.comm.addressing import get_address_host_port
+from typing import TYPE_CHECKING
 
 from pygen.core.errors import ConfigError
+
+if TYPE_CHECKING:
+    import distributed
 
 __all__ = ["CONNECT_TIMEOUT", "connect_scheduler", "local_or_remote_client"]
 
@@ -28,6 +31,9 @@ def connect_scheduler(address: str, timeout: float = CONNECT_TIMEOUT) -> distrib
 
     The address is parsed before a client exists: a client whose constructor failed on it
     would try to close itself when collected and print a traceback 10 s later."""
+    import distributed
+    from distributed.comm.addressing import get_address_host_port
+
     try:
         get_address_host_port(address)
     except NotImplementedError:  # a scheme without host and port (inproc://): the client decides
@@ -44,6 +50,8 @@ def connect_scheduler(address: str, timeout: float = CONNECT_TIMEOUT) -> distrib
 @contextlib.contextmanager
 def local_or_remote_client(jobs: int, scheduler: str | None) -> Iterator[tuple[distributed.Client, int]]:
     """``(client, workers)``: the given scheduler's, or a LocalCluster of ``jobs`` processes on 127.0.0.1."""
+    import distributed
+
     if scheduler is not None:
         client = connect_scheduler(scheduler)
         try:

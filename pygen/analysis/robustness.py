@@ -61,9 +61,8 @@ import time
 import uuid
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
-import distributed
 import numpy as np
 
 from host_sim.mujoco_sim.flight import CSetpoint, MujocoVehicle, fly
@@ -81,6 +80,9 @@ from pygen.core.config import VehicleSpec
 from pygen.design.discretise import discrete_loop_poles
 from pygen.design.inner_loop import with_inner_loop
 from pygen.design.margins import sampled_radius
+
+if TYPE_CHECKING:  # dask.distributed is imported by run_monte_carlo, not by the readers of this module's constants
+    import distributed
 
 __all__ = [
     "RANGES",
@@ -448,7 +450,9 @@ def run_monte_carlo(
         key = uuid.uuid4().hex
         futures = {client.submit(_run_batch, key, shared, campaign, batch, pure=False): batch
                    for batch in _batches(tasks, workers)}
-        for fut in distributed.as_completed(futures, loop=client.loop):
+        from distributed import as_completed
+
+        for fut in as_completed(futures, loop=client.loop):
             for name, index, outcome in _batch_result(fut, futures[fut]):
                 outcomes[name][position[index]] = outcome
                 done += 1
