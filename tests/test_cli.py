@@ -269,6 +269,14 @@ def test_a_short_sim_prints_no_stage_lines(cli):
     json.loads(r.out)
 
 
+def test_a_short_sim_that_lasts_tells_a_terminal_its_stages(cli, monkeypatch):
+    monkeypatch.setattr(progress, "QUIET_SECONDS", 0.0)  # as if the design had been slow
+    monkeypatch.setattr(progress, "_is_terminal", lambda stream: True)
+    r = cli("sim", "--json")
+    assert r.code == 0, r.err
+    assert r.err.startswith("pygen sim: designing (dt 0.01 s) (") and json.loads(r.out)["scenario"] == "paper"
+
+
 def test_a_long_sim_prints_its_stages_on_stderr_and_keeps_json_pure(cli, monkeypatch):
     monkeypatch.setattr(sim_command, "SLOW_STEPS", 1)  # the default 6,000 steps count as long
     r = cli("sim", "--json")

@@ -8,7 +8,8 @@ load-angle traces (paper Figs. 6-9). A flight that diverges (the bounds of
 :func:`pygen.analysis.closed_loop.divergence`) is an error: one line, exit code 2,
 no metrics and no plot. A flight of more than :data:`~pygen.analysis.closed_loop.MAX_STEPS`
 controller periods (duration / dt) is refused before any work, and one that takes long
-(:data:`~pygen.analysis.closed_loop.SLOW_STEPS`) prints its stages on stderr. The work is
+(:data:`~pygen.analysis.closed_loop.SLOW_STEPS`) prints its stages on stderr; a shorter one that lasts
+more than 5 s (a slow design) tells a terminal its stages. The work is
 :func:`pygen.analysis.closed_loop.simulate_design`; with ``--engine mujoco`` it is
 :func:`pygen.analysis.mujoco_flight.simulate_design_mujoco` (the rigid-body quadrotor of
 ``docs/mujoco.md``; ``--mjcf FILE`` writes its model for MuJoCo's viewer).
@@ -91,7 +92,8 @@ def run(args: argparse.Namespace) -> int:
     dt = cfg.discretisation.dt
     steps = bounded_steps("--dt" if args.dt is not None else "discretisation.dt", dt, scenario.name,
                           scenario.duration, scenario_steps(scenario, dt), MAX_STEPS, "pygen sim")
-    with StageLog("sim", enabled=steps >= SLOW_STEPS) as log:
+    # a long flight always prints its stages; a short one tells a terminal, once it has lasted 5 s (a slow design)
+    with StageLog("sim", quiet=steps < SLOW_STEPS) as log:
         if engine == "mujoco":
             if mjcf_path is not None:
                 write_mjcf(cfg, mjcf_path)
