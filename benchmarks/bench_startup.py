@@ -43,10 +43,12 @@ import pygen.cli.design
 from pygen.core.config import load_config
 from pygen.design.pipeline import run_design
 from pygen.design.summary import format_summary
-marks = [("import pygen.cli.design", t0), ("load_config and the design", time.perf_counter())]
+marks = [("import pygen.cli.design", t0), ("load_config", time.perf_counter())]
 cfg = load_config()
+marks.append(("the design", time.perf_counter()))
 try:
     d = run_design(cfg, log=lambda stage: marks.append((stage, time.perf_counter())))
+    del marks[2]  # its stages stand for it
 except TypeError:  # a pygen from before run_design's log: the design as one stage
     d = run_design(cfg)
 marks.append(("summary", time.perf_counter()))
