@@ -44,7 +44,7 @@ def test_sampling_a_random_system_is_python_controls_sampling(seed, method, prew
                                                                                     method=method, **kwargs)))
 
 
-@pytest.mark.filterwarnings("ignore:.*unstable part")  # SLICOT keeps every unstable state, as it says
+@pytest.mark.filterwarnings("ignore::slycot.exceptions.SlycotResultWarning")  # SLICOT keeps every unstable state, as it says
 @pytest.mark.parametrize("seed", range(4))
 @pytest.mark.parametrize("method, stable", [("truncate", True), ("truncate", False), ("matchdc", True)])
 def test_reducing_a_random_system_is_python_controls_reduction(seed, method, stable):
