@@ -20,11 +20,12 @@ from host_sim.scenarios import get_scenario
 from pygen.analysis.closed_loop import divergence, simulate_design
 import pygen.cli.sim as sim_command
 from pygen.cli.main import COMMANDS
+import pygen.cli.progress as progress
 from pygen.cli.progress import StageLog
 from pygen.core.config import config_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
-HEAVY = ("control", "matplotlib", "scipy.signal")
+HEAVY = ("control", "matplotlib", "scipy.signal", "dask")
 
 
 def _fresh_python(code: str, timeout: float = 120) -> subprocess.CompletedProcess:
@@ -50,6 +51,23 @@ def test_version_and_help_load_no_heavy_module(argv):
     assert loaded == "[]" and numpy == "False", r.stdout
 
 
+@pytest.mark.parametrize("argv, heavy", [
+    (["design"], HEAVY),
+    (["build", "--target", "host", "--out", "{tmp}/b"], HEAVY),
+    (["sim", "--json"], ("control", "matplotlib", "dask")),  # its scenarios filter the wind with scipy.signal
+    (["report", "--help"], ("control", "matplotlib", "dask")),  # its Monte Carlo loads dask, its figures matplotlib
+], ids=["design", "build", "sim", "report-help"])
+def test_a_command_loads_no_plotting_control_or_cluster_module_it_does_not_use(argv, heavy, tmp_path):
+    # python-control would bring scipy.signal and matplotlib; the design samples and reduces
+    # without it (pygen.design.sampling); dask.distributed is loaded by a Monte Carlo only
+    argv = [a.format(tmp=tmp_path) for a in argv]
+    r = _fresh_python(f"import sys\nfrom pygen.cli.main import main\ntry:\n    code = main({argv!r})\n"
+                      f"except SystemExit as exc:\n    code = exc.code\n"
+                      f"print(code, sorted(m for m in {heavy!r} if m in sys.modules))\n", timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip().splitlines()[-1] == "0 []", r.stdout[-2000:]
+
+
 def test_a_command_loads_only_its_own_module():
     code = ("import sys\n"
             "from pygen.cli.main import main\n"
@@ -60,7 +78,8 @@ def test_a_command_loads_only_its_own_module():
             "print(sorted(m for m in sys.modules if m.startswith('pygen.cli.')))\n")
     r = _fresh_python(code)
     assert r.returncode == 0, r.stderr
-    assert r.stdout.strip().splitlines()[-1] == "['pygen.cli.arguments', 'pygen.cli.design', 'pygen.cli.main']"
+    assert r.stdout.strip().splitlines()[-1] == ("['pygen.cli.arguments', 'pygen.cli.design', 'pygen.cli.main', "
+                                                 "'pygen.cli.progress']")
 
 
 def test_help_is_plain_text_listing_every_command_on_one_line(cli):
@@ -145,6 +164,17 @@ def test_a_dt_asking_for_too_many_steps_is_refused_with_the_count_and_the_limit(
     assert needle in r.err
 
 
+@pytest.mark.parametrize("flag, n, needle", [
+    ("--mc", "2000000", "at 22 ms of CPU a flight of 2 controller(s) that is about 24.4 h of CPU"),
+    ("--vehicle-mc", "1000001", "at 7.3 ms of CPU a flight of 1 controller(s) that is about 2.03 h of CPU"),
+    ("--mujoco-mc", "5000000", "at 400 ms of CPU a flight of 1 controller(s) that is about 23.1 days of CPU"),
+])
+def test_a_monte_carlo_beyond_the_bound_is_refused_with_what_it_would_cost(cli, tmp_path, flag, n, needle):
+    r = cli("report", "--out", tmp_path / "rep", flag, n)
+    r.assert_one_line_error("report", f"{flag}: must be in [1, 1000000], got {n}; {needle}")
+    assert not (tmp_path / "rep").exists()
+
+
 def test_a_config_dt_asking_for_too_many_steps_names_the_key(cli, tmp_path):
     cfg = tmp_path / "fine.toml"
     cfg.write_text("[discretisation]\ndt = 1e-5\n")
@@ -181,10 +211,70 @@ def test_stage_log_prints_each_stage_and_repeats_a_long_one():
     assert quiet.getvalue() == ""
 
 
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_a_quiet_stage_log_speaks_to_a_terminal_once_the_run_lasts(monkeypatch):
+    monkeypatch.setattr(progress, "QUIET_SECONDS", 0.2)
+    quick = _Terminal()
+    with StageLog("design", quiet=True, stream=quick) as log:
+        log("H-infinity synthesis")
+        log("discretisation")
+    assert quick.getvalue() == ""
+    slow, pipe = _Terminal(), io.StringIO()
+    with StageLog("design", quiet=True, every=60, stream=slow) as log, \
+            StageLog("design", quiet=True, every=60, stream=pipe) as piped:
+        log("H-infinity synthesis")
+        piped("H-infinity synthesis")
+        for _ in range(400):  # wait for the line (a loaded machine may be late), not a fixed time
+            if slow.getvalue():
+                break
+            time.sleep(0.05)
+        log("discretisation")
+        piped("discretisation")
+    lines = slow.getvalue().splitlines()
+    assert [line.rsplit(" (", 1)[0] for line in lines] == ["pygen design: H-infinity synthesis",
+                                                           "pygen design: discretisation"]
+    assert pipe.getvalue() == ""  # a pipe or a log file: stderr does not depend on how long it took
+
+
+@pytest.mark.parametrize("argv, first, last", [
+    (["design", "--json"], "hover linearisation", "summary"),
+    (["build", "--target", "host", "--out", "{tmp}/b"], "hover linearisation", "compiling for the host"),
+], ids=["design", "build"])
+def test_a_design_or_build_that_lasts_tells_a_terminal_its_stages_and_keeps_stdout(cli, monkeypatch, tmp_path, argv,
+                                                                                   first, last):
+    argv = [a.format(tmp=tmp_path) for a in argv]
+    quiet = cli(*argv)
+    monkeypatch.setattr(progress, "QUIET_SECONDS", 0.0)  # as if the run had lasted
+    monkeypatch.setattr(progress, "_is_terminal", lambda stream: True)
+    r = cli(*argv)
+    assert r.code == quiet.code == 0, r.err
+    stages = [line.split(": ", 1)[1].rsplit(" (", 1)[0] for line in r.err.splitlines()
+              if line.startswith(f"pygen {argv[0]}: ") and "warning" not in line]
+    stages = [s for s in stages if "still running" not in s]
+    assert stages[0] == first and stages[-1] == last and "H-infinity synthesis" in stages, r.err
+    assert "H-infinity synthesis" not in quiet.err
+    if argv[0] == "design":
+        loud, still = json.loads(r.out), json.loads(quiet.out)
+        loud["report"].pop("seconds"), still["report"].pop("seconds")  # the design's own time
+        assert loud == still
+
+
 def test_a_short_sim_prints_no_stage_lines(cli):
     r = cli("sim", "--json")
     assert r.code == 0 and r.err == ""
     json.loads(r.out)
+
+
+def test_a_short_sim_that_lasts_tells_a_terminal_its_stages(cli, monkeypatch):
+    monkeypatch.setattr(progress, "QUIET_SECONDS", 0.0)  # as if the design had been slow
+    monkeypatch.setattr(progress, "_is_terminal", lambda stream: True)
+    r = cli("sim", "--json")
+    assert r.code == 0, r.err
+    assert r.err.startswith("pygen sim: designing (dt 0.01 s) (") and json.loads(r.out)["scenario"] == "paper"
 
 
 def test_a_long_sim_prints_its_stages_on_stderr_and_keeps_json_pure(cli, monkeypatch):

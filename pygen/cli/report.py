@@ -6,7 +6,8 @@ Writes PNG figures, ``report.md``, ``report.html`` and ``report.json`` into
 succeeded (:mod:`pygen.core.output_dir`), so a failed run never leaves a
 half-written report, and only files pygen wrote are ever replaced. The Monte Carlo runs on dask.distributed
 (a LocalCluster of ``--jobs`` worker processes on 127.0.0.1, or the cluster of ``--scheduler ADDRESS``) and
-prints a progress bar when stderr is a terminal; the elapsed time is printed at the end. ``--vehicle-mc N``
+prints a progress bar when stderr is a terminal; each section's name goes to stderr as it starts, and
+again every few seconds while it lasts; the elapsed time is printed at the end. ``--vehicle-mc N``
 sets the samples of section 8's quadrotor Monte Carlo (default 10,000, the size issue 13 asks for),
 ``--mujoco-mc N`` those of section 9's MuJoCo Monte Carlo (default 1,000).
 """
@@ -21,9 +22,10 @@ from typing import TextIO
 
 from pygen.analysis.report import FIGURES, build_report, write_report
 from pygen.analysis.cluster import connect_scheduler
-from pygen.cli.arguments import add_config, add_out, seed, whole
+from pygen.cli.arguments import add_config, add_out, seed, whole, whole_number
+from pygen.cli.progress import StageLog
 from pygen.core.config import load_config
-from pygen.core.errors import ConfigError
+from pygen.core.errors import ConfigError, shown
 from pygen.core.output_dir import prepare_output_dir, write_output_dir
 
 __all__ = ["add_arguments", "run", "ProgressBar", "DEFAULT_MC", "DEFAULT_VEHICLE_MC"]
@@ -59,6 +61,30 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 _MAX_MC = 1_000_000
 _MAX_JOBS = 256
 
+#: Per Monte Carlo flag: the controllers each sample flies, and the CPU seconds one flight costs,
+#: for the estimate a refusal gives (``python benchmarks/bench_monte_carlo.py N ideal`` and
+#: ``... N quadrotor`` print "one sample in-process"; docs/measured.md and docs/mujoco.md quote them).
+_SAMPLE_COST = {"--mc": (2, 0.022), "--vehicle-mc": (1, 0.0073), "--mujoco-mc": (1, 0.4)}
+
+
+def _cpu_time(seconds: float) -> str:
+    """``seconds`` of CPU as a person reads a long time (s, min, h or days)."""
+    for unit, size in (("days", 86400.0), ("h", 3600.0), ("min", 60.0)):
+        if seconds >= 2 * size:
+            return f"{seconds / size:.3g} {unit}"
+    return f"{seconds:.3g} s"
+
+
+def _samples(flag: str, text: str) -> int:
+    """A Monte Carlo size in [1, 1,000,000]; a larger one is refused with what it would cost."""
+    n = whole_number(flag, text)
+    if not 1 <= n <= _MAX_MC:
+        controllers, cpu = _SAMPLE_COST[flag]
+        cost = (f"; at {cpu * 1e3:.3g} ms of CPU a flight of {controllers} controller(s) that is about "
+                f"{_cpu_time(n * controllers * cpu)} of CPU" if n > _MAX_MC else "")
+        raise ConfigError(f"{flag}: must be in [1, {_MAX_MC}], got {shown(n)}{cost}")
+    return n
+
 
 class ProgressBar:
     """``label [#####.....] done/total`` on one stderr line, redrawn in place."""
@@ -84,9 +110,9 @@ class ProgressBar:
 def run(args: argparse.Namespace) -> int:
     """Check the arguments and the output directory, build and write the report, list the files."""
     start = time.perf_counter()
-    mc = whole("--mc", args.mc, 1, _MAX_MC)
-    vehicle_mc = whole("--vehicle-mc", args.vehicle_mc, 1, _MAX_MC)
-    mujoco_mc = whole("--mujoco-mc", args.mujoco_mc, 1, _MAX_MC)
+    mc = _samples("--mc", args.mc)
+    vehicle_mc = _samples("--vehicle-mc", args.vehicle_mc)
+    mujoco_mc = _samples("--mujoco-mc", args.mujoco_mc)
     mc_seed = seed("--seed", args.seed)
     jobs = whole("--jobs", args.jobs, 1, _MAX_JOBS) if args.jobs is not None else min(os.cpu_count() or 1, _MAX_JOBS)
     if args.jobs is not None and args.scheduler is not None:
@@ -99,9 +125,6 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     written: list[str] = []
 
-    def log(section: str) -> None:
-        print(f"pygen report: {section} ({time.perf_counter() - start:.1f} s)", file=sys.stderr, flush=True)
-
     def fill(tmp: Path) -> None:
         bar = ProgressBar("monte carlo") if sys.stderr.isatty() else None  # no bar in logs and pipes
         report = build_report(cfg, tmp, mc=mc, seed=mc_seed, jobs=jobs, log=log, progress=bar, scheduler=args.scheduler,
@@ -109,7 +132,8 @@ def run(args: argparse.Namespace) -> int:
         written.extend(report.figures)
         written.extend(write_report(report, tmp))
 
-    write_output_dir(target, fill)
+    with StageLog("report") as log:  # each section as it starts, and again every 5 s while it lasts
+        write_output_dir(target, fill)
     missing = [f for f in FIGURES if f not in written]
     print(f"pygen report: wrote {len(written)} files to {out}")
     for name in written:

@@ -185,8 +185,10 @@ def prepare_output_dir(out: str | os.PathLike, command: str, *, force: bool = Fa
 def _resolved(path: str | os.PathLike, flag: str) -> Path:
     """The absolute path the user named by ``flag``, links resolved; BuildError for none."""
     text = os.fspath(path)
-    if not text.strip() or "\x00" in text:
-        raise BuildError(f"{flag}: empty path, or one with a NUL byte; name the output")
+    if not text.strip():
+        raise BuildError(f"{flag}: empty path; name the {'directory' if flag == 'output directory' else 'file'}")
+    if "\x00" in text:
+        raise BuildError(f"{flag}: the path contains a NUL byte")
     given = Path(text)
     if given.is_symlink() and not given.exists():
         raise BuildError(f"{flag}: {given} is a broken symbolic link")
@@ -197,7 +199,7 @@ def _resolved(path: str | os.PathLike, flag: str) -> Path:
 
 
 def _prepare_output_dir(out: str | os.PathLike, command: str, force: bool) -> OutputDir:
-    path = _resolved(out, "--out")
+    path = _resolved(out, "output directory")
     if path.exists() and not path.is_dir():
         raise BuildError(f"output path {path} exists and is not a directory")
     if path == Path(path.anchor):

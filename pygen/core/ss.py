@@ -1,16 +1,20 @@
 """The one state-space type of pygen, and its conversions at the python-control boundary.
 
 Every stage passes :class:`SS` (plain numpy matrices, continuous time unless a stage says
-otherwise); python-control objects appear only inside a stage, via :func:`to_control`
-and :func:`from_control`.
+otherwise) and samples and reduces it with :mod:`pygen.design.sampling`; python-control
+objects appear only where a caller asks for one (the ``Design``'s views, the API), via
+:func:`to_control` and :func:`from_control`, which import python-control when first used.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import control as ct
 import numpy as np
 import scipy.linalg as sla
+
+if TYPE_CHECKING:  # python-control is imported by to_control, when a caller crosses the boundary
+    import control as ct
 
 __all__ = ["SS", "ss_series", "ss_blockdiag", "ss_freqresp", "to_control", "from_control"]
 
@@ -97,6 +101,8 @@ def to_control(sys: SS, dt: float | None = None) -> ct.StateSpace:
     -------
     control.StateSpace
     """
+    import control as ct  # about 1.5 s (scipy.signal, matplotlib): only for callers that want its type
+
     if dt is None:
         return ct.ss(sys.A, sys.B, sys.C, sys.D)
     return ct.ss(sys.A, sys.B, sys.C, sys.D, dt)
