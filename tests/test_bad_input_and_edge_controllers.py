@@ -41,7 +41,7 @@ def _cli(argv, capsys):
     """rc and stderr of one in-process pygen run; a traceback fails the test with its type."""
     try:
         rc = main(argv)
-    except BaseException as exc:  # noqa: BLE001 - the finding is that something escapes
+    except BaseException as exc:  # noqa: BLE001 - anything that escapes is the failure
         pytest.fail(f"traceback instead of one line and exit 2: {type(exc).__name__}: {str(exc)[:200]}")
     return rc, capsys.readouterr().err
 
@@ -61,21 +61,23 @@ def _assert_one_line_exit_2(rc, err):
     json.dumps({"format": 1, "command": "build", "files": {"a/" * 3000 + "b": "00"}}),  # path too long
 ])
 def test_malformed_marker_is_one_line_not_a_traceback(tmp_path, content):
-    # expected: BuildError "... is not a pygen file list" (today: AttributeError / RecursionError / OSError)
+    """A marker JSON cannot read as a file list is refused with a BuildError (never an
+    AttributeError, RecursionError or OSError)."""
     out = tmp_path / "out"
     out.mkdir()
     (out / MARKER).write_text(content)
     try:
         prepare_output_dir(out, "build")
     except BuildError:
-        pass
+        return
     except BaseException as exc:  # noqa: BLE001
         pytest.fail(f"{type(exc).__name__} escapes prepare_output_dir: {str(exc)[:150]}")
+    pytest.fail("prepare_output_dir accepted a malformed marker")
 
 
 @pytest.mark.parametrize("force, digest", [(False, "correct"), (True, "wrong")])
 def test_marker_cannot_delete_a_file_outside_through_a_symlinked_directory(tmp_path, force, digest):
-    # expected: a file outside --out is never removed, whatever the marker lists (today: deleted)
+    # expected: a file outside --out is never removed, whatever the marker lists (was: deleted)
     victim_dir = tmp_path / "home"
     victim_dir.mkdir()
     secret = victim_dir / "secret.txt"
@@ -92,7 +94,7 @@ def test_marker_cannot_delete_a_file_outside_through_a_symlinked_directory(tmp_p
 
 
 def test_force_does_not_delete_an_edited_file_the_new_run_does_not_write(tmp_path):
-    # expected: --force replaces edited files pygen writes again, keeps "other files" (today: deleted)
+    # expected: --force replaces edited files pygen writes again, keeps "other files" (was: deleted)
     out = tmp_path / "out"
     write_output_dir(prepare_output_dir(out, "build"), _fill({"a.c": b"generated"}))
     (out / "a.c").write_bytes(b"the user's edits")
@@ -103,7 +105,7 @@ def test_force_does_not_delete_an_edited_file_the_new_run_does_not_write(tmp_pat
 # ----------------------------------------------------------------------------- path-taking flags
 
 def test_bench_keep_refuses_a_users_directory_before_any_work(tmp_path, capsys, monkeypatch):
-    # expected: --keep follows the output-directory rules (today: writes into it, overwriting user files)
+    # expected: --keep follows the output-directory rules (was: writes into it, overwriting user files)
     import pygen.cli.bench as bench
 
     keep = tmp_path / "keep"
@@ -120,7 +122,7 @@ def test_bench_keep_refuses_a_users_directory_before_any_work(tmp_path, capsys, 
 
 
 def test_bench_keep_on_a_file_is_one_line_before_any_work(tmp_path, capsys, monkeypatch):
-    # expected: one line, exit 2, before the design (today: NotADirectoryError traceback after the work)
+    # expected: one line, exit 2, before the design (was: NotADirectoryError traceback after the work)
     import pygen.cli.bench as bench
 
     (tmp_path / "f").write_text("user")
@@ -137,13 +139,13 @@ def test_bench_keep_on_a_file_is_one_line_before_any_work(tmp_path, capsys, monk
     ["sim", "--plot", "@/" + "p" * 300 + ".png"],
 ])
 def test_too_long_output_path_is_one_line(tmp_path, capsys, argv):
-    # expected: "File name too long" as one line and exit 2 (today: OSError traceback from pathlib)
+    # expected: "File name too long" as one line and exit 2 (was: OSError traceback from pathlib)
     rc, err = _cli([a.replace("@", str(tmp_path)) for a in argv], capsys)
     _assert_one_line_exit_2(rc, err)
 
 
 def test_refused_build_leaves_no_directories_behind(tmp_path, capsys):
-    # expected: a run that fails with exit 2 creates nothing (today: --out's parents a/b are created)
+    # expected: a run that fails with exit 2 creates nothing (was: --out's parents a/b are created)
     (tmp_path / "bad.json").write_text("{")
     rc, err = _cli(["build", "--controller", str(tmp_path / "bad.json"), "--target", "host",
                     "--out", str(tmp_path / "a" / "b" / "c")], capsys)
@@ -155,7 +157,7 @@ def test_refused_build_leaves_no_directories_behind(tmp_path, capsys):
 
 @pytest.mark.parametrize("realisation", ["modal", "delta", "dense"])
 def test_controller_with_zero_output_matrix_builds_strict_clean(tmp_path, capsys, realisation):
-    # expected: exit 0, C strict-flag clean (today: gcc "variable 'd' set but not used" in set_output)
+    # expected: exit 0, C strict-flag clean (was: gcc "variable 'd' set but not used" in set_output)
     k = {"A": [[0.5, 0.0], [0.0, 0.2]], "B": [[1, 0, 0], [0, 1, 0]], "C": [[0, 0], [0, 0], [0, 0]],
          "D": [[1, 0, 0], [0, 1, 0], [0, 0, 1]], "dt": 0.01}
     (tmp_path / "k.json").write_text(json.dumps(k))
@@ -167,7 +169,7 @@ def test_controller_with_zero_output_matrix_builds_strict_clean(tmp_path, capsys
 # ----------------------------------------------------------------------------- misleading messages
 
 def test_huge_state_bound_factor_is_named_not_blamed_on_the_controller(tmp_path, capsys):
-    # expected: refused naming limits.state_bound_factor (today: `pygen design` exits 0 and `pygen build`
+    # expected: refused naming limits.state_bound_factor (was: `pygen design` exits 0 and `pygen build`
     # says "controller: coefficients too large for float32 ... scale the controller")
     cfg = tmp_path / "c.toml"
     cfg.write_text("[limits]\nstate_bound_factor = 1e300\n")
@@ -181,7 +183,7 @@ def test_huge_state_bound_factor_is_named_not_blamed_on_the_controller(tmp_path,
     ("[synthesis]\nmax_weight_pole = 1e-300\n", "lower synthesis.max_weight_pole"),
 ])
 def test_infeasible_design_does_not_advise_going_further_the_same_way(tmp_path, capsys, setting, advice):
-    # expected: the key is range-checked, or the advice fits the value (today: "try ... a larger
+    # expected: the key is range-checked, or the advice fits the value (was: "try ... a larger
     # synthesis.shift" for shift = 1e300, "a lower synthesis.max_weight_pole" for 1e-300)
     cfg = tmp_path / "c.toml"
     cfg.write_text(setting)
@@ -192,7 +194,7 @@ def test_infeasible_design_does_not_advise_going_further_the_same_way(tmp_path, 
 
 def test_controller_of_the_wrong_shape_for_the_firmware_is_refused_before_compiling(tmp_path, capsys):
     # expected: one line naming the shape the firmware needs (3 errors in, 3 forces out), before any
-    # compile (today: raw gcc "size of array 'pygen_check_ne_is_3' is negative" from main.c)
+    # compile (was: raw gcc "size of array 'pygen_check_ne_is_3' is negative" from main.c)
     k = {"A": [[0.5]], "B": [[1.0]], "C": [[1.0]], "D": [[0.1]], "dt": 0.01}
     (tmp_path / "k.json").write_text(json.dumps(k))
     rc, err = _cli(["build", "--controller", str(tmp_path / "k.json"), "--target", "lpc2148",
@@ -201,7 +203,7 @@ def test_controller_of_the_wrong_shape_for_the_firmware_is_refused_before_compil
     assert "main.c" not in err and "pygen_check" not in err, err
 
 
-# ----------------------------------------------------------------------------- q31 step (review of the q31 speed-up)
+# ----------------------------------------------------------------------------- q31 step: edge controllers compile
 
 # Accepted controllers whose q31 C did not compile under the strict flags: D = 0 (set_output
 # converted e0 for no residual), C = 0 (it formed residuals no state reads) and an output whose

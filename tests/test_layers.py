@@ -9,8 +9,6 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parents[1]
 
 # Bottom to top; a module may import its own layer and any layer before it.
@@ -92,9 +90,10 @@ def test_every_module_belongs_to_a_layer():
     assert stray == []
 
 
-@pytest.mark.parametrize("path", source_files(), ids=lambda p: str(p.relative_to(ROOT)))
-def test_imports_go_down_only(path):
-    assert violations(path) == []
+def test_imports_go_down_only():
+    """One test over every source file; the message lists every upward or lazy import."""
+    problems = [p for path in source_files() for p in violations(path)]
+    assert problems == [], "\n".join(problems)
 
 
 def test_the_check_catches_an_upward_and_a_lazy_import(tmp_path):

@@ -1,4 +1,4 @@
-"""Sampled-loop margins, the inner-loop model and the inner-loop-aware design (issue 13)."""
+"""Sampled-loop margins, the inner-loop model and the inner-loop-aware design."""
 import math
 import subprocess
 import sys
@@ -172,7 +172,7 @@ def test_delay_margin_confirmed_by_simulation(default_design, axis):
 
 
 def test_default_design_is_unstable_through_a_slow_attitude_loop(default_design):
-    """The issue's case: second order, wn 5 rad/s, zeta 0.7, 20 ms motor lag, 20 ms delay. The ideal
+    """A slow attitude loop: second order, wn 5 rad/s, zeta 0.7, 20 ms motor lag, 20 ms delay. The ideal
     design loses x and y (the attitude lag eats the phase at its 4 rad/s crossover); z keeps margin."""
     veh = default_design.margins[1]
     assert veh.inner_loop and veh.delay == 0.02 and not veh.stable
@@ -217,7 +217,7 @@ def inner_design():
 
 
 @pytest.mark.slow
-def test_inner_loop_design_meets_the_issue_targets(inner_design, default_design):
+def test_inner_loop_design_keeps_60_ms_delay_and_30_deg_disk_margins(inner_design, default_design):
     d = inner_design
     assert d.synthesis_plant.A.shape[0] == 7 + 2 * 2 + 3 + 3 * 2  # attitude (x, y), motor, Pade(2)
     assert d.reduction.controller.nstates == 7

@@ -1,4 +1,4 @@
-"""Issue 12, parts 1 and 2: the default rejects a constant force and treats x and y alike.
+"""The default rejects a constant force and treats x and y alike.
 
 Every number here is measured on the generated C controller in closed loop (cffi), so a
 change to the design, the reduction or the code generator that breaks them fails here.

@@ -31,7 +31,7 @@ def tree(root: Path) -> dict[str, bytes]:
 
 
 def user_project(root: Path) -> dict[str, bytes]:
-    """A user's firmware project: the files the issue saw vanish, and a few odd ones."""
+    """A user's firmware project: source files, a binary file, an empty directory and a symlink."""
     root.mkdir(parents=True, exist_ok=True)
     (root / "main_flight.c").write_bytes(b"int main(void) { return 0; }\n")
     (root / "sub").mkdir()

@@ -1,4 +1,4 @@
-"""Processor-in-the-loop: the target controller objects in unicorn (issue 5).
+"""Processor-in-the-loop: the target controller objects in unicorn.
 
 * bit identity (uint32 view, statuses too) against the host C build and the
   numpy float32 reference, on seeded random inputs and on the paper scenario's
@@ -8,7 +8,7 @@
   (ARM state) and against QEMU single-step traces (all targets);
 * the timing tables against numbers typed from the ARM manuals;
 * the modal realisation's unit couplings;
-* the issue's targets, from measurements.
+* the cycle targets of the default realisation against dense/loops, from measurements.
 """
 from __future__ import annotations
 
@@ -400,7 +400,7 @@ def test_modal_unit_couplings_keep_the_transfer_function(design):
     assert units == modes
 
 
-# ---------------------------------------------------------------- issue 5 targets
+# ---------------------------------------------------------------- cycles: modal/straight against dense/loops
 
 
 @pytest.fixture(scope="module")

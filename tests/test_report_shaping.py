@@ -147,7 +147,7 @@ def test_robust_bound_profiles_move_every_vehicle_alike_within_the_budgets():
 def test_robust_bound_is_the_least_rise_and_orders_with_the_budgets():
     """One period less is infeasible; the nominal plant alone is the nominal bound; tighter corner
     budgets need more time; with the nominal bound's 0.2 s of creep below 10 % the bound for the
-    whole ranges lies above the issue's 1.55 s, and a longer creep lowers the 10-90 % figure
+    whole ranges lies above a 1.55 s nominal rise, and a longer creep lowers the 10-90 % figure
     but not the time to 90 % from the edge."""
     cfg = DesignConfig()
     corners, b16 = _robust(16.5)
@@ -259,9 +259,9 @@ def test_robust_swing_cli_prints_the_fraction_bound(capsys):
     assert f"90 % of 20 plants (seed 0) within 16.5 deg" in out and f"nominal rise >= {fb['rise_s']:.2f} s" in out
 
 
-def test_no_stiff_loop_shaper_meets_the_issue_pair_on_the_reports_plants():
+def test_no_stiff_loop_shaper_keeps_15_and_16_5_deg_within_1_55_s_on_the_reports_plants():
     """The headline: on the 100 plants the report flies (seed 0), a nominal 15 deg with 16.5 deg on
-    95 of them needs more than the issue's 1.55 s nominal rise in front of an ideal velocity loop."""
+    95 of them needs more than a 1.55 s nominal rise in front of an ideal velocity loop."""
     from pygen.analysis.swing_bound import fraction_bound
 
     cfg = DesignConfig()

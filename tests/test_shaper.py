@@ -1,4 +1,4 @@
-"""Reference-shaper design (issue 12): the linear program and its loop model.
+"""Reference-shaper design: the linear program and its loop model.
 
 These tests pin what the design stage does: its sampled-loop model, that an LP
 solution meets every constraint it was given (re-evaluated by convolution on each
@@ -166,7 +166,7 @@ def test_loop_with_a_vehicle_tends_to_the_ideal_loop_and_delays_the_measurement(
 
 @pytest.mark.slow
 def test_shaper_designed_with_the_inner_loop_holds_behind_a_first_order_attitude_lag():
-    """Issue 13's first bullet: tau 0.1 s first-order lag + 20 ms delay, generated C, nonlinear plant."""
+    """A first-order attitude loop: tau 0.1 s lag + 20 ms delay, generated C, nonlinear plant."""
     from host_sim.plant_fast import nonlinear_plant
     from pygen.analysis.shaped import run_shaped, shaped_metrics
     from pygen.codegen.render import generate, spec_from_design

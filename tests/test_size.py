@@ -1,4 +1,4 @@
-"""The size rule and the docstring rule of the house style (/work/shared/STYLE.md, issue 11).
+"""The size rule and the docstring rule of the house style (/work/shared/STYLE.md).
 
 An AST walk over every module of ``pygen`` and ``host_sim``:
 
@@ -99,14 +99,16 @@ def test_there_are_sources_to_check():
     assert len(source_files()) > 50
 
 
-@pytest.mark.parametrize("path", source_files(), ids=lambda p: str(p.relative_to(ROOT)))
-def test_module_and_functions_are_small_or_say_why(path):
-    assert size_problems(path) == []
+def test_modules_and_functions_are_small_or_say_why():
+    """One test over every source file; the message lists every offending module and function."""
+    problems = [p for path in source_files() for p in size_problems(path)]
+    assert problems == [], "\n".join(problems)
 
 
-@pytest.mark.parametrize("path", source_files(), ids=lambda p: str(p.relative_to(ROOT)))
-def test_public_names_have_docstrings(path):
-    assert docstring_problems(path) == []
+def test_public_names_have_docstrings():
+    """One test over every source file; the message lists every public name without a docstring."""
+    problems = [p for path in source_files() for p in docstring_problems(path)]
+    assert problems == [], "missing docstrings:\n" + "\n".join(problems)
 
 
 def _write(tmp_path: Path, text: str) -> Path:

@@ -1,4 +1,4 @@
-"""NAME_track (issue 12): the generated shaped loop, its float32 twin and its safety logic.
+"""NAME_track: the generated shaped loop, its float32 twin and its safety logic.
 
 Fast tests use a synthetic shaper (random taps of the right kind: the reference
 filter sums to 1, the feed-forward filter to 0) so the arithmetic is exercised
@@ -208,7 +208,7 @@ def test_paper_pulses_meet_the_nominal_targets_and_c_equals_twin(shaped):
     assert _same(c_run.force, twin_run.force)  # bit for bit over the whole closed loop
     pulses = shaped_metrics(c_run)
     assert [p.axis for p in pulses] == ["x", "y"]
-    for p in pulses:  # issue 12, nominal plant, 15 deg budget
+    for p in pulses:  # nominal plant, 15 deg budget
         assert p.peak_swing_deg <= 15.0
         assert p.rise_s <= 1.55
         assert p.residual_deg[0] <= 0.5 and p.residual_deg[1] <= 0.05

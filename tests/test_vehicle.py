@@ -236,7 +236,7 @@ def _inner_design():
     return run_design(inner_loop_config(load_config()))
 
 
-def test_inner_loop_design_keeps_the_issue_margins_through_the_default_vehicle():
+def test_inner_loop_design_keeps_30_deg_and_60_ms_margins_through_the_default_vehicle():
     """Second-order 5 rad/s, zeta 0.7, 20 ms motor lag, 20 ms delay: disk phase >= 30 deg and
     critical delay >= 60 ms on every axis; the default (ideal-plant) design loses x and y there."""
     d = _inner_design()
