@@ -7,6 +7,13 @@ for path in (ROOT, os.path.dirname(os.path.abspath(__file__))):
         sys.path.insert(0, path)
 
 
+def pytest_configure(config):
+    config.addinivalue_line(
+        "markers",
+        "kernel_neutral: reads no last bit of a BLAS/LAPACK result (a compiler run, a one-line error, or it "
+        "picks its OpenBLAS kernels itself); scripts/run-tests does not repeat it under other kernels")
+
+
 def pytest_addoption(parser):
     parser.addoption(
         "--update-golden",
@@ -16,7 +23,25 @@ def pytest_addoption(parser):
     )
 
 
+import warnings  # noqa: E402
+
 import pytest  # noqa: E402
+
+from pygen.core.config import config_from_dict  # noqa: E402
+from pygen.design.pipeline import run_design  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def default_design():
+    """The design of the default configuration (``config_from_dict({})``), once per test process.
+
+    The modules that fly, emulate, fuzz or compile the default controller all read this one
+    object; a test that needs another design builds it (``dataclasses.replace`` or its own config)
+    and never changes this one. Its lazy properties (margins, bandwidth) are computed once too.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return run_design(config_from_dict({}))
 
 
 class CliResult:

@@ -49,11 +49,8 @@ def paper_code(paper_design):
 
 
 @pytest.fixture(scope="module")
-def paper_design():
-    from pygen.core.config import load_config
-    from pygen.design.pipeline import run_design
-
-    return run_design(load_config())
+def paper_design(default_design):
+    return default_design
 
 
 @pytest.mark.parametrize("realisation, style, limited", [("delta", "straight", True), ("dense", "loops", False)])
@@ -153,6 +150,7 @@ def test_literals_parse_back_through_the_compiler(tmp_path, paper_code):
 
 @pytest.mark.parametrize("realisation", REALISATIONS)
 @pytest.mark.parametrize("style", STYLES)
+@pytest.mark.kernel_neutral  # gcc and arm-none-eabi-gcc: whether the text compiles, not its numbers
 def test_strict_host_and_arm_compiles(tmp_path, paper_code, realisation, style):
     code = paper_code[realisation, style]
     for fname, text in code.files.items():

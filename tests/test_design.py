@@ -225,6 +225,7 @@ def _cpu_flags():
         return set()
 
 
+@pytest.mark.kernel_neutral  # it sets OPENBLAS_CORETYPE in its own interpreter
 @pytest.mark.parametrize("kernel", ["Prescott", "Haswell", "Zen"])
 def test_reduction_bound_holds_under_each_openblas_kernel(kernel):
     """The bug report: with OpenBLAS's Haswell/Zen (or Prescott) kernels the reported bound was

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import shutil
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -20,21 +19,16 @@ from host_sim.fil.protocol import BAD_FRAMES, FrameParser
 from host_sim.fil.run import run_fil
 from pygen.cli.main import main
 from pygen.codegen.render import generate, spec_from_design
-from pygen.core.config import config_from_dict
-from pygen.design.pipeline import run_design
 
 REPO = Path(__file__).resolve().parents[1]
 TARGETS = ("lpc2148", "cortex-m3", "cortex-m4f")
 
 
 @pytest.fixture(scope="module")
-def paper():
+def paper(default_design):
     assert shutil.which("qemu-system-arm"), "qemu-system-arm missing: run scripts/setup"
     assert shutil.which("arm-none-eabi-gcc"), "arm-none-eabi-gcc missing: run scripts/setup"
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        design = run_design(config_from_dict({}))
-    return design, generate(spec_from_design(design))
+    return default_design, generate(spec_from_design(default_design))
 
 
 # ---- protocol ------------------------------------------------------------------------
@@ -55,7 +49,13 @@ def test_parser_assembles_steps_from_pymavlink_frames():
     assert p.bad >= 1
 
 
-# ---- the 6000-step paper run on every target, twice ------------------------------------
+# ---- the 6000-step paper run on every target, again on each emulator -----------------------
+
+# The second run checks that a run is repeatable (the same trace digest): the host side is one
+# code path for every target, so what can differ is the emulator: unicorn (lpc2148, whose row
+# docs/fil.md quotes) and QEMU with -icount (cortex-m4f; cortex-m3 runs in the same QEMU).
+REPEATED = ("lpc2148", "cortex-m4f")
+
 
 @pytest.mark.slow
 def test_all_targets_paper_6000_steps_bit_identical_and_repeatable(paper, tmp_path, capsys):
@@ -73,7 +73,7 @@ def test_all_targets_paper_6000_steps_bit_identical_and_repeatable(paper, tmp_pa
     # the images run on from the internal oscillator, reporting PYGEN_CLOCK_FAULT_OSC.
     assert first["cortex-m4f"]["clock_fault"] == 1 and first["cortex-m3"]["clock_fault"] == 1
     assert first["lpc2148"]["clock_fault"] == 0  # the unicorn PLL model locks
-    for target in TARGETS:
+    for target in REPEATED:
         again = run_fil(target, code, design, tmp_path / "b", steps=6000)
         assert again.digest == first[target]["trace_sha256"], f"{target}: second run differs"
         if target == "lpc2148":  # deterministic in instructions: docs/fil.md quotes its row

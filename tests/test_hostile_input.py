@@ -100,8 +100,8 @@ def test_full_order_needs_no_stable_controller():
 # --------------------------------------------------------------------- --controller files
 
 @pytest.fixture(scope="module")
-def design_json():
-    return design_to_json(run_design(config_from_dict({})))
+def design_json(default_design):
+    return design_to_json(default_design)
 
 
 def _with(key, i, j, value):

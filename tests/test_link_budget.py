@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import re
 import shutil
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +19,6 @@ from host_sim.fil.run import run_fil
 from pygen.codegen.render import generate, spec_from_design
 from pygen.core.config import config_from_dict
 from pygen.core.errors import ConfigError
-from pygen.design.pipeline import run_design
 from pygen.toolchain.mavlink import STEP_MESSAGES, STREAM_BUDGET, link_budget
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -40,11 +38,9 @@ def test_budget_figure_is_pymavlinks_longest_frames_summed():
 
 
 @pytest.fixture(scope="module")
-def uart_run(tmp_path_factory):
+def uart_run(default_design, tmp_path_factory):
     assert shutil.which("arm-none-eabi-gcc"), "arm-none-eabi-gcc missing: run scripts/setup"
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        design = run_design(config_from_dict({}))
+    design = default_design
     # 250 steps: two HEARTBEAT steps (every 100th) and every status-round item many times
     return run_fil("lpc2148", generate(spec_from_design(design)), design, tmp_path_factory.mktemp("fil"),
                    transport="mavlink", steps=250)

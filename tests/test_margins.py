@@ -139,11 +139,6 @@ def test_inner_loop_has_unit_dc_gain_and_the_configured_poles(order):
 
 # ---- the default (ideal-plant) design -----------------------------------------------------------
 
-@pytest.fixture(scope="module")
-def default_design():
-    return run_design(config_from_dict({}))
-
-
 def test_default_design_delay_margin_is_at_least_90_ms(default_design):
     ideal = default_design.margins[0]
     assert not ideal.inner_loop and ideal.delay == 0.0 and ideal.stable
@@ -279,6 +274,7 @@ def test_bad_synthesis_options_are_one_line(key, value, message):
     assert "\n" not in str(exc.value)
 
 
+@pytest.mark.kernel_neutral
 def test_bad_inner_loop_value_exits_2_with_one_line(tmp_path):
     cfg = tmp_path / "bad.toml"
     cfg.write_text('[synthesis]\ninner_loop = "sometimes"\n')

@@ -10,7 +10,6 @@ import re
 import shutil
 import subprocess
 import time
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +23,6 @@ from host_sim.setpoint import constants_from_manifest
 from pygen.codegen.render import generate, spec_from_design
 from pygen.core.config import MavlinkSpec, config_from_dict
 from pygen.core.errors import ConfigError
-from pygen.design.pipeline import run_design
 from pygen.toolchain import firmware as fw
 from pygen.toolchain import mavlink as mv
 from pygen.toolchain.link_size import link_table
@@ -39,11 +37,8 @@ FUZZ_RUNS = 4000
 
 
 @pytest.fixture(scope="module")
-def paper():
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        design = run_design(config_from_dict({}))
-    return design, generate(spec_from_design(design))
+def paper(default_design):
+    return default_design, generate(spec_from_design(default_design))
 
 
 def _parse(data: bytes) -> list:

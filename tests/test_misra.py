@@ -54,11 +54,8 @@ def blocking(findings, categories):
 
 
 @pytest.fixture(scope="module")
-def paper_design():
-    from pygen.core.config import load_config
-    from pygen.design.pipeline import run_design
-
-    return run_design(load_config())
+def paper_design(default_design):
+    return default_design
 
 
 def test_category_table_covers_every_rule_the_addon_checks():

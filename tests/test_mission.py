@@ -23,8 +23,8 @@ from pygen.core.ss import SS
 
 
 @pytest.fixture(scope="module")
-def default():
-    return run_design(config_from_dict({}))
+def default(default_design):
+    return default_design
 
 
 @pytest.fixture(scope="module")

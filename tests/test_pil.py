@@ -42,10 +42,8 @@ def test_toolchain_present():
 
 
 @pytest.fixture(scope="module")
-def design():
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return run_design(config_from_dict({}))
+def design(default_design):
+    return default_design
 
 
 @pytest.fixture(scope="module")

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from libfuzzer import float_list, run_harness
+from libfuzzer import float_list, run_harness, seed_inputs
 
 import unicorn  # noqa: F401  (installed by scripts/setup: missing is a failure)
 
@@ -812,13 +812,13 @@ def test_sim_arithmetic_q31_prints_its_deviation(capsys, tmp_path):
 # ---------------------------------------------------------------- sanitizers
 
 
-def _libfuzzer(tmp_path, code, harness, defines, runs, marker):
+def _libfuzzer(tmp_path, code, harness, defines, runs, marker, seeds, counts=2):
     """Build ``harness`` against the q31 build with ASan and UBSan (including signed-integer
-    checks), run it, return the two counts it prints."""
+    checks), run it from the corpus ``seeds``, return the first ``counts`` counts it prints."""
     return run_harness(tmp_path, harness, code.files, [
         "-DPYGEN_STATE=hinf_state_t", "-DPYGEN_INIT=hinf_init", "-DPYGEN_INVALID_INPUT=HINF_INVALID_INPUT",
         "-DPYGEN_STATE_RESET=HINF_STATE_RESET", "-DPYGEN_FAULT=HINF_FAULT", *defines],
-        runs=runs, marker=marker, seed=15, sanitizers="fuzzer,address,undefined,integer",
+        runs=runs, marker=marker, seed=15, sanitizers="fuzzer,address,undefined,integer", seeds=seeds, counts=counts,
         extra_flags=("-fno-sanitize=unsigned-integer-overflow,unsigned-shift-base",))
 
 
@@ -827,26 +827,28 @@ def test_libfuzzer_q31_float_api_no_sanitizer_report(tmp_path, code10):
     """NAME_step (the float API and its bit-level conversions) and NAME_set_output under
     libFuzzer with ASan and UBSan (signed overflow, shifts, implicit conversions that change
     a signed value): no report, every output inside the limits, no state reset on valid
-    inputs alone, at least 1,000,000 vectors."""
-    vectors, _resets = _libfuzzer(tmp_path, code10, "fuzz_step.c", [
+    inputs alone, at least 400,000 vectors, set_output among them (the seeds of
+    tests/test_safety.py, which say why 500 inputs)."""
+    vectors, _resets, set_outputs = _libfuzzer(tmp_path, code10, "fuzz_step.c", [
         "-DPYGEN_STEP=hinf_step", "-DPYGEN_SET_OUTPUT=hinf_set_output",
         f"-DPYGEN_U_MIN={float_list(code10.safety.u_min)}", f"-DPYGEN_U_MAX={float_list(code10.safety.u_max)}",
-        "-DPYGEN_EXPECT_NO_RESET"], 20000, "pygen-fuzz vectors ")
-    print(f"libFuzzer q31 float API: {vectors} vectors, no sanitizer report")
-    assert vectors >= 1_000_000, vectors
+        "-DPYGEN_EXPECT_NO_RESET"], 500, "pygen-fuzz vectors ", seed_inputs(3, (0.5, 49.0), set_output=True), counts=3)
+    print(f"libFuzzer q31 float API: {vectors} vectors, {set_outputs} set_output calls, no sanitizer report")
+    assert vectors >= 400_000 and set_outputs > 0, (vectors, set_outputs)
 
 
 @pytest.mark.slow
 def test_libfuzzer_q31_integer_entry_no_sanitizer_report(tmp_path, code10):
     """NAME_step_q31 on raw, accepted and extreme int32 inputs under ASan and UBSan: no
-    report, every u_q inside the limits, no state reset, at least 1,000,000 vectors."""
+    report, every u_q inside the limits, no state reset, at least 400,000 vectors (every
+    shaping mode of the harness on every axis from the seed corpus, then 500 mutated inputs)."""
     p = code10.q31
     vectors, accepted = _libfuzzer(tmp_path, code10, "fuzz_step_q31.c", [
         "-DPYGEN_STEP_Q31=hinf_step_q31", f"-DPYGEN_MAX_ERROR_Q={p.max_error_q}",
         f"-DPYGEN_U_MIN_Q={', '.join(map(str, p.u_min_q))}", f"-DPYGEN_U_MAX_Q={', '.join(map(str, p.u_max_q))}"],
-        20000, "pygen-fuzz-q31 vectors ")
+        500, "pygen-fuzz-q31 vectors ", seed_inputs(3, (0.5,)))
     print(f"libFuzzer q31 integer entry: {vectors} vectors ({accepted} accepted), no sanitizer report")
-    assert vectors >= 1_000_000 and accepted >= vectors // 4, (vectors, accepted)
+    assert vectors >= 400_000 and accepted >= vectors // 4, (vectors, accepted)
 
 
 def test_q31_refuses_io_formats_the_conversions_cannot_take(tmp_path, capsys):

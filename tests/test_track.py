@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from libfuzzer import float_list, run_harness
+from libfuzzer import float_list, run_harness, seed_inputs
 
 from host_sim.plant_fast import linear_plant
 from host_sim.reference import STATUS
@@ -46,8 +46,8 @@ def synthetic_shaper(seed=0, taps=TAPS):
 
 
 @pytest.fixture(scope="module")
-def design():
-    return run_design(config_from_dict({}))
+def design(default_design):
+    return default_design
 
 
 def _code(design, shaper, realisation="modal", style="straight"):
@@ -246,15 +246,17 @@ def test_designed_shaper_keeps_its_design_figures(shaped):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("realisation, style", [("modal", "straight"), ("dense", "loops")])
-def test_libfuzzer_track_one_million_samples_no_sanitizer_report(tmp_path, design, realisation, style):
-    """libFuzzer with ASan+UBSan over NAME_track: every output finite and within the limits."""
+def test_libfuzzer_track_no_sanitizer_report(tmp_path, design, realisation, style):
+    """libFuzzer with ASan+UBSan over NAME_track: every output finite and within the limits, for
+    at least 300,000 samples (every special value on every entry from the seed corpus, then 500
+    mutated inputs; tests/test_safety.py says how the count was chosen)."""
     code = _code(design, synthetic_shaper(8), realisation, style)
     files = {name: code.files[name] for name in ("hinf.h", "hinf.c")}
     (vectors, *_) = run_harness(tmp_path, "fuzz_track.c", files, [
         "-DPYGEN_TRACK_STATE=hinf_track_t", "-DPYGEN_TRACK_INIT=hinf_track_init", "-DPYGEN_TRACK=hinf_track",
         f"-DPYGEN_U_MIN={float_list(code.safety.u_min)}", f"-DPYGEN_U_MAX={float_list(code.safety.u_max)}"],
-        runs=20000, marker="pygen-fuzz-track vectors ", counts=1)
-    assert vectors >= 1_000_000, vectors
+        runs=500, marker="pygen-fuzz-track vectors ", counts=1, seeds=seed_inputs(6, (0.5, 5.0)))
+    assert vectors >= 300_000, vectors
 
 
 @pytest.mark.slow
