@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import shutil
 import subprocess
@@ -43,11 +44,12 @@ NAME = "hinf"
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _design(dt, **sections):
-    """The default design (disturbance formulation: integral action) at ``dt``."""
+@functools.lru_cache(maxsize=None)
+def _design(dt):
+    """The default design (disturbance formulation: integral action) at ``dt``, once per process."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return run_design(config_from_dict({**sections, "discretisation": {"dt": dt}}))
+        return run_design(config_from_dict({"discretisation": {"dt": dt}}))
 
 
 def _q31(design):
@@ -440,23 +442,30 @@ def test_conversions_match_exact_rounding():
 # ---------------------------------------------------------------- bit identity
 
 
-def test_host_build_matches_the_twin_on_10000_hostile_steps(code10, host10):
-    e = _hostile_inputs(code10, 10000, seed=1)
-    uh, sh, xh = _host_run(host10, e)
-    ut, stw, xt = _twin_run(code10, e)
+def test_host_build_matches_the_twin_on_10000_hostile_steps(pair):
+    """At both sample times: their coefficients, shifts and views differ. Every status path,
+    states included."""
+    _d, _f, code = pair
+    host = build_host_module(code.files, NAME, 7, 3, 3)
+    e = _hostile_inputs(code, 10000, seed=1)
+    uh, sh, xh = _host_run(host, e)
+    ut, stw, xt = _twin_run(code, e)
     assert first_difference(e, uh, ut, ("host C", "twin")) is None
     assert np.array_equal(sh, stw) and np.array_equal(xh, xt)
     counts = np.bincount(sh, minlength=5)
     assert counts[STATUS["OK"]] and counts[STATUS["SATURATED"]] and counts[STATUS["INVALID_INPUT"]] and counts[STATUS["FAULT"]]
 
 
-def test_whole_paper_scenario_closed_loop_matches_the_twin(pair):
-    """The q31 build in the closed loop (host C, nonlinear plant), replayed through the twin."""
+def test_whole_paper_scenario_closed_loop_matches_the_twin(design10, code10):
+    """The q31 build in the closed loop (host C, nonlinear plant), replayed through the twin, at
+    10 ms (6,000 steps). At 1 ms (60,000 Python twin steps) the host build meets the twin on the
+    hostile steps above, every status path included, and flies the whole scenario in
+    test_closed_loop_q31_no_worse_than_float32."""
     from host_sim.plant_fast import nonlinear_plant
     from host_sim.scenarios import get_scenario
     from host_sim.simulate import CController, simulate
 
-    d, _f, code = pair
+    d, code = design10, code10
     res = simulate(CController.from_code(code), nonlinear_plant(d.config.plant), get_scenario("paper"))
     e = np.asarray(res.e, dtype=np.float32)
     twin = Q31Reference(code.q31, code.safety.fault_after, batch=1)

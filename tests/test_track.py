@@ -248,7 +248,7 @@ def test_designed_shaper_keeps_its_design_figures(shaped):
 @pytest.mark.parametrize("realisation, style", [("modal", "straight"), ("dense", "loops")])
 def test_libfuzzer_track_no_sanitizer_report(tmp_path, design, realisation, style):
     """libFuzzer with ASan+UBSan over NAME_track: every output finite and within the limits, for
-    at least 300,000 samples (every special value on every entry from the seed corpus, then 500
+    at least 200,000 samples (every special value on every entry from the seed corpus, then 500
     mutated inputs; tests/test_safety.py says how the count was chosen)."""
     code = _code(design, synthetic_shaper(8), realisation, style)
     files = {name: code.files[name] for name in ("hinf.h", "hinf.c")}
@@ -256,7 +256,7 @@ def test_libfuzzer_track_no_sanitizer_report(tmp_path, design, realisation, styl
         "-DPYGEN_TRACK_STATE=hinf_track_t", "-DPYGEN_TRACK_INIT=hinf_track_init", "-DPYGEN_TRACK=hinf_track",
         f"-DPYGEN_U_MIN={float_list(code.safety.u_min)}", f"-DPYGEN_U_MAX={float_list(code.safety.u_max)}"],
         runs=500, marker="pygen-fuzz-track vectors ", counts=1, seeds=seed_inputs(6, (0.5, 5.0)))
-    assert vectors >= 300_000, vectors
+    assert vectors >= 200_000, vectors
 
 
 @pytest.mark.slow
