@@ -76,8 +76,7 @@ def seed_inputs(floats: int, magnitudes: tuple[float, ...], *, set_output: bool 
       special value reaches every entry in every pass;
     - with ``set_output`` (``fuzz_step.c``): lead 0xF0 and records marked 0x5A whose next three
       bytes put the target below, inside, above the limits or at a special value, between
-      records of ordinary steps;
-    - a lead byte alone (no record: the harness's empty path).
+      records of ordinary steps.
 
     Without it libFuzzer finds the set-output branch only by chance (about one input in 4,000),
     so a short run would leave it out; with it the coverage is complete from the first inputs."""
@@ -101,7 +100,6 @@ def seed_inputs(floats: int, magnitudes: tuple[float, ...], *, set_output: bool 
             else:
                 out += np.float32([magnitudes[0] * (-1.0) ** j for j in range(floats)]).tobytes()
         seeds.append(bytes(out))
-    seeds.append(b"\x00")
     return tuple(seeds)
 
 

@@ -81,10 +81,14 @@ def test_build_from_lock_equals_build_that_designs(locked, shaped_config, tmp_pa
 
 @pytest.mark.slow
 @pytest.mark.skipif(not X86, reason="OpenBLAS kernel names are those of x86-64")
-@pytest.mark.parametrize("flags", [("--target", "all"), ("--target", "lpc2148", "--arithmetic", "q31")],
-                         ids=["float32-all", "q31"])
+@pytest.mark.parametrize("flags", [("--target", "cortex-m4f"), ("--target", "lpc2148", "--arithmetic", "q31")],
+                         ids=["float32", "q31"])
 def test_build_from_lock_is_byte_identical_under_every_blas_kernel(locked, shaped_config, tmp_path, flags):
-    """C, manifest and firmware images: the same bytes whichever kernel OpenBLAS runs."""
+    """C, manifest and firmware images: the same bytes whichever kernel OpenBLAS runs. Only the
+    Python side (the realisation, the literals, the manifest) calls BLAS/LAPACK; the firmware
+    build around the C is the same for every target of an arithmetic (tests/test_firmware.py
+    checks every target's rebuild is byte-identical), so one float32 target (cortex-m4f) and the
+    q31 one (lpc2148) cover both arithmetics."""
     trees = []
     for kernel in KERNELS:
         out = tmp_path / (kernel or "default")
@@ -139,9 +143,9 @@ def test_lock_flags_refused_in_one_line(tmp_path, cli, argv, needle, monkeypatch
     (lambda d: d["controller"].__setitem__("dt", "-0x1p-7"), "must be positive"),
     (lambda d: d.__setitem__("warnings", "none"), "warnings"),
 ])
-def test_malformed_lock_refused_in_one_line(tmp_path, cli, edit, needle):
+def test_malformed_lock_refused_in_one_line(tmp_path, cli, edit, needle, default_design):
     cfg = config_from_dict({})
-    write_lock(lock_from_design(run_design(cfg)), tmp_path / "d.lock")
+    write_lock(lock_from_design(default_design), tmp_path / "d.lock")
     data = json.loads((tmp_path / "d.lock").read_text())
     edit(data)
     (tmp_path / "d.lock").write_text(json.dumps(data))
@@ -162,10 +166,9 @@ def test_lock_never_replaces_a_file_pygen_did_not_write(tmp_path, cli):
     assert [p.name for p in tmp_path.iterdir()] == ["notes.txt"]
 
 
-def test_lock_differences_name_the_largest_change(tmp_path):
+def test_lock_differences_name_the_largest_change(tmp_path, default_design):
     from pygen.design.lock import lock_differences
-    cfg = config_from_dict({})
-    write_lock(lock_from_design(run_design(cfg)), tmp_path / "a.lock")
+    write_lock(lock_from_design(default_design), tmp_path / "a.lock")
     data = json.loads((tmp_path / "a.lock").read_text())
     v = float.fromhex(data["controller"]["D"][2][2])
     data["controller"]["D"][2][2] = (v * (1 + 1e-7)).hex()
@@ -188,9 +191,8 @@ def test_lock_differences_name_the_largest_change(tmp_path):
                                       D=[[(-float.fromhex(v)).hex() for v in r] for r in d["controller"]["D"]]),
      "point-mass plant is unstable"),
 ])
-def test_a_lock_edited_into_unsafe_numbers_or_text_is_refused(tmp_path, cli, edit, needle):
-    cfg = config_from_dict({})
-    write_lock(lock_from_design(run_design(cfg)), tmp_path / "d.lock")
+def test_a_lock_edited_into_unsafe_numbers_or_text_is_refused(tmp_path, cli, edit, needle, default_design):
+    write_lock(lock_from_design(default_design), tmp_path / "d.lock")
     data = json.loads((tmp_path / "d.lock").read_text())
     edit(data)
     (tmp_path / "d.lock").write_text(json.dumps(data))
@@ -214,10 +216,9 @@ def test_a_lock_with_a_bad_shaper_is_refused(locked, shaped_config, tmp_path, cl
     r.assert_one_line_error("build", needle)
 
 
-def test_a_shaper_the_config_does_not_enable_is_refused(locked, tmp_path, cli):
+def test_a_shaper_the_config_does_not_enable_is_refused(locked, tmp_path, cli, default_design):
     shaped = json.loads((locked / "d.lock").read_text())
-    cfg = config_from_dict({})
-    write_lock(lock_from_design(run_design(cfg)), tmp_path / "d.lock")
+    write_lock(lock_from_design(default_design), tmp_path / "d.lock")
     data = json.loads((tmp_path / "d.lock").read_text())
     data["shaper"] = shaped["shaper"]
     (tmp_path / "d.lock").write_text(json.dumps(data))
@@ -254,10 +255,9 @@ def test_an_integer_of_thousands_of_digits_is_one_line(tmp_path, cli, name, text
     cli(*argv).assert_one_line_error(command, "invalid")
 
 
-def test_lock_differences_refuse_tables_of_other_shapes(tmp_path):
+def test_lock_differences_refuse_tables_of_other_shapes(tmp_path, default_design):
     from pygen.design.lock import lock_differences
-    cfg = config_from_dict({})
-    write_lock(lock_from_design(run_design(cfg)), tmp_path / "a.lock")
+    write_lock(lock_from_design(default_design), tmp_path / "a.lock")
     data = json.loads((tmp_path / "a.lock").read_text())
     data["controller"]["A"] = [r[:-1] for r in data["controller"]["A"]]
     (tmp_path / "b.lock").write_text(json.dumps(data))
