@@ -14,6 +14,18 @@ def pytest_configure(config):
         "picks its OpenBLAS kernels itself); scripts/run-tests does not repeat it under other kernels")
 
 
+# The modules with the longest runs (pytest --durations=0 -n 2 --dist loadfile, setup included),
+# longest first. They are collected first, so that xdist's loadfile hands them out first and the
+# end of a run is the short modules on both workers, not one long module on one of them.
+LONGEST_MODULES = ("test_q31.py", "test_report.py", "test_track.py", "test_design_lock.py",
+                   "test_report_shaping.py", "test_safety.py", "test_output_dir.py")
+
+
+def pytest_collection_modifyitems(session, config, items):
+    rank = {name: i for i, name in enumerate(LONGEST_MODULES)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: file order otherwise
+
+
 def pytest_addoption(parser):
     parser.addoption(
         "--update-golden",
