@@ -39,9 +39,6 @@ import warnings  # noqa: E402
 
 import pytest  # noqa: E402
 
-from pygen.core.config import config_from_dict  # noqa: E402
-from pygen.design.pipeline import run_design  # noqa: E402
-
 
 @pytest.fixture(scope="session")
 def default_design():
@@ -50,7 +47,11 @@ def default_design():
     The modules that fly, emulate, fuzz or compile the default controller all read this one
     object; a test that needs another design builds it (``dataclasses.replace`` or its own config)
     and never changes this one. Its lazy properties (margins, bandwidth) are computed once too.
+    The import is here, as in ``cli``, so that a run of the lint modules alone stays light.
     """
+    from pygen.core.config import config_from_dict
+    from pygen.design.pipeline import run_design
+
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return run_design(config_from_dict({}))

@@ -47,12 +47,15 @@ def _bits(a):
     return np.asarray(a, np.float32).view(np.uint32)
 
 
-# libFuzzer inputs per case, each up to 1600 vectors. The seed corpus (libfuzzer.seed_inputs: errors
-# well inside and just inside the input range, steady and alternating, every special value on every
-# axis, set_output targets below, inside and above the limits) alone covers every edge of the
-# generated C that 20,000 unseeded inputs reached, and set_output, which 13 of the 19 cases never
-# called in 20,000 unseeded inputs; 500 mutated inputs (about 600,000 vectors) vary the values
-# around every branch (`PYGEN_FUZZ_LOGS=DIR pytest -k libfuzzer`, then `python tests/libfuzzer.py DIR`).
+# libFuzzer inputs per case, each up to 1600 vectors. 20,000 unseeded inputs (the count before) never
+# called set_output in 13 of the 19 cases and reset an unstable controller in 1 of 6. The seed corpus
+# (libfuzzer.seed_inputs: errors inside and just inside the input range, steady and alternating,
+# every special value on every axis, set_output targets below, inside and above the limits) reaches
+# both in every case, and its edge coverage is complete from the seeds: libFuzzer's cov stops growing
+# by the 7th input in 12 of the 19 cases and by the 389th in all; edge by edge (-print_coverage,
+# large-coefficients modal/straight) the seeds alone cover 39 edges of the generated C against 37
+# for the 20,000 unseeded inputs. 500 inputs (about 600,000 vectors) then vary the values around
+# every branch (`PYGEN_FUZZ_LOGS=DIR pytest -k libfuzzer`, then `python tests/libfuzzer.py DIR`).
 FUZZ_RUNS = 500
 FUZZ_VECTORS = 400_000
 STEP_SEEDS = seed_inputs(3, (0.5, 49.0), set_output=True)
