@@ -7,6 +7,25 @@ for path in (ROOT, os.path.dirname(os.path.abspath(__file__))):
         sys.path.insert(0, path)
 
 
+def pytest_configure(config):
+    config.addinivalue_line(
+        "markers",
+        "kernel_neutral: reads no last bit of a BLAS/LAPACK result (a compiler run, a one-line error, or it "
+        "picks its OpenBLAS kernels itself); scripts/run-tests does not repeat it under other kernels")
+
+
+# The modules with the longest runs (pytest --durations=0 -n 2 --dist loadfile, setup included),
+# longest first. They are collected first, so that xdist's loadfile hands them out first and the
+# end of a run is the short modules on both workers, not one long module on one of them.
+LONGEST_MODULES = ("test_q31.py", "test_report.py", "test_track.py", "test_design_lock.py",
+                   "test_report_shaping.py", "test_safety.py", "test_output_dir.py")
+
+
+def pytest_collection_modifyitems(session, config, items):
+    rank = {name: i for i, name in enumerate(LONGEST_MODULES)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: file order otherwise
+
+
 def pytest_addoption(parser):
     parser.addoption(
         "--update-golden",
@@ -16,7 +35,26 @@ def pytest_addoption(parser):
     )
 
 
+import warnings  # noqa: E402
+
 import pytest  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def default_design():
+    """The design of the default configuration (``config_from_dict({})``), once per test process.
+
+    The modules that fly, emulate, fuzz or compile the default controller all read this one
+    object; a test that needs another design builds it (``dataclasses.replace`` or its own config)
+    and never changes this one. Its lazy properties (margins, bandwidth) are computed once too.
+    The import is here, as in ``cli``, so that a run of the lint modules alone stays light.
+    """
+    from pygen.core.config import config_from_dict
+    from pygen.design.pipeline import run_design
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return run_design(config_from_dict({}))
 
 
 class CliResult:
