@@ -10,18 +10,35 @@ from pygen.core.config import DesignConfig, config_from_dict, config_hash, load_
 from pygen.core.errors import ConfigError
 
 
-def test_default_is_the_paper_but_for_the_horizontal_sensitivity_bandwidth():
+def test_default_is_the_quadrotor_design_spelled_out_in_the_docs():
     cfg = load_config()
-    assert cfg == DesignConfig()
+    assert cfg == DesignConfig() == load_config(Path(__file__).parents[1] / "docs" / "quadrotor.toml")
     assert (cfg.plant.m_c, cfg.plant.m_L, cfg.plant.L, cfg.plant.g) == (2.5, 0.2, 2.0, 9.8)
-    assert cfg.weights.preset == "mission" and cfg.weights.w_bs == (0.05, 0.05, 0.162)
-    paper = config_from_dict({"weights": {"preset": "paper"}}).weights
-    assert paper.w_bs == (0.024, 0.024, 0.162)  # the paper's eq. 14
-    assert dataclasses.replace(paper, preset="mission", w_bs=cfg.weights.w_bs) == cfg.weights
-    assert cfg.weights.w_bt == (4590.0, 4590.0, 5100.0)
-    assert (cfg.weights.order_s, cfg.weights.order_t) == (1, 1)
+    assert cfg.weights.preset == "quadrotor" and cfg.weights.w_bs == (0.036, 0.036, 0.072)
+    assert (cfg.synthesis.inner_loop, cfg.synthesis.disturbance_gain) == (True, 3.3)
+    v = cfg.vehicle
+    assert (v.model, v.attitude_order, v.attitude_bandwidth, v.attitude_damping, v.motor_tau, v.delay) == \
+        ("quadrotor", 2, 5.0, 0.7, 0.02, 0.02)
+    r = cfg.reference
+    assert (r.enabled, r.preset, r.max_swing_deg, r.max_swing_off_nominal_deg, r.duration, r.max_rise_s) == \
+        (True, "quadrotor", 16.0, 20.0, 5.0, 0.0)
     assert cfg.reduction.order == 7
     assert cfg.discretisation.dt == 0.01
+
+
+def test_point_mass_presets_bring_their_synthesis_and_keep_the_paper_weights():
+    mission = config_from_dict({"weights": {"preset": "mission"}})
+    assert mission.weights.w_bs == (0.05, 0.05, 0.162) and mission.weights.w_bt == (4590.0, 4590.0, 5100.0)
+    assert (mission.synthesis.inner_loop, mission.synthesis.disturbance_gain) == (False, 1.0)
+    assert (mission.weights.order_s, mission.weights.order_t) == (1, 1)
+    paper = config_from_dict({"weights": {"preset": "paper"}}).weights
+    assert paper.w_bs == (0.024, 0.024, 0.162)  # the paper's eq. 14
+    assert dataclasses.replace(paper, preset="mission", w_bs=mission.weights.w_bs) == mission.weights
+    # a key of [synthesis] beside a preset wins over the preset's synthesis
+    kept = config_from_dict({"weights": {"preset": "paper"}, "synthesis": {"inner_loop": True}})
+    assert kept.synthesis.inner_loop and kept.synthesis.disturbance_gain == 1.0
+    fast = config_from_dict({"reference": {"preset": "fast"}}).reference
+    assert (fast.max_swing_deg, fast.duration, fast.max_rise_s, fast.knot_s, fast.row_stride) == (15.0, 2.5, 1.52, 0.05, 2)
 
 
 def test_authors_code_preset_and_override():
@@ -32,7 +49,7 @@ def test_authors_code_preset_and_override():
 
 def test_toml_file_round_trip(tmp_path):
     path = tmp_path / "d.toml"
-    path.write_text('[plant]\nm_L = 0.3\n[discretisation]\ndt = 0.001\nmethod = "zoh"\n')
+    path.write_text('[plant]\nm_L = 0.3\n[discretisation]\ndt = 0.001\nmethod = "zoh"\n[reference]\nenabled = false\n')
     cfg = load_config(path)
     assert cfg.plant.m_L == 0.3 and cfg.discretisation.method == "zoh"
     assert config_hash(cfg) != config_hash(load_config())
@@ -116,7 +133,7 @@ def test_failed_build_with_bad_config_leaves_output_untouched(tmp_path, cli):
     out.mkdir()
     (out / "hinf.c").write_text("/* previous */\n")
     bad = tmp_path / "bad.toml"
-    bad.write_text("[discretisation]\ndt = 2.0\n")  # far too slow for the loop
+    bad.write_text("[discretisation]\ndt = 2.0\n")  # far too slow for the loop (and 5 s of shaper taps)
     cli("build", "--config", bad, "--out", out, "--force").assert_one_line_error("build", "discretisation.dt")
     assert [p.name for p in out.iterdir()] == ["hinf.c"] and (out / "hinf.c").read_text() == "/* previous */\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.toml", "out"]

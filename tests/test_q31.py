@@ -38,6 +38,7 @@ from pygen.analysis.bench.q31 import ExactStepQuantisedIO
 from pygen.core.config import config_from_dict
 from pygen.design.pipeline import run_design
 from pygen.core.errors import BuildError, ConfigError
+from designs import point_mass
 from pygen.codegen.q31 import (ACC_LIMIT, INT32_MAX, LOW_MAX, STATE_LIMIT, VIEW_LIMIT, VIEW_SHIFT, near_immediate,
                                output_trim_q, reach_bounds)
 
@@ -47,10 +48,12 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @functools.lru_cache(maxsize=None)
 def _design(dt):
-    """The default design (disturbance formulation: integral action) at ``dt``, once per process."""
+    """The point-mass design (disturbance formulation: integral action) at ``dt``, once per process: the
+    scaling proofs and the accuracy ratios below were derived on it (the default design's q31 build is
+    checked by the CLI tests further down)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return run_design(config_from_dict({"discretisation": {"dt": dt}}))
+        return run_design(config_from_dict(point_mass(discretisation={"dt": dt})))
 
 
 def _q31(design):
