@@ -10,35 +10,18 @@ from pygen.core.config import DesignConfig, config_from_dict, config_hash, load_
 from pygen.core.errors import ConfigError
 
 
-def test_default_is_the_quadrotor_design_spelled_out_in_the_docs():
+def test_default_is_the_paper_but_for_the_horizontal_sensitivity_bandwidth():
     cfg = load_config()
-    assert cfg == DesignConfig() == load_config(Path(__file__).parents[1] / "docs" / "quadrotor.toml")
+    assert cfg == DesignConfig()
     assert (cfg.plant.m_c, cfg.plant.m_L, cfg.plant.L, cfg.plant.g) == (2.5, 0.2, 2.0, 9.8)
-    assert cfg.weights.preset == "quadrotor" and cfg.weights.w_bs == (0.036, 0.036, 0.072)
-    assert (cfg.synthesis.inner_loop, cfg.synthesis.disturbance_gain) == (True, 3.3)
-    v = cfg.vehicle
-    assert (v.model, v.attitude_order, v.attitude_bandwidth, v.attitude_damping, v.motor_tau, v.delay) == \
-        ("quadrotor", 2, 5.0, 0.7, 0.02, 0.02)
-    r = cfg.reference
-    assert (r.enabled, r.preset, r.max_swing_deg, r.max_swing_off_nominal_deg, r.duration, r.max_rise_s) == \
-        (True, "quadrotor", 16.0, 20.0, 5.0, 0.0)
-    assert cfg.reduction.order == 7
-    assert cfg.discretisation.dt == 0.01
-
-
-def test_point_mass_presets_bring_their_synthesis_and_keep_the_paper_weights():
-    mission = config_from_dict({"weights": {"preset": "mission"}})
-    assert mission.weights.w_bs == (0.05, 0.05, 0.162) and mission.weights.w_bt == (4590.0, 4590.0, 5100.0)
-    assert (mission.synthesis.inner_loop, mission.synthesis.disturbance_gain) == (False, 1.0)
-    assert (mission.weights.order_s, mission.weights.order_t) == (1, 1)
+    assert cfg.weights.preset == "mission" and cfg.weights.w_bs == (0.05, 0.05, 0.162)
     paper = config_from_dict({"weights": {"preset": "paper"}}).weights
     assert paper.w_bs == (0.024, 0.024, 0.162)  # the paper's eq. 14
-    assert dataclasses.replace(paper, preset="mission", w_bs=mission.weights.w_bs) == mission.weights
-    # a key of [synthesis] beside a preset wins over the preset's synthesis
-    kept = config_from_dict({"weights": {"preset": "paper"}, "synthesis": {"inner_loop": True}})
-    assert kept.synthesis.inner_loop and kept.synthesis.disturbance_gain == 1.0
-    fast = config_from_dict({"reference": {"preset": "fast"}}).reference
-    assert (fast.max_swing_deg, fast.duration, fast.max_rise_s, fast.knot_s, fast.row_stride) == (15.0, 2.5, 1.52, 0.05, 2)
+    assert dataclasses.replace(paper, preset="mission", w_bs=cfg.weights.w_bs) == cfg.weights
+    assert cfg.weights.w_bt == (4590.0, 4590.0, 5100.0)
+    assert (cfg.weights.order_s, cfg.weights.order_t) == (1, 1)
+    assert cfg.reduction.order == 7
+    assert cfg.discretisation.dt == 0.01
 
 
 def test_authors_code_preset_and_override():
@@ -117,6 +100,10 @@ def test_bad_values_name_the_key(raw, key):
         ("[reduction]\nmethod = 'nope'\n", "reduction.method"),
         ("[discretisation]\ndt = 0.0\n", "discretisation.dt"),
         ("[discretisation]\ndt = 1.5\n", "discretisation.dt"),
+        ("[reference]\nknot_s = 0.0\n", "reference.knot_s: must be in (0, duration / 2] s"),
+        ("[reference]\nknot_s = 2.0\n", "reference.knot_s: must be in (0, duration / 2] s"),
+        ("[reference]\nrow_stride = 0\n", "reference.row_stride: must be in [1, 100] samples"),
+        ("[reference]\nrow_stride = 2.5\n", "reference.row_stride"),
         ("not toml at all [", "invalid TOML"),
         ("[limits]\nthrust_to_weight = 'high'\n", "limits.thrust_to_weight"),
         ("[limits]\nunknown_key = 1\n", "limits.unknown_key"),

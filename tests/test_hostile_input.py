@@ -48,7 +48,7 @@ CONFIG_CASES = {
     "thrust_to_weight = 1e300": (_toml("[limits]\nthrust_to_weight = 1e300\n"), "limits.thrust_to_weight: the thrust limit"),
     # accepted although wrong
     "gamma_max = 1e-6": (_toml("[synthesis]\ngamma_max = 1e-6\n"),
-                         "synthesis.gamma_max: infeasible: the best achievable gamma is 0.086366"),
+                         "synthesis.gamma_max: infeasible: the best achievable gamma is 0.0134607"),
     "max_error = 1e-46": (_toml("[limits]\nmax_error = 1e-46\n"), "limits.max_error: must be in [1e-06, 10000] m/s"),
     "max_error = 1e39": (_toml("[limits]\nmax_error = 1e39\n"), "limits.max_error: must be in [1e-06, 10000] m/s"),
     "fault_after = 2**40": (_toml(f"[limits]\nfault_after = {2**40}\n"),
@@ -85,7 +85,7 @@ def test_empty_config_is_the_default_design(tmp_path, cli):
     path.write_bytes(b"")
     r = cli("design", "--config", path)
     default = cli("design")
-    assert r.code == 0 and "gamma              0.086366" in r.out, r.err
+    assert r.code == 0 and "gamma              0.0134607" in r.out, r.err
     assert [l for l in r.out.splitlines() if not l.startswith("  time")] == \
         [l for l in default.out.splitlines() if not l.startswith("  time")]
 

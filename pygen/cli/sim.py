@@ -47,7 +47,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plant", default="nonlinear", help="nonlinear or linear (default: nonlinear)")
     p.add_argument("--vehicle", default=None,
                    help="ideal (the force acts at once) or quadrotor (attitude loop, motor lag, sensor delay, "
-                        "noise and rate from the config's [vehicle]); default: the config's vehicle.model (quadrotor)")
+                        "noise and rate from the config's [vehicle]); default: the config's vehicle.model (ideal)")
     p.add_argument("--dt", metavar="SECONDS", default=None, help="controller period; overrides the config")
     p.add_argument("--realisation", default="modal", help=f"C realisation: {', '.join(REALISATIONS)} (default: modal)")
     p.add_argument("--arithmetic", default="float32",

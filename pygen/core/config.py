@@ -1,13 +1,9 @@
 """Design configuration: TOML file -> frozen, validated dataclasses.
 
-Every value has a default, and an empty file is a controller that flies a quadrotor: the
-paper's plant and limits, behind the default ``[vehicle]`` (a 5 rad/s attitude loop, 20 ms
-of motor lag and 20 ms of measurement delay), synthesised through that vehicle with the
-``quadrotor`` weights (``docs/quadrotor.toml`` spells the same design out), and with the
-reference shaper ``NAME_track`` designed through the vehicle. ``weights.preset = "mission"``
-is the point-mass design of earlier releases (the paper's weights but a faster horizontal
-W_S); ``weights.preset = "paper"`` with ``synthesis.formulation = "paper"`` and
-``vehicle.model = "ideal"`` is the paper's design on the paper's plant. Unknown keys, wrong types and out-of-range values
+Every value has a default: the paper's plant and limits, the paper's weights but
+for the horizontal W_S bandwidth (preset ``mission``), and the ``disturbance``
+formulation, so an empty file is a design that rejects wind; ``weights.preset =
+"paper"`` with ``synthesis.formulation = "paper"`` is the paper's design. Unknown keys, wrong types and out-of-range values
 raise :class:`ConfigError` naming the key, e.g. ``plant.m_L: must be > 0``.
 
 Long: over the ~500-line guideline with its numpydoc docstrings: the sections,
@@ -44,7 +40,6 @@ __all__ = [
     "ReferenceSpec",
     "DesignConfig",
     "WEIGHT_PRESETS",
-    "WEIGHT_PRESET_SYNTHESIS",
     "REFERENCE_PRESETS",
     "FORMULATIONS",
     "STRUCTURES",
@@ -104,38 +99,37 @@ class WeightSpec:
     ``W_T = ((s + w_bt/M_t^(1/n)) / (eps_t^(1/n) s + w_bt))^n`` with ``n = order_t``.
     ``n = 1`` is the paper's eqs. 14-16; ``n = 2`` the authors' public code.
 
-    The defaults are the ``quadrotor`` preset, chosen for the synthesis through the
-    default ``[vehicle]`` (5 rad/s, zeta 0.7, 20 ms motor lag, 20 ms delay) with the
-    disturbance weight of :data:`WEIGHT_PRESET_SYNTHESIS`: searched for the margins,
-    decay and wind figures of ``pygen.analysis.vehicle_corners`` over the payload and
-    vehicle corners (``docs/measured.md``). The point-mass presets: ``mission`` (the
-    paper's weights except the horizontal W_S bandwidth ``w_bs[0:2]``, 0.05 rad/s
-    instead of 0.024, which rejects the Monte Carlo's wind on the paper's plant),
-    ``paper`` (eq. 14-16) and ``authors-code``; ``pygen report`` flies them all.
+    The defaults are the ``mission`` preset: the paper's weights except the
+    horizontal W_S bandwidth ``w_bs[0:2]``, 0.05 rad/s instead of the paper's
+    0.024. With the ``disturbance`` formulation that is what rejects the
+    Monte Carlo's wind (the fraction of runs tracking to 0.1 m/s goes from
+    about 80 % to 99 %) and it lowers the unshaped overshoot a little; the
+    paper's own weights stay the ``paper`` preset (``pygen report`` flies both).
     """
 
-    preset: str = "quadrotor"
-    w_bs: Triple = (0.036, 0.036, 0.072)
-    M_s: float = 193.0
+    preset: str = "mission"
+    w_bs: Triple = (0.05, 0.05, 0.162)
+    M_s: float = 460.0
     eps_s: float = 1e-2
     order_s: int = 1
-    w_bc: Triple = (981.0, 981.0, 5790.0)
-    M_c: float = 81.0
+    w_bc: Triple = (8e4, 8e4, 9e4)
+    M_c: float = 7800.0
     eps_c: float = 1e-2
-    w_bt: Triple = (154.0, 154.0, 1870.0)
-    M_t: float = 709.0
+    w_bt: Triple = (4590.0, 4590.0, 5100.0)
+    M_t: float = 400.0
     eps_t: float = 1e-4
     order_t: int = 1
 
 
-_MISSION: dict[str, Any] = {"w_bs": (0.05, 0.05, 0.162), "M_s": 460.0, "w_bc": (8e4, 8e4, 9e4), "M_c": 7800.0,
-                            "w_bt": (4590.0, 4590.0, 5100.0), "M_t": 400.0}
 WEIGHT_PRESETS: dict[str, dict[str, Any]] = {
-    "quadrotor": {},
-    "mission": dict(_MISSION),
-    "paper": {**_MISSION, "w_bs": (0.024, 0.024, 0.162)},
+    "mission": {},
+    # for synthesis.inner_loop = true and disturbance_gain = 3.3 through the default [vehicle] (5 rad/s,
+    # zeta 0.7, 20 ms motor lag, 20 ms delay): docs/quadrotor.toml; searched for the margins, decay and
+    # wind figures of pygen.analysis.vehicle_corners over the payload and vehicle corners
+    "quadrotor": {"w_bs": (0.036, 0.036, 0.072), "M_s": 193.0, "M_c": 81.0, "w_bc": (981.0, 981.0, 5790.0),
+                  "w_bt": (154.0, 154.0, 1870.0), "M_t": 709.0},
+    "paper": {"w_bs": (0.024, 0.024, 0.162)},
     "authors-code": {
-        **_MISSION,
         "w_bs": (0.021, 0.0264, 0.162),
         "order_s": 2,
         "w_bc": (8e4, 80001.0, 9e4),
@@ -178,23 +172,13 @@ class SynthesisSpec:
     structure: str = "decoupled"
     regularisation: str = "shift"
     shift: float = 1e-4
-    disturbance_gain: float = 3.3
+    disturbance_gain: float = 1.0
     max_weight_pole: float = 1e4
     gamma_rtol: float = 1e-4
     gamma_max: float = 1e6
-    inner_loop: bool = True
+    inner_loop: bool = False
     delay_pade_order: int = 2
     margin_phase_deg: float = 30.0
-
-
-#: The ``[synthesis]`` defaults each weights preset was chosen with (keys of ``[synthesis]``
-#: override them): ``quadrotor`` through the vehicle with ``disturbance_gain`` 3.3 (large enough
-#: for a 0.5 /s slowest pole; the field defaults), the point-mass presets for the paper's plant
-#: with a unit disturbance weight.
-WEIGHT_PRESET_SYNTHESIS: dict[str, dict[str, Any]] = {
-    "quadrotor": {"inner_loop": True, "disturbance_gain": 3.3},
-    **{preset: {"inner_loop": False, "disturbance_gain": 1.0} for preset in ("mission", "paper", "authors-code")},
-}
 
 
 @dataclass(frozen=True)
@@ -291,7 +275,7 @@ class VehicleSpec:
     ``pygen sim --engine mujoco`` (``docs/mujoco.md``).
     """
 
-    model: str = "quadrotor"
+    model: str = "ideal"
     attitude_order: int = 2
     attitude_bandwidth: float = 5.0  # rad/s
     attitude_damping: float = 0.7
@@ -324,30 +308,26 @@ class ReferenceSpec:
     swing over the ranges is bounded by ``max_swing_off_nominal_deg`` and the
     rise is what the LP minimises.
 
-    ``preset`` picks the starting values (:data:`REFERENCE_PRESETS`): ``quadrotor``
-    (the default, enabled) bounds the swing over the ranges through the default
-    ``[vehicle]``: 16 deg nominal and 20 deg on the corners from 5 s of taps (through
-    that loop 15 deg nominal is out of reach, ``docs/quadrotor.toml`` says how it was
-    searched); ``fast`` holds the nominal rise and ``robust`` bounds the swing over the
-    ranges, both for the paper's point mass. No one shaper meets both of the
-    point-mass targets (``pygen report`` section 7 bounds why); keys set beside the
-    preset override it. ``knot_s`` (s between the LP's unknowns) and ``row_stride``
-    (every how many samples the corners are bounded) set the LP's resolution: the
-    quadrotor's 5 s of taps at the point-mass presets' 0.05 s and 2 would double the LP.
+    ``preset`` picks the starting values (:data:`REFERENCE_PRESETS`): ``fast``
+    (the default) holds the nominal rise, ``robust`` bounds the swing over the
+    ranges. No one shaper meets both of issue 12's targets (``pygen report``
+    section 7 bounds why); keys set beside the preset override it. ``knot_s`` (s
+    between the LP's unknowns, linear in between) and ``row_stride`` (every how many
+    samples the corners' rows are bounded) set the LP's resolution.
     """
 
-    enabled: bool = True
-    preset: str = "quadrotor"
-    max_swing_deg: float = 16.0
-    max_swing_off_nominal_deg: float = 20.0
+    enabled: bool = False
+    preset: str = "fast"
+    max_swing_deg: float = 15.0
+    max_swing_off_nominal_deg: float = 16.5
     step: float = 5.0  # m/s
     m_L_range: tuple[float, float] = (0.1, 0.4)
     L_range: tuple[float, float] = (1.5, 2.5)
     d_factor_range: tuple[float, float] = (0.5, 1.5)
-    duration: float = 5.0  # s
-    max_rise_s: float = 0.0  # s; 0: no rise bound (robust mode)
-    knot_s: float = 0.1  # s between the LP's unknowns
-    row_stride: int = 5  # the corners' swing and force rows every row_stride samples
+    duration: float = 2.5  # s
+    max_rise_s: float = 1.52  # s; 0: no rise bound (robust mode)
+    knot_s: float = 0.05  # s between the LP's unknowns
+    row_stride: int = 2  # the corners' swing and force rows every row_stride samples
 
 
 @dataclass(frozen=True)
@@ -376,14 +356,11 @@ class MavlinkSpec:
     baud: int = 921600
 
 
-#: Starting values of ``[reference]``: ``quadrotor`` for the default vehicle loop; for the point
-#: mass ``fast`` meets the nominal rise (1.52 s), ``robust`` keeps 17 deg on the corners of the
-#: ranges and minimises the rise (``pygen report`` section 7 flies both).
-_POINT_MASS_SHAPER: dict[str, Any] = {"max_swing_deg": 15.0, "knot_s": 0.05, "row_stride": 2}
+#: Starting values of ``[reference]``: ``fast`` meets the nominal rise (1.52 s), ``robust`` keeps
+#: 17 deg on the corners of the ranges and minimises the rise (``pygen report`` section 7 flies both).
 REFERENCE_PRESETS: dict[str, dict[str, Any]] = {
-    "quadrotor": {},
-    "fast": {**_POINT_MASS_SHAPER, "max_rise_s": 1.52, "duration": 2.5, "max_swing_off_nominal_deg": 16.5},
-    "robust": {**_POINT_MASS_SHAPER, "max_rise_s": 0.0, "duration": 3.5, "max_swing_off_nominal_deg": 17.0},
+    "fast": {},
+    "robust": {"max_rise_s": 0.0, "duration": 3.5, "max_swing_off_nominal_deg": 17.0},
 }
 
 
@@ -739,9 +716,7 @@ def config_from_dict(raw: dict[str, Any]) -> DesignConfig:
         if key not in _SECTIONS:
             raise ConfigError(f"{one_line(str(key), 40)}: unknown section; known sections: {', '.join(_SECTIONS)}")
     default = DesignConfig()
-    weights = _preset_base(raw, "weights", WeightSpec, WEIGHT_PRESETS)
-    bases = {"weights": weights,
-             "synthesis": dataclasses.replace(SynthesisSpec(), **WEIGHT_PRESET_SYNTHESIS[weights.preset]),
+    bases = {"weights": _preset_base(raw, "weights", WeightSpec, WEIGHT_PRESETS),
              "reference": _preset_base(raw, "reference", ReferenceSpec, REFERENCE_PRESETS)}
     sections = {}
     for name, cls in _SECTIONS.items():

@@ -22,7 +22,7 @@ from host_sim.simulate import simulate
 from pygen.analysis.report.paper import RECOVERY_BAND
 from pygen.codegen.render import GeneratedCode, generate
 from pygen.codegen.spec import spec_from_design
-from pygen.core.config import WEIGHT_PRESET_SYNTHESIS, WEIGHT_PRESETS, DesignConfig, config_from_dict, config_to_dict
+from pygen.core.config import WEIGHT_PRESETS, DesignConfig, config_from_dict, config_to_dict
 from pygen.core.limits import force_limits
 from pygen.core.linearise import LinearPlant, numeric_jacobians, reduce_to_velocity_model
 from pygen.core.model import PlantParams
@@ -83,7 +83,6 @@ def variant(cfg: DesignConfig, preset: str | None = None, **sections: dict) -> D
     raw = config_to_dict(cfg)
     if preset is not None and preset != cfg.weights.preset:
         raw["weights"] = {"preset": preset}
-        raw["synthesis"].update(WEIGHT_PRESET_SYNTHESIS[preset])  # the synthesis the preset was chosen for
     for name, values in sections.items():
         raw[name].update(values)
     return config_from_dict(raw)
