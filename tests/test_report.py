@@ -40,7 +40,10 @@ from pygen.analysis.lqr import StateFeedback, rise_time, simulate_state_feedback
 import pygen.cli.report
 from pygen.analysis.report import FIGURES, recovery_time
 from pygen.analysis.robustness import QUADROTOR_SUBSTEPS, _init_worker, draw_samples, run_monte_carlo, run_sample
-from pygen.analysis.report.vehicle import inner_loop_config, quadrotor
+from pygen.analysis.pid import TUNED, pid_controller
+from pygen.analysis.report.study import Study
+from pygen.analysis.report.vehicle import inner_loop_config, quadrotor, vehicle_designs
+from pygen.analysis.vehicle_corners import check_corners
 from pygen.design.weights import build_weights
 from pygen.core.ss import ss_freqresp
 
@@ -532,6 +535,35 @@ def test_vehicle_pulses_match_fresh_quadrotor_runs(report):
     assert got["peak_swing"] == max(abs(a.peak_deg) for a in m.angles)
     pulse_rows = [r for h, rs in _tables(report["md"]) if h[1].startswith("overshoot") for r in rs]
     assert [r[3] for r in pulse_rows][-1] == f"{got['peak_swing']:.1f}"
+
+
+def test_the_inner_loop_design_stands_beside_the_pid_baseline_through_the_vehicle(report):
+    v = report["data"]["vehicle"]
+    b, flown = v["baselines"], v["flown"]
+    assert flown == "inner_loop" and v["designs"][flown] == "inner-loop design"
+    d = _inner_design()
+    cfg = dataclasses.replace(d.config, vehicle=quadrotor(d.config))
+    pid = check_corners(cfg, pid_controller((TUNED["x"], TUNED["x"], TUNED["z"]), d.discrete.dt), d.discrete.dt)
+    hinf = check_corners(cfg, d.discrete.sys, d.discrete.dt)
+    assert b["pid"] == dataclasses.asdict(pid) and b["hinf"] == dataclasses.asdict(hinf)
+    assert b["pid_gains"]["x"] == dataclasses.asdict(TUNED["x"])
+    _, rows = _table(report["md"], "axis")
+    assert rows[0] == ["x", f"{hinf.decay['x']:.3f}", f"{pid.decay['x']:.3f}", f"{1e3 * hinf.extra_delay['x']:.1f}",
+                       f"{1e3 * pid.extra_delay['x']:.1f}", f"{hinf.disk_phase_deg['x']:.1f}",
+                       f"{pid.disk_phase_deg['x']:.1f}"]
+    assert f"stable payload x vehicle corners: {hinf.stable_corners} and {pid.stable_corners} of 64" in report["md"]
+
+
+def test_a_main_design_through_the_vehicle_is_set_beside_the_point_mass_design():
+    cfg = config_from_dict({"weights": {"preset": "quadrotor"}, "synthesis": {"inner_loop": True}})
+    main = run_design(cfg)
+    designs, labels, flown = vehicle_designs(Study(cfg=cfg, designs={"main": main}, presets=["quadrotor"],
+                                                   preset_key={"quadrotor": "main"}))
+    assert flown == "main" and set(designs) == set(labels) == {"main", "point_mass"}
+    other = designs["point_mass"].config
+    assert other.weights.preset == "mission" and not other.synthesis.inner_loop and not other.reference.enabled
+    assert other.synthesis.disturbance_gain == DesignConfig().synthesis.disturbance_gain
+    assert designs["main"] is main and labels["main"] == "default design (through the vehicle)"
 
 
 def test_vehicle_monte_carlo_is_in_the_json_and_reproducible(report):

@@ -135,7 +135,7 @@ def _shaper_lines(d: Design) -> list[str]:
     """The reference shaper (NAME_track) the build ships: its budgets and the LP's predicted figures."""
     r, sh = d.config.reference, d.shaper
     if sh is None:
-        return ["  reference shaper   off (reference.enabled = false: no NAME_track)"]
+        return [f"  reference shaper   off (reference.enabled = false: no {d.config.target.name}_track)"]
     p = sh.predicted
     loop = "through the [vehicle] loop" if d.config.vehicle.model == "quadrotor" else "on the point mass"
     return [f"  reference shaper   {d.config.target.name}_track, preset '{r.preset}', {p['taps']} taps, designed {loop} over "

@@ -40,7 +40,7 @@ from pygen.analysis.robustness import (
 )
 from pygen.codegen.render import generate
 from pygen.codegen.spec import spec_from_design
-from pygen.core.config import DesignConfig, VehicleSpec
+from pygen.core.config import DesignConfig, SynthesisSpec, VehicleSpec
 from pygen.design.pipeline import Design, run_design
 from pygen.design.summary import margins_to_json
 
@@ -73,9 +73,9 @@ def vehicle_designs(study: Study) -> tuple[dict[str, Design], dict[str, str], st
     """
     main = study.designs["main"]
     if main.config.synthesis.inner_loop:
-        other = study.designs.get(study.preset_key.get(POINT_MASS_PRESET, ""))
-        if other is None or other.config.synthesis.inner_loop:
-            other = run_design(variant(study.cfg, preset=POINT_MASS_PRESET, reference={"enabled": False}))
+        point_mass = {"inner_loop": False, "disturbance_gain": SynthesisSpec().disturbance_gain}
+        other = run_design(variant(study.cfg, preset=POINT_MASS_PRESET, synthesis=point_mass,
+                                   reference={"enabled": False}))
         return ({"main": main, "point_mass": other},
                 {"main": "default design (through the vehicle)",
                  "point_mass": f"point-mass design ('{POINT_MASS_PRESET}' weights)"}, "main")
