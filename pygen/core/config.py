@@ -671,8 +671,8 @@ def _validate_reference(r: ReferenceSpec, dt: float) -> None:
         raise ConfigError(f"reference.max_rise_s: must be in [0, 60] s (0: no bound), got {shown(r.max_rise_s)}")
     if not 0.0 < r.duration <= 10.0:
         raise ConfigError(f"reference.duration: must be in (0, 10] s, got {shown(r.duration)}")
-    if not 0.0 < r.knot_s <= r.duration / 2:
-        raise ConfigError(f"reference.knot_s: must be in (0, duration / 2] s, got {shown(r.knot_s)}")
+    if not 0.0 < r.knot_s <= 1.0:
+        raise ConfigError(f"reference.knot_s: must be in (0, 1] s, got {shown(r.knot_s)}")
     if not 1 <= r.row_stride <= 100:
         raise ConfigError(f"reference.row_stride: must be in [1, 100] samples, got {shown(r.row_stride)}")
     taps = r.duration / dt if dt > 0 else math.inf

@@ -274,18 +274,8 @@ def _reduce_blocks(cfg: DesignConfig, plant: LinearPlant, blocks: tuple[Block, .
         return _keep_blocks_whole(cfg, plant, blocks, parts)
     labels = ["/".join("xyz"[a] for a in b.axes) for b in blocks]
     check = None if vehicle_plant is None else _exact_delay_check(cfg, vehicle_plant, blocks)
-    try:
-        br = reduce_blocks_symmetric(parts, [sub_plant(plant, b) for b in blocks], cfg.reduction.order,
-                                     cfg.reduction.method, cfg.discretisation.dt, labels, check)
-    except DesignError:
-        # no reduced order survives the sampled loop: when the full-order controller does not either,
-        # it is the sample time, not the order, that the user has to change
-        why = None if check is None else next((f"{labels[b]}: {w}" for b, K in enumerate(parts)
-                                               if (w := check(b, K)) is not None), None)
-        if why is not None:
-            raise DesignError(f"discretisation.dt: at {cfg.discretisation.dt:g} s not even the full-order "
-                              f"controller keeps the loop through [vehicle] stable ({why}); sample faster") from None
-        raise
+    br = reduce_blocks_symmetric(parts, [sub_plant(plant, b) for b in blocks], cfg.reduction.order,
+                                 cfg.reduction.method, cfg.discretisation.dt, labels, check)
     Kr = assemble_controller(blocks, list(br.controllers), plant.B.shape[1])
     uniform = len(set(br.methods)) == 1
     return ReductionResult(
