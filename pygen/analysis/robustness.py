@@ -99,6 +99,7 @@ __all__ = [
     "evaluate_run",
     "run_sample",
     "run_monte_carlo",
+    "fly_samples",
     "connect_scheduler",
     "percentiles",
 ]
@@ -461,6 +462,27 @@ def run_monte_carlo(
                        vehicle="ideal" if vehicle is None else ("mujoco" if engine == "mujoco" else vehicle.model))
         for name, outs in outcomes.items()
     }
+
+
+def fly_samples(code: Any, discrete: Any, nominal: PlantParams, samples: Sequence[McSample],
+                vehicle: VehicleSpec | None = None, scenario: Any = None, seed: int = 0) -> McResult:
+    """:func:`run_monte_carlo`'s runs of one controller, in this process (a task that is itself on a
+    worker: ``pygen tune`` flies a candidate's campaign inside its evaluation); same outcomes."""
+    vehicle = None if vehicle is None or vehicle.model == "ideal" else vehicle
+    scenario = scenario or get_scenario("wind")
+    start = time.perf_counter()
+    campaign = _Campaign(nominal, scenario, vehicle, QUADROTOR_SUBSTEPS if vehicle is not None else None)
+    with _INIT_LOCK:  # the worker's state is this campaign's until it is done
+        saved = dict(_WORKER)
+        try:
+            _init_worker({"c": (dict(code.files), code.manifest, discrete.sys, float(discrete.dt))}, nominal, scenario,
+                         vehicle, campaign.substeps)
+            outcomes = tuple(_run_guarded("c", s) for s in samples)
+        finally:
+            _WORKER.clear()
+            _WORKER.update(saved)
+    return McResult(outcomes=outcomes, seed=seed, jobs=1, scenario=scenario.name, nominal=nominal,
+                    seconds=time.perf_counter() - start, vehicle="ideal" if vehicle is None else vehicle.model)
 
 
 def percentiles(values: np.ndarray, q: tuple[float, ...] = (5, 50, 95, 100)) -> tuple[float, ...]:

@@ -5,13 +5,14 @@ from the discrete controller through the ``[vehicle]`` inner loop (attitude loop
 the measurement delay taken exactly (:mod:`pygen.design.margins`):
 
 - stability on every corner of payload (``m_L``, ``L``, ``d`` factor: the ``[reference]`` ranges,
-  those of ``pygen report``) x vehicle (:data:`pygen.analysis.robustness.VEHICLE_RANGES`:
-  attitude bandwidth, motor lag, delay): 64 loops;
+  those of ``pygen report``) x vehicle (the ``[specs]`` ranges of attitude bandwidth, motor lag
+  and delay; by default :data:`pygen.analysis.robustness.VEHICLE_RANGES`): 64 loops;
 - at the configured vehicle, over the nominal payload and its 8 corners, per axis: the smallest
   extra delay that destabilises the loop (beyond the vehicle's own), the smallest disk phase
   margin and the slowest closed-loop decay ``-ln(max |z|) / dt`` (1/s);
-- the velocity error 15 s after a 1 N force starts pushing the airframe in x (linear sampled
-  loop, the force behind the attitude loop and undelayed), worst over those 9 payloads.
+- the velocity error at ``[specs] wind_at`` s (default 20: 15 s after) when a 1 N force starts
+  pushing the airframe in x at 5 s (linear sampled loop, the force behind the attitude loop and
+  undelayed), worst over those 9 payloads.
 """
 from __future__ import annotations
 
@@ -24,7 +25,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from pygen.analysis.module_command import config_command
-from pygen.analysis.robustness import VEHICLE_RANGES
 from pygen.core.config import DesignConfig
 from pygen.core.linearise import LinearPlant, velocity_plant
 from pygen.core.model import PlantParams
@@ -53,9 +53,11 @@ class CornerCheck:
     decay, extra_delay, disk_phase_deg : dict
         Axis name -> the worst value over the nominal payload and its corners, at the configured vehicle.
     wind_error : float
-        |v_x| [m/s] 15 s after a 1 N x force starts, worst over those payloads.
+        |v_x| [m/s] at ``wind_at`` s when a 1 N x force starts at 5 s, worst over those payloads.
     worst : dict
         Figure name (e.g. ``"decay x"``) -> the payload it comes from.
+    wind_at : float
+        When the wind error is read [s].
     """
 
     stable_corners: int
@@ -66,6 +68,7 @@ class CornerCheck:
     disk_phase_deg: dict[str, float]
     wind_error: float
     worst: dict[str, str]
+    wind_at: float = 20.0
 
 
 def _label(p: PlantParams, nominal: PlantParams) -> str:
@@ -128,6 +131,7 @@ def check_corners(cfg: DesignConfig, Kd: SS, dt: float) -> CornerCheck:
     Returns
     -------
     CornerCheck
+        Over the ``[specs]`` vehicle ranges, the wind error at ``[specs] wind_at``.
     """
     nominal, v = cfg.plant, cfg.vehicle
     r = cfg.reference
@@ -157,11 +161,13 @@ def check_corners(cfg: DesignConfig, Kd: SS, dt: float) -> CornerCheck:
             keep(extra, "extra delay", am.axis, am.critical_delay, label)
             keep(phase, "disk phase", am.axis, am.disk_phase_margin_deg, label)
         if m.stable:
-            wind = max(wind, wind_error(point, v, Kd, dt))
+            wind = max(wind, wind_error(point, v, Kd, dt, at=cfg.specs.wind_at))
         else:
             wind = math.inf
     stable, largest = 0, 0.0
-    ranges = VEHICLE_RANGES
+    sp = cfg.specs
+    ranges = {"attitude_bandwidth": sp.attitude_bandwidth_range, "motor_tau": sp.motor_tau_range,
+              "delay": sp.delay_range}
     for p in corners:
         point = velocity_plant(p)
         for bw, lag, delay in itertools.product(ranges["attitude_bandwidth"], ranges["motor_tau"], ranges["delay"]):
@@ -170,7 +176,7 @@ def check_corners(cfg: DesignConfig, Kd: SS, dt: float) -> CornerCheck:
             largest = max(largest, rho)
             stable += rho < 1.0
     n = len(corners) * 8
-    return CornerCheck(stable, n, largest, decay, extra, phase, wind, worst)
+    return CornerCheck(stable, n, largest, decay, extra, phase, wind, worst, sp.wind_at)
 
 
 def format_check(c: CornerCheck) -> str:
@@ -182,7 +188,7 @@ def format_check(c: CornerCheck) -> str:
         lines.append(f"  {a}  extra delay {c.extra_delay[a] * 1e3:.1f} ms ({c.worst[f'extra delay {a}']}) | "
                      f"disk phase {c.disk_phase_deg[a]:.1f} deg ({c.worst[f'disk phase {a}']}) | "
                      f"decay {c.decay[a]:.3f} /s ({c.worst[f'decay {a}']})")
-    lines.append(f"  1 N in x from 5 s: |v_x| at 20 s {c.wind_error:.3g} m/s (worst payload)")
+    lines.append(f"  1 N in x from 5 s: |v_x| at {c.wind_at:g} s {c.wind_error:.3g} m/s (worst payload)")
     return "\n".join(lines)
 
 

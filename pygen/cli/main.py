@@ -34,6 +34,7 @@ COMMANDS = {
     "report": "the paper's figures and tables, LQR comparison, robustness",
     "bench": "realisation table: instructions, cycles, flash, error per target",
     "fil": "firmware in the loop: boot the images in emulators and fly them",
+    "tune": "search weights and shaper budgets that meet the config's [specs]",
 }
 
 _DESCRIPTION = ("pygen designs an H-infinity velocity controller for a UAV with a cable-suspended\n"

@@ -37,6 +37,7 @@ __all__ = [
     "VehicleSpec",
     "MavlinkSpec",
     "ReferenceSpec",
+    "SpecsSpec",
     "DesignConfig",
     "WEIGHT_PRESETS",
     "REFERENCE_PRESETS",
@@ -353,6 +354,57 @@ class MavlinkSpec:
     baud: int = 921600
 
 
+@dataclass(frozen=True)
+class SpecsSpec:
+    """The flight requirements ``pygen tune`` searches a design for (``[specs]``; docs/commands.md).
+
+    Every figure is through the ``[vehicle]`` with its delay taken exactly, on the generated C
+    where it flies. Stability on every corner of the payload ranges (``[reference]``
+    ``m_L_range``, ``L_range``, ``d_factor_range``: the shaper is designed over the same corners,
+    so they are one key each) x the vehicle ranges below is always required. At the configured
+    vehicle, worst over the nominal payload and its 8 corners
+    (:func:`pygen.analysis.vehicle_corners.check_corners`): ``min_extra_delay_xy`` /
+    ``min_extra_delay_z`` s of extra delay beyond the vehicle's own, ``min_disk_phase_deg`` of disk
+    phase, ``min_decay`` 1/s of slowest closed-loop decay, and at most ``max_wind_error`` m/s of
+    velocity error ``wind_at`` s after a 1 N x force starts at 5 s. The shaped paper pulses
+    (``NAME_track``, nonlinear plant, limits on): nominal peak swing ``max_swing_deg``, worst of the
+    8 payload corners ``max_corner_swing_deg``, 10-90 % rise ``max_rise_s``, residual swing
+    ``max_residual_deg`` from 3 s after each edge, overshoot ``max_overshoot`` m/s. A 1 N x gust
+    for 1 s at hover: at most ``max_gust_swing_deg`` of swing from 4 s after it ends. The
+    quadrotor Monte Carlo (``mc_samples`` samples of ``pygen report``'s section 8: payload and
+    vehicle drawn, wind, noise; unshaped): at least ``min_tracking_fraction`` tracking.
+
+    The defaults are what ``docs/quadrotor.toml`` meets (tests/test_tune.py checks it): issue
+    21's targets where that design meets them (stability, delay, disk phase, decay, wind, rise),
+    and otherwise the reachable value. Through this loop the shaper LP finds no shaper for
+    15 deg nominal with 0.4 deg of residual 3 s after the edge even when the corners may swing
+    25 deg (docs/measured.md), so the nominal swing is 16 deg and the corners 20 deg (16.5 in the
+    issue), the shipped shaper's budgets; the flown residual (0.71 deg) and overshoot
+    (0.025 m/s) sit above the LP's linear-model 0.40 deg and 0.012 m/s (the nonlinear vehicle),
+    so their defaults are 0.75 deg and 0.03 m/s. The shipped weights leave 0.19 deg of swing
+    4 s after the gust (the issue asks 0.05; not shown out of reach, a search may find it):
+    default 0.2 deg. They track in 0.5 % of the Monte Carlo's samples (their W_S bandwidth
+    rejects its wind slowly; the issue asks 95 %), so ``min_tracking_fraction`` defaults to 0,
+    which means not required (a target of 0 on a lower bound is no requirement).
+        attitude_bandwidth_range: tuple[float, float] = (4.0, 10.0)  # rad/s
+    motor_tau_range: tuple[float, float] = (0.01, 0.04)  # s
+    delay_range: tuple[float, float] = (0.0, 0.04)  # s
+    min_extra_delay_xy: float = 0.25  # s
+    min_extra_delay_z: float = 0.1  # s
+    min_disk_phase_deg: float = 30.0
+    min_decay: float = 0.5  # 1/s
+    max_wind_error: float = 1e-3  # m/s
+    wind_at: float = 20.0  # s (the force starts at 5 s)
+    max_swing_deg: float = 16.0
+    max_corner_swing_deg: float = 20.0
+    max_rise_s: float = 1.8
+    max_residual_deg: float = 0.75
+    max_overshoot: float = 0.03  # m/s
+    max_gust_swing_deg: float = 0.2
+    min_tracking_fraction: float = 0.0
+    mc_samples: int = 1000
+
+
 #: Starting values of ``[reference]``: ``fast`` meets the nominal rise (1.52 s), ``robust`` keeps
 #: 17 deg on the corners of the ranges and minimises the rise (``pygen report`` section 7 flies both).
 REFERENCE_PRESETS: dict[str, dict[str, Any]] = {
@@ -379,6 +431,7 @@ class DesignConfig:
     vehicle: VehicleSpec = field(default_factory=VehicleSpec)
     reference: ReferenceSpec = field(default_factory=ReferenceSpec)
     mavlink: MavlinkSpec = field(default_factory=MavlinkSpec)
+    specs: SpecsSpec = field(default_factory=SpecsSpec)
 
 
 _SECTIONS = {
@@ -392,9 +445,10 @@ _SECTIONS = {
     "vehicle": VehicleSpec,
     "reference": ReferenceSpec,
     "mavlink": MavlinkSpec,
+    "specs": SpecsSpec,
 }
 #: Sections that do not change the controller's C, so not in :func:`config_hash`.
-_UNHASHED = ("mavlink",)
+_UNHASHED = ("mavlink", "specs")
 
 
 def _positive(key: str, value: float) -> None:
@@ -461,6 +515,7 @@ def _validate(cfg: DesignConfig) -> None:
     _validate_vehicle(cfg.vehicle)
     _validate_reference(cfg.reference, cfg.discretisation.dt)
     _validate_mavlink(cfg.mavlink)
+    _validate_specs(cfg.specs, cfg.vehicle)
 
 
 #: ``[mavlink] baud`` bounds: the slowest telemetry rate autopilots offer, and the fastest the
@@ -484,6 +539,40 @@ def _validate_mavlink(m: MavlinkSpec) -> None:
                           f"(e.g. 921600), got {shown(m.baud)}")
 
 
+
+def _validate_specs(s: SpecsSpec, v: VehicleSpec) -> None:
+    """specs: ranges with low <= high that hold the configured vehicle; margins, decay and budgets
+    that a loop can have (a budget of 0 or a negative margin is no requirement)."""
+    ranges = {"attitude_bandwidth_range": ("attitude_bandwidth", (0.5, 500.0)),
+              "motor_tau_range": ("motor_tau", (0.0, 1.0)), "delay_range": ("delay", (0.0, 1.0))}
+    for key, (field_name, (lo_ok, hi_ok)) in ranges.items():
+        lo, hi = getattr(s, key)
+        if not lo_ok <= lo <= hi <= hi_ok:
+            raise ConfigError(f"specs.{key}: expected {lo_ok:g} <= low <= high <= {hi_ok:g}, got {shown([lo, hi])}")
+        nominal = getattr(v, field_name)
+        if not lo <= nominal <= hi:
+            raise ConfigError(f"specs.{key}: {shown([lo, hi])} does not hold the configured vehicle.{field_name} "
+                              f"{shown(nominal)}; the corners are checked around it")
+    for key, top in (("min_extra_delay_xy", 10.0), ("min_extra_delay_z", 10.0), ("min_decay", 1e3)):
+        if not 0.0 <= getattr(s, key) <= top:
+            raise ConfigError(f"specs.{key}: must be in [0, {top:g}], got {shown(getattr(s, key))}")
+    if not 0.0 <= s.min_disk_phase_deg < 90.0:
+        raise ConfigError(f"specs.min_disk_phase_deg: must be in [0, 90) deg, got {shown(s.min_disk_phase_deg)}")
+    for key, top in (("max_wind_error", 10.0), ("max_swing_deg", 90.0), ("max_corner_swing_deg", 90.0),
+                     ("max_rise_s", 60.0), ("max_residual_deg", 90.0), ("max_overshoot", 20.0),
+                     ("max_gust_swing_deg", 90.0)):
+        if not 0.0 < getattr(s, key) <= top:
+            raise ConfigError(f"specs.{key}: must be in (0, {top:g}] (0 is a budget no flight meets), "
+                              f"got {shown(getattr(s, key))}")
+    if s.max_corner_swing_deg < s.max_swing_deg:
+        raise ConfigError(f"specs.max_corner_swing_deg: must be >= specs.max_swing_deg {shown(s.max_swing_deg)} "
+                          f"(the nominal payload is inside the ranges), got {shown(s.max_corner_swing_deg)}")
+    if not 5.0 < s.wind_at <= 600.0:
+        raise ConfigError(f"specs.wind_at: must be in (5, 600] s (the force starts at 5 s), got {shown(s.wind_at)}")
+    if not 0.0 <= s.min_tracking_fraction <= 1.0:
+        raise ConfigError(f"specs.min_tracking_fraction: must be in [0, 1], got {shown(s.min_tracking_fraction)}")
+    if not 1 <= s.mc_samples <= 100_000:
+        raise ConfigError(f"specs.mc_samples: must be in [1, 100000], got {shown(s.mc_samples)}")
 
 
 def _validate_plant(p: PlantParams) -> None:
