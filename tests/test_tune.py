@@ -218,5 +218,7 @@ def test_tunes_figures_are_those_the_other_commands_print(shipped):
     assert (f"extra delay {f['min_extra_delay_xy'] * 1e3:.0f} ms in x and y and {f['min_extra_delay_z'] * 1e3:.0f} ms "
             f"in z, disk phase {f['min_disk_phase_deg']:.1f}") in doc
     assert f"slowest decay {f['min_decay']:.3f}" in doc
-    assert f"x {f['max_swing_deg']:.2f} deg {f['max_rise_s']:.3f} s {f['max_overshoot']:.4f} m/s " \
-           f"{f['max_residual_deg']:.3f}" in doc
+    # worst of the x and y pulses, each as the table prints it
+    for text in (f"{f['max_swing_deg']:.2f} deg", f"{f['max_rise_s']:.3f} s", f"{f['max_overshoot']:.4f} m/s",
+                 f"{f['max_residual_deg']:.3f} /"):
+        assert text in doc, text

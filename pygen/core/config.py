@@ -386,7 +386,9 @@ class SpecsSpec:
     default 0.2 deg. They track in 0.5 % of the Monte Carlo's samples (their W_S bandwidth
     rejects its wind slowly; the issue asks 95 %), so ``min_tracking_fraction`` defaults to 0,
     which means not required (a target of 0 on a lower bound is no requirement).
-        attitude_bandwidth_range: tuple[float, float] = (4.0, 10.0)  # rad/s
+    """
+
+    attitude_bandwidth_range: tuple[float, float] = (4.0, 10.0)  # rad/s
     motor_tau_range: tuple[float, float] = (0.01, 0.04)  # s
     delay_range: tuple[float, float] = (0.0, 0.04)  # s
     min_extra_delay_xy: float = 0.25  # s
