@@ -17,7 +17,7 @@ from pygen.analysis.tune.candidates import (PARAMETERS, SIGNIFICANT, around, fro
                                             start_candidate)
 from pygen.analysis.tune.evaluate import evaluate, evaluate_cheap
 from pygen.analysis.tune.requirements import REQUIREMENTS, margin, smallest_margin
-from pygen.analysis.tune.search import round_sizes, run_tune
+from pygen.analysis.tune.search import round_sizes
 from pygen.cli.main import main
 from pygen.core.config import SpecsSpec, config_from_dict, config_hash, load_config
 
@@ -71,6 +71,13 @@ def test_bad_specs_are_one_line_and_exit_2(cli, tmp_path, table, needle):
     out = tmp_path / "out"
     cli("tune", "--config", cfg, "--budget", "1", "--out", out).assert_one_line_error("tune", needle)
     assert not out.exists()
+
+
+def test_payload_ranges_that_miss_the_nominal_payload_are_refused(cli, tmp_path):
+    cfg = tmp_path / "heavy.toml"
+    cfg.write_text("[plant]\nm_L = 1.5\n")
+    cli("tune", "--config", cfg, "--out", tmp_path / "out").assert_one_line_error(
+        "tune", "reference.m_L_range: [0.1, 0.4] does not hold plant.m_L 1.5")
 
 
 def test_bad_flags_and_an_unreachable_scheduler_are_refused_before_any_work(cli, tmp_path):
@@ -187,10 +194,15 @@ def test_an_unmet_spec_is_a_result_with_the_closest_candidate(cli, tmp_path):
     assert data["met"] is False and data["binding"] == "min_decay"
 
 
-def test_a_search_that_finds_only_unstable_candidates_says_so(tmp_path):
-    cfg = config_from_dict({"vehicle": {"model": "quadrotor"}, "specs": {"mc_samples": 5}})
-    result = run_tune(cfg, 1, 0, jobs=1)
-    assert result.best.stage == "rejected" and not result.met
+def test_a_search_that_finds_only_unstable_candidates_says_so_in_json(cli, tmp_path):
+    cfg = tmp_path / "ideal.toml"  # the ideal-plant default design, flown through the quadrotor
+    cfg.write_text('[vehicle]\nmodel = "quadrotor"\n[specs]\nmc_samples = 5\n')
+    r = cli("tune", "--config", cfg, "--budget", "1", "--jobs", "1", "--out", tmp_path / "out", "--json")
+    assert r.code == 1, r.err[-2000:]
+    data = json.loads(r.out)
+    assert data == json.loads((tmp_path / "out" / "tune.json").read_text())
+    assert data["met"] is False and data["chosen"]["stage"] == "rejected" and "unstable on" in data["chosen"]["reason"]
+    assert data["candidates"] == {"rejected": 1, "cheap": 0, "full": 0}
 
 
 @pytest.fixture(scope="module")
@@ -222,3 +234,17 @@ def test_tunes_figures_are_those_the_other_commands_print(shipped):
     for text in (f"{f['max_swing_deg']:.2f} deg", f"{f['max_rise_s']:.3f} s", f"{f['max_overshoot']:.4f} m/s",
                  f"{f['max_residual_deg']:.3f} /"):
         assert text in doc, text
+
+
+def test_the_docs_quote_the_shipped_designs_figures(shipped):
+    _, e = shipped
+    f = e.figures
+    doc = " ".join((REPO / "docs" / "commands.md").read_text().split())
+    quoted = (f"stable on {e.stable_corners} of {e.corners} corners, extra delay {f['min_extra_delay_xy'] * 1e3:.0f} ms "
+              f"in x and y and {f['min_extra_delay_z'] * 1e3:.0f} ms in z, disk phase {f['min_disk_phase_deg']:.1f} deg, "
+              f"slowest decay {f['min_decay']:.3f} /s, {f['max_wind_error']:.1e} m/s of wind error, shaped swing "
+              f"{f['max_swing_deg']:.2f} deg nominal and {f['max_corner_swing_deg']:.2f} deg on the worst corner, rise "
+              f"{f['max_rise_s']:.3f} s, residual {f['max_residual_deg']:.3f} deg, overshoot {f['max_overshoot']:.4f} m/s, "
+              f"{f['max_gust_swing_deg']:.3f} deg after the gust, tracking in {f['min_tracking_fraction']:.1%} of "
+              f"{SpecsSpec().mc_samples} samples").replace("e-04", "e-4").replace("%", " %")
+    assert quoted in doc, quoted
