@@ -7,6 +7,10 @@ workers, the written file, the verdict), not what a real budget finds
 """
 import json
 import math
+import os
+import signal
+import subprocess
+import sys
 import tomllib
 from pathlib import Path
 
@@ -136,6 +140,25 @@ def test_a_failed_design_is_rejected_with_its_reason():
                             "reduction": {"order": 1}})
     e, design = evaluate_cheap(cfg, start_candidate(cfg))
     assert (e.stage, design) == ("rejected", None) and e.reason.startswith("design: ")
+
+
+def test_ctrl_c_during_the_search_leaves_no_tuned_toml(tmp_path):
+    cfg = tmp_path / "fast.toml"
+    cfg.write_text(FAST)
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    proc = subprocess.Popen([sys.executable, "-m", "pygen.cli", "tune", "--config", str(cfg), "--budget", "40",
+                             "--jobs", "1", "--out", "out"], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    seen = []
+    for line in proc.stderr:  # the first finished evaluation: the cluster runs, nothing is written yet
+        seen.append(line)
+        if "evaluations; best so far" in line:
+            break
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, "".join(seen) + err
+    assert err.strip().splitlines()[-1] == "pygen tune: interrupted", err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fast.toml"]
 
 
 @pytest.fixture(scope="module")

@@ -6,7 +6,9 @@ up to three rounds drawn around the best candidate so far, each narrower than th
 (:func:`~pygen.analysis.tune.candidates.around`). Every candidate of a round gets the cheap stage
 (:func:`pygen.analysis.tune.evaluate.evaluate_cheap`); the round's :func:`full_per_round` best by
 their cheap margin that are stable on every corner then get the full stage (and the user's design,
-whatever its rank, so the answer is never worse than it). A round starts when the
+whatever its rank, so the answer is never worse than it), unless their cheap margin is no larger
+than the best full candidate's smallest margin (the full stage only adds requirements, so such a
+candidate cannot be chosen). A round starts when the
 last one is complete, and each candidate's figures are stored at its index, so the candidates, the
 figures and the answer depend on the config, the budget and the seed only: one worker or many, the
 same ``tuned.toml``.
@@ -190,9 +192,13 @@ def run_tune(cfg: DesignConfig, budget: int, seed: int, jobs: int = 1, scheduler
             cheap = _run_all(client, _cheap_task, [(cfg, start, c) for c in batch], done)
             ranked = sorted((e for e in cheap if e.stage == "cheap"),
                             key=lambda e: (-_cheap_margin(e, cfg), e.candidate.index))
-            top = ranked[:k]
+            # a full stage only adds requirements: a candidate whose cheap margin is not above the
+            # best full one's cannot be chosen, so its full stage is not run
+            full = [x for x in evaluations.values() if x.stage == "full" and not x.reason]
+            floor = max((smallest_margin(x.figures, cfg.specs)[0] for x in full), default=-math.inf)
+            top = [e for e in ranked if _cheap_margin(e, cfg) > floor][:k]
             # the user's design always gets the full stage: the answer is then never worse than it
-            top += [e for e in ranked[k:] if e.candidate.index == 0]
+            top += [e for e in ranked if e.candidate.index == 0 and e not in top]
             count[0] += k + (r == 0) - len(top)  # the full stages that do not run
             _run_all(client, _full_task, [(cfg, start, e) for e in top], done)
     ordered = tuple(evaluations[i] for i in sorted(evaluations))
