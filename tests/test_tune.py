@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from pygen.analysis.robustness import VEHICLE_RANGES
+from pygen.analysis.robustness import RANGES, VEHICLE_RANGES, draw_samples
 from pygen.analysis.tune.candidates import (PARAMETERS, SIGNIFICANT, around, frozen_parameters, latin_hypercube,
                                             start_candidate)
 from pygen.analysis.tune.evaluate import evaluate, evaluate_cheap
@@ -49,6 +49,18 @@ mc_samples = 20
 def test_specs_defaults_span_the_campaign_vehicle_ranges():
     s = SpecsSpec()
     assert (s.attitude_bandwidth_range, s.motor_tau_range, s.delay_range) == tuple(VEHICLE_RANGES.values())
+
+
+def test_the_monte_carlo_draws_from_the_configs_ranges_and_by_default_as_the_report_does():
+    cfg = config_from_dict({})
+    r, sp = cfg.reference, cfg.specs
+    mine = ({"m_L": r.m_L_range, "L": r.L_range, "d_factor": r.d_factor_range},
+            {"attitude_bandwidth": sp.attitude_bandwidth_range, "motor_tau": sp.motor_tau_range, "delay": sp.delay_range})
+    assert mine == (RANGES, VEHICLE_RANGES)
+    assert draw_samples(6, 2, cfg.plant, *mine) == draw_samples(6, 2, cfg.plant)
+    heavy = draw_samples(50, 2, cfg.plant, {"m_L": (1.0, 2.0), "L": (3.0, 4.0), "d_factor": (1.0, 1.0)},
+                         {**VEHICLE_RANGES, "delay": (0.05, 0.06)})
+    assert all(1.0 <= s.m_L <= 2.0 and 3.0 <= s.L <= 4.0 and 0.05 <= s.delay <= 0.06 for s in heavy)
 
 
 def test_specs_do_not_change_the_config_hash():

@@ -202,16 +202,20 @@ class McResult:
         return np.array([getattr(o, name) for o in rows], float)
 
 
-def draw_samples(n: int, seed: int, nominal: PlantParams) -> list[McSample]:
-    """``n`` plants and scenario seeds from ``default_rng(seed)``."""
+def draw_samples(n: int, seed: int, nominal: PlantParams, ranges: Mapping[str, tuple[float, float]] | None = None,
+                 vehicle_ranges: Mapping[str, tuple[float, float]] | None = None) -> list[McSample]:
+    """``n`` plants and scenario seeds from ``default_rng(seed)``, from :data:`RANGES` and
+    :data:`VEHICLE_RANGES` (or ``ranges`` and ``vehicle_ranges``, with the same keys)."""
     if n < 1:
         raise ConfigError(f"--mc: need at least 1 sample, got {n}")
+    ranges = RANGES if ranges is None else ranges
+    vehicle_ranges = VEHICLE_RANGES if vehicle_ranges is None else vehicle_ranges
     rng = np.random.default_rng(seed)
-    m_L = rng.uniform(*RANGES["m_L"], n)
-    L = rng.uniform(*RANGES["L"], n)
-    d = nominal.d * rng.uniform(*RANGES["d_factor"], n)
+    m_L = rng.uniform(*ranges["m_L"], n)
+    L = rng.uniform(*ranges["L"], n)
+    d = nominal.d * rng.uniform(*ranges["d_factor"], n)
     seeds = rng.integers(0, 2**31 - 1, n)
-    inner = {k: rng.uniform(lo, hi, n) for k, (lo, hi) in VEHICLE_RANGES.items()}  # after: the above unchanged
+    inner = {k: rng.uniform(*vehicle_ranges[k], n) for k in VEHICLE_RANGES}  # after: the above unchanged
     return [McSample(i, float(m_L[i]), float(L[i]), float(d[i]), int(seeds[i]),
                      **{k: float(v[i]) for k, v in inner.items()}) for i in range(n)]
 

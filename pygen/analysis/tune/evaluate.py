@@ -7,7 +7,9 @@ corner (a gate), extra delay, disk phase, decay and wind error. :func:`evaluate_
 designs the shaper (the LP, through the vehicle), emits and host-builds the C and flies it:
 the paper pulses shaped on the nominal payload and on the 8 payload corners (as ``pygen sim
 --vehicle quadrotor --shaped``), a 1 s gust at hover, and the quadrotor Monte Carlo of
-``[specs] mc_samples`` samples (:func:`pygen.analysis.robustness.fly_samples`). Every flight is
+``[specs] mc_samples`` samples (:func:`pygen.analysis.robustness.fly_samples`; payload drawn
+from the ``[reference]`` ranges, the vehicle from the ``[specs]`` ranges: for the defaults, the
+draws of ``pygen report``). Every flight is
 the generated C stepping a C plant; Python only loops over flights.
 
 Everything is a pure function of the config and the candidate (one BLAS thread per worker), so
@@ -191,7 +193,11 @@ def evaluate_full(cfg: DesignConfig, cheap: Evaluation) -> Evaluation:
     seconds["flights"] = time.perf_counter() - t
     t = time.perf_counter()
     vehicle = dataclasses.replace(cfg.vehicle, model="quadrotor")
-    samples = draw_samples(cfg.specs.mc_samples, MC_SEED, cfg.plant)
+    r, sp = cfg.reference, cfg.specs
+    samples = draw_samples(sp.mc_samples, MC_SEED, cfg.plant,
+                           {"m_L": r.m_L_range, "L": r.L_range, "d_factor": r.d_factor_range},
+                           {"attitude_bandwidth": sp.attitude_bandwidth_range, "motor_tau": sp.motor_tau_range,
+                            "delay": sp.delay_range})
     mc = fly_samples(code, design.discrete, cfg.plant, samples, vehicle, get_scenario("wind"), MC_SEED)
     figures["min_tracking_fraction"] = mc.fraction_tracking
     if mc.fraction_stable < 1.0:
