@@ -1,7 +1,8 @@
 """``pygen tune``: one candidate's evaluation by stage, and a search on 1 and on 2 workers.
 
-Run as ``python benchmarks/bench_tune.py [BUDGET] [CONFIG]`` (prints; not a test). Defaults:
-budget 20 and ``docs/quadrotor.toml`` (the shipped quadrotor design with its shaper). It prints
+Run as ``python benchmarks/bench_tune.py [BUDGET] [CONFIG] [JOBS...]`` (prints; not a test).
+Defaults: budget 20, ``docs/quadrotor.toml`` (the shipped quadrotor design with its shaper), 1 and 2
+workers (``200 docs/quadrotor.toml 2`` times the issue's search on two workers alone). It prints
 
 - the stages of the full evaluation of the config's own design, in this process (wall seconds:
   design, corner check, shaper LP, C flights with their compiles, Monte Carlo) and what a search of
@@ -53,15 +54,16 @@ def main() -> None:
     print(f"budget {budget}: {budget} cheap + {n_full} full evaluations, about "
           f"{budget * cheap_s + n_full * full_s:.0f} s on one worker at these rates")
     runs = {}
-    for jobs in (1, 2):
+    workers = [int(a) for a in sys.argv[3:]] or [1, 2]
+    for jobs in workers:
         t = time.perf_counter()
         result = run_tune(cfg, budget, 0, jobs=jobs)
         runs[jobs] = (time.perf_counter() - t, tuned_toml(text, result, start), result)
         print(f"search, {jobs} worker(s): {runs[jobs][0]:.1f} s")
-    ratio = runs[2][0] / runs[1][0]
-    print(f"2-worker / 1-worker time: {ratio:.2f}")
-    print(f"identical tuned.toml: {runs[1][1] == runs[2][1]}")
-    result = runs[2][2]
+    if 1 in runs and 2 in runs:
+        print(f"2-worker / 1-worker time: {runs[2][0] / runs[1][0]:.2f}")
+        print(f"identical tuned.toml: {runs[1][1] == runs[2][1]}")
+    result = runs[workers[-1]][2]
     print(format_tune(result))
     own = next(e for e in result.evaluations if e.candidate.index == 0)
     print(f"smallest margin: the config's own design {smallest_margin(own.figures, cfg.specs)[0]:+.2%} "

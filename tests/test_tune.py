@@ -1,9 +1,11 @@
 """``pygen tune``: the [specs] section, the seeded search on dask, tuned.toml and the verdict.
 
 The searches here are tiny (budgets of 1 and 2, 20 Monte Carlo samples, a config without the
-shaper, whose LP alone costs close to a minute): they check the machinery (determinism over
-workers, the written file, the verdict), not what a real budget finds
-(benchmarks/bench_tune.py measures that).
+shaper, whose LP alone costs about half a minute): they check the machinery (determinism over
+workers, the written file, the verdict, Ctrl-C), not what a real budget finds
+(benchmarks/bench_tune.py measures that). The shipped quadrotor design is evaluated in full once
+(a module fixture, shaper LP and 1000 Monte Carlo samples included): the default [specs] are
+defined as what it meets, and the docs quote its figures.
 """
 import json
 import math

@@ -88,9 +88,10 @@ def round_sizes(budget: int) -> list[int]:
 
 
 def full_per_round(budget: int) -> int:
-    """Candidates that get the full stage per round: one per 20 of the budget, at least one
-    (the full stage costs about as much as 20 cheap ones)."""
-    return max(1, round(budget / (20 * len(round_sizes(budget)))))
+    """Candidates that get the full stage per round: one per 20 of the budget (the full stage costs
+    about as much as 20 cheap ones), at least two (two workers then run a round's full stages side
+    by side, and the next round's centre is chosen between two)."""
+    return max(2, round(budget / (20 * len(round_sizes(budget)))))
 
 
 def rank(e: Evaluation, cfg: DesignConfig) -> tuple:
