@@ -64,6 +64,8 @@ class Evaluation:
         Why it was rejected, or why the full stage failed ("" otherwise).
     stable_corners, corners : int
         Of the corner check (0, 0 when the design failed).
+    largest_radius : float
+        Largest |z| over the corners (``inf`` when the design failed): how far from stable.
     seconds : dict
         Stage -> wall seconds of this evaluation on its worker (compilers included) (``design``, ``corners``, ``shaper``, ``flights``,
         ``monte carlo``).
@@ -76,6 +78,7 @@ class Evaluation:
     stable_corners: int = 0
     corners: int = 0
     seconds: dict[str, float] = field(default_factory=dict)
+    largest_radius: float = math.inf
 
 
 _FLOWN = ("max_swing_deg", "max_corner_swing_deg", "max_rise_s", "max_residual_deg", "max_overshoot",
@@ -119,8 +122,9 @@ def evaluate_cheap(cfg: DesignConfig, candidate: Candidate) -> tuple[Evaluation,
     if c.stable_corners < c.corners:
         return Evaluation(candidate, "rejected", figures,
                           f"unstable on {c.corners - c.stable_corners} of {c.corners} payload x vehicle corners "
-                          f"(largest |z| {c.largest_radius:.6f})", c.stable_corners, c.corners, seconds), design
-    return Evaluation(candidate, "cheap", figures, "", c.stable_corners, c.corners, seconds), design
+                          f"(largest |z| {c.largest_radius:.6f})", c.stable_corners, c.corners, seconds,
+                          c.largest_radius), design
+    return Evaluation(candidate, "cheap", figures, "", c.stable_corners, c.corners, seconds, c.largest_radius), design
 
 
 def _shaped_figures(cfg: DesignConfig, design: Design, code) -> dict[str, float]:

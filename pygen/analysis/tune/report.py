@@ -105,6 +105,8 @@ def tune_json(result: TuneResult, start: Candidate) -> dict[str, Any]:
     return {
         "budget": result.budget, "seed": result.seed, "met": result.met, "binding": result.binding,
         "chosen": {"index": best.candidate.index, "stage": best.stage, "reason": best.reason,
+                   "stable_corners": best.stable_corners, "corners": best.corners,
+                   "largest_radius": _finite(best.largest_radius),
                    "values": best.candidate.as_dict(), "start": start.as_dict()},
         "candidates": counts,
         "table": [{k: _finite(v) for k, v in row.items()} for row in tune_table(result)],

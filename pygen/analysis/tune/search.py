@@ -96,9 +96,10 @@ def full_per_round(budget: int) -> int:
 
 def rank(e: Evaluation, cfg: DesignConfig) -> tuple:
     """Sort key, larger is better: fully evaluated before cheap before rejected, then the smallest
-    margin over what was measured, then the lower index."""
+    margin over what was measured (for a rejected candidate: the smaller largest |z| over the
+    corners, so a search that starts unstable moves towards stability), then the lower index."""
     stage = {"full": 2, "cheap": 1}.get(e.stage, 0)
-    m = smallest_margin(e.figures, cfg.specs)[0] if stage else -math.inf
+    m = smallest_margin(e.figures, cfg.specs)[0] if stage else -e.largest_radius
     return stage, m if not e.reason or stage < 2 else min(m, -1e9), -e.candidate.index
 
 
@@ -178,8 +179,9 @@ def run_tune(cfg: DesignConfig, budget: int, seed: int, jobs: int = 1, scheduler
         if progress is not None:
             best = max(evaluations.values(), key=lambda x: rank(x, cfg))
             m, key = smallest_margin(best.figures, cfg.specs)
-            progress(f"{count[0]}/{total} evaluations; best so far: candidate {best.candidate.index} "
-                     f"({best.stage}), smallest margin {m:+.1%} ({key or 'none'})")
+            so_far = (f"candidate {best.candidate.index} ({best.stage}), smallest margin {m:+.1%} ({key})"
+                      if best.stage != "rejected" else "none stable on every corner yet")
+            progress(f"{count[0]}/{total} evaluations; best so far: {so_far}")
 
     with local_or_remote_client(jobs, scheduler) as (client, workers):
         next_index = 0
