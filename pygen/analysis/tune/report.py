@@ -113,27 +113,39 @@ def tune_json(result: TuneResult, start: Candidate) -> dict[str, Any]:
     }
 
 
+def _reached(row: dict[str, Any]) -> bool:
+    """Whether the best value any candidate reached meets the row's target."""
+    v = row["best_value"]
+    return math.isfinite(v) and (v >= row["target"] if row["bound"] == "min" else v <= row["target"])
+
+
 def format_tune(result: TuneResult) -> str:
     """The table as ``pygen tune`` prints it, and the verdict."""
+    rows = tune_table(result)
     lines = [f"  {'requirement':52} {'target':>10} {'chosen':>10} {'margin':>8}  best reached (candidate)"]
-    for row in tune_table(result):
+    for row in rows:
         op = ">=" if row["bound"] == "min" else "<="
-        lines.append(f"  {row['label'] + ' [' + row['unit'] + ']' if row['unit'] else row['label']:52} "
-                     f"{op}{row['target']:8.4g} {row['value']:10.4g} {row['margin']:+8.1%}  "
-                     f"{row['best_value']:.4g} ({row['best_candidate']})" + ("" if row["met"] else "  NOT MET"))
+        label = f"{row['label']} [{row['unit']}]" if row["unit"] else row["label"]
+        measured = not math.isnan(row["value"])
+        best = f"{row['best_value']:.4g} ({row['best_candidate']})" if row["best_candidate"] >= 0 else "-"
+        verdict = "" if row["met"] else ("  NOT MET" if measured else "  not measured")
+        lines.append(f"  {label:52} {op}{row['target']:8.4g} {row['value']:10.4g} {row['margin']:+8.1%}  "
+                     f"{best}{verdict}")
     best = result.best
-    key = result.binding
     if result.met:
-        lines.append(f"candidate {best.candidate.index} meets every requirement; binding: {key}")
-    else:
-        unmet = [row for row in tune_table(result) if not row["met"]]
-        alone = [row["key"] for row in unmet
-                 if (row["best_value"] >= row["target"]) == (row["bound"] == "min")]
-        lines.append(f"no candidate meets every requirement; closest: candidate {best.candidate.index}"
-                     + (f" ({best.reason})" if best.reason else ""))
-        if unmet:
-            lines.append("  not met: " + ", ".join(f"{r['key']} (best reached {r['best_value']:.4g}, target "
-                                                   f"{r['target']:.4g})" for r in unmet))
-        if alone:
-            lines.append("  met by some candidate but not together with the others: " + ", ".join(alone))
+        lines.append(f"candidate {best.candidate.index} meets every requirement; binding: {result.binding}")
+        return "\n".join(lines)
+    if best.stage == "rejected":
+        lines.append(f"no candidate is stable on every corner of the ranges; closest: candidate "
+                     f"{best.candidate.index} ({best.reason})")
+        return "\n".join(lines)
+    lines.append(f"no candidate meets every requirement; closest: candidate {best.candidate.index}"
+                 + (f" ({best.reason})" if best.reason else ""))
+    unmet = [row for row in rows if not row["met"] and not math.isnan(row["value"])]
+    if unmet:
+        lines.append("  not met: " + ", ".join(f"{r['key']} (best reached {r['best_value']:.4g}, target "
+                                               f"{r['target']:.4g})" for r in unmet))
+    alone = [row["key"] for row in unmet if _reached(row)]
+    if alone:
+        lines.append("  met by some candidate but not together with the others: " + ", ".join(alone))
     return "\n".join(lines)
