@@ -26,14 +26,16 @@ import numpy as np
 
 from host_sim.plant_fast import nonlinear_plant
 from host_sim.scenarios import ForceStep, Scenario, get_scenario
-from host_sim.simulate import CController, simulate
+from host_sim.controllers import CController
+from host_sim.simulate import simulate
 from host_sim.track import CTrack
 from pygen.analysis.closed_loop import divergence
 from pygen.analysis.robustness import draw_samples, fly_samples
 from pygen.analysis.shaped import run_shaped, shaped_metrics
 from pygen.analysis.tune.candidates import Candidate
 from pygen.analysis.vehicle_corners import check_corners
-from pygen.codegen.render import generate, spec_from_design
+from pygen.codegen.render import generate
+from pygen.codegen.spec import spec_from_design
 from pygen.core.config import DesignConfig
 from pygen.core.errors import PygenError, one_line
 from pygen.design.pipeline import Design, run_design
