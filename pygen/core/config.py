@@ -354,6 +354,14 @@ class MavlinkSpec:
     baud: int = 921600
 
 
+#: Starting values of ``[reference]``: ``fast`` meets the nominal rise (1.52 s), ``robust`` keeps
+#: 17 deg on the corners of the ranges and minimises the rise (``pygen report`` section 7 flies both).
+REFERENCE_PRESETS: dict[str, dict[str, Any]] = {
+    "fast": {},
+    "robust": {"max_rise_s": 0.0, "duration": 3.5, "max_swing_off_nominal_deg": 17.0},
+}
+
+
 @dataclass(frozen=True)
 class SpecsSpec:
     """The flight requirements ``pygen tune`` searches a design for (``[specs]``; docs/commands.md).
@@ -405,14 +413,6 @@ class SpecsSpec:
     max_gust_swing_deg: float = 0.2
     min_tracking_fraction: float = 0.0
     mc_samples: int = 1000
-
-
-#: Starting values of ``[reference]``: ``fast`` meets the nominal rise (1.52 s), ``robust`` keeps
-#: 17 deg on the corners of the ranges and minimises the rise (``pygen report`` section 7 flies both).
-REFERENCE_PRESETS: dict[str, dict[str, Any]] = {
-    "fast": {},
-    "robust": {"max_rise_s": 0.0, "duration": 3.5, "max_swing_off_nominal_deg": 17.0},
-}
 
 
 @dataclass(frozen=True)
