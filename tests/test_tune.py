@@ -43,9 +43,16 @@ disturbance_gain = 3.3
 model = "quadrotor"
 # the user's own note, kept by tune
 
+[reference]
+enabled = false
+
 [specs]
 mc_samples = 20
 """
+
+#: The paper-family design for the point mass, flown through the quadrotor.
+IDEAL_PLANT_DESIGN = {"weights": {"preset": "mission"}, "synthesis": {"inner_loop": False},
+                      "reference": {"enabled": False}, "vehicle": {"model": "quadrotor"}}
 
 
 def test_specs_defaults_span_the_campaign_vehicle_ranges():
@@ -142,8 +149,8 @@ def test_candidates_come_from_the_seed_rounded_and_around_the_users_design():
 
 
 def test_a_candidate_unstable_through_the_vehicle_is_rejected_at_the_cheap_stage():
-    # the ideal-plant default design flown through the quadrotor: unstable on some corners
-    cfg = config_from_dict({"vehicle": {"model": "quadrotor"}, "specs": {"mc_samples": 5}})
+    # the ideal-plant design flown through the quadrotor: unstable on some corners
+    cfg = config_from_dict({**IDEAL_PLANT_DESIGN, "specs": {"mc_samples": 5}})
     e = evaluate(cfg, start_candidate(cfg), full=True)
     assert e.stage == "rejected" and "unstable on" in e.reason and e.stable_corners < e.corners
     assert "max_gust_swing_deg" not in e.figures and "min_tracking_fraction" not in e.figures
@@ -232,8 +239,9 @@ def test_an_unmet_spec_is_a_result_with_the_closest_candidate(cli, tmp_path):
 
 
 def test_a_search_that_finds_only_unstable_candidates_says_so_in_json(cli, tmp_path):
-    cfg = tmp_path / "ideal.toml"  # the ideal-plant default design, flown through the quadrotor
-    cfg.write_text('[vehicle]\nmodel = "quadrotor"\n[specs]\nmc_samples = 5\n')
+    cfg = tmp_path / "ideal.toml"  # the ideal-plant design, flown through the quadrotor
+    cfg.write_text('[weights]\npreset = "mission"\n[synthesis]\ninner_loop = false\n[reference]\nenabled = false\n'
+                   '[vehicle]\nmodel = "quadrotor"\n[specs]\nmc_samples = 5\n')
     r = cli("tune", "--config", cfg, "--budget", "1", "--jobs", "1", "--out", tmp_path / "out", "--json")
     assert r.code == 1, r.err[-2000:]
     data = json.loads(r.out)
