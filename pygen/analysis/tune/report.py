@@ -122,14 +122,14 @@ def _reached(row: dict[str, Any]) -> bool:
 def format_tune(result: TuneResult) -> str:
     """The table as ``pygen tune`` prints it, and the verdict."""
     rows = tune_table(result)
-    lines = [f"  {'requirement':52} {'target':>10} {'chosen':>10} {'margin':>8}  best reached (candidate)"]
+    lines = [f"  {'requirement':60} {'target':>10} {'chosen':>10} {'margin':>8}  best reached (candidate)"]
     for row in rows:
         op = ">=" if row["bound"] == "min" else "<="
         label = f"{row['label']} [{row['unit']}]" if row["unit"] else row["label"]
         measured = not math.isnan(row["value"])
         best = f"{row['best_value']:.4g} ({row['best_candidate']})" if row["best_candidate"] >= 0 else "-"
         verdict = "" if row["met"] else ("  NOT MET" if measured else "  not measured")
-        lines.append(f"  {label:52} {op}{row['target']:8.4g} {row['value']:10.4g} {row['margin']:+8.1%}  "
+        lines.append(f"  {label:60} {op}{row['target']:8.4g} {row['value']:10.4g} {row['margin']:+8.1%}  "
                      f"{best}{verdict}")
     best = result.best
     if result.met:
