@@ -102,6 +102,7 @@ __all__ = [
     "evaluate_run",
     "run_sample",
     "run_monte_carlo",
+    "fly_samples",
     "connect_scheduler",
     "percentiles",
 ]
@@ -204,16 +205,20 @@ class McResult:
         return np.array([getattr(o, name) for o in rows], float)
 
 
-def draw_samples(n: int, seed: int, nominal: PlantParams) -> list[McSample]:
-    """``n`` plants and scenario seeds from ``default_rng(seed)``."""
+def draw_samples(n: int, seed: int, nominal: PlantParams, ranges: Mapping[str, tuple[float, float]] | None = None,
+                 vehicle_ranges: Mapping[str, tuple[float, float]] | None = None) -> list[McSample]:
+    """``n`` plants and scenario seeds from ``default_rng(seed)``, from :data:`RANGES` and
+    :data:`VEHICLE_RANGES` (or ``ranges`` and ``vehicle_ranges``, with the same keys)."""
     if n < 1:
         raise ConfigError(f"--mc: need at least 1 sample, got {n}")
+    ranges = RANGES if ranges is None else ranges
+    vehicle_ranges = VEHICLE_RANGES if vehicle_ranges is None else vehicle_ranges
     rng = np.random.default_rng(seed)
-    m_L = rng.uniform(*RANGES["m_L"], n)
-    L = rng.uniform(*RANGES["L"], n)
-    d = nominal.d * rng.uniform(*RANGES["d_factor"], n)
+    m_L = rng.uniform(*ranges["m_L"], n)
+    L = rng.uniform(*ranges["L"], n)
+    d = nominal.d * rng.uniform(*ranges["d_factor"], n)
     seeds = rng.integers(0, 2**31 - 1, n)
-    inner = {k: rng.uniform(lo, hi, n) for k, (lo, hi) in VEHICLE_RANGES.items()}  # after: the above unchanged
+    inner = {k: rng.uniform(*vehicle_ranges[k], n) for k in VEHICLE_RANGES}  # after: the above unchanged
     return [McSample(i, float(m_L[i]), float(L[i]), float(d[i]), int(seeds[i]),
                      **{k: float(v[i]) for k, v in inner.items()}) for i in range(n)]
 
@@ -466,6 +471,27 @@ def run_monte_carlo(
                        vehicle="ideal" if vehicle is None else ("mujoco" if engine == "mujoco" else vehicle.model))
         for name, outs in outcomes.items()
     }
+
+
+def fly_samples(code: Any, discrete: Any, nominal: PlantParams, samples: Sequence[McSample],
+                vehicle: VehicleSpec | None = None, scenario: Any = None, seed: int = 0) -> McResult:
+    """:func:`run_monte_carlo`'s runs of one controller, in this process (a task that is itself on a
+    worker: ``pygen tune`` flies a candidate's campaign inside its evaluation); same outcomes."""
+    vehicle = None if vehicle is None or vehicle.model == "ideal" else vehicle
+    scenario = scenario or get_scenario("wind")
+    start = time.perf_counter()
+    campaign = _Campaign(nominal, scenario, vehicle, QUADROTOR_SUBSTEPS if vehicle is not None else None)
+    with _INIT_LOCK:  # the worker's state is this campaign's until it is done
+        saved = dict(_WORKER)
+        try:
+            _init_worker({"c": (dict(code.files), code.manifest, discrete.sys, float(discrete.dt))}, nominal, scenario,
+                         vehicle, campaign.substeps)
+            outcomes = tuple(_run_guarded("c", s) for s in samples)
+        finally:
+            _WORKER.clear()
+            _WORKER.update(saved)
+    return McResult(outcomes=outcomes, seed=seed, jobs=1, scenario=scenario.name, nominal=nominal,
+                    seconds=time.perf_counter() - start, vehicle="ideal" if vehicle is None else vehicle.model)
 
 
 def percentiles(values: np.ndarray, q: tuple[float, ...] = (5, 50, 95, 100)) -> tuple[float, ...]:
