@@ -22,20 +22,17 @@ stays below 0.1 m/s over the last 5 s of the run (the error is back down by
 the end). The wind keeps blowing until the end, so this is also a measure of
 wind rejection, not of stability alone.
 
-Each sample also draws the inner loop of a quadrotor: attitude bandwidth
-``U(4, 10)`` rad/s, motor lag ``U(0.01, 0.04)`` s and measurement delay
-``U(0, 0.04)`` s (:data:`VEHICLE_RANGES`), drawn after the plant parameters
-and seeds, so those are the values they always were. An ``ideal`` campaign
-(the default, ``vehicle=None``) records them only: the force acts at once. A
-``quadrotor`` campaign (``vehicle`` a quadrotor :class:`VehicleSpec`) flies
-each sample through that vehicle with the sample's bandwidth, motor lag and
-delay (:func:`sample_vehicle`): the C plant integrates the attitude loop and
-the motors, the sensor delays the velocity. Its plant step is
-``dt / QUADROTOR_SUBSTEPS`` (5 ms at 10 ms: RK4 at ``h / motor_tau <= 0.5``,
-the load angles within 1e-3 deg of 1 ms steps, tests/test_vehicle.py), so the delay is flown rounded
-to 5 ms; the linearised check (rule 1) is then the exact sampled loop through
-the linear inner loop with that flown delay
-(:func:`pygen.design.margins.sampled_radius`).
+Each sample also draws the inner loop of a quadrotor: attitude bandwidth ``U(4, 10)`` rad/s,
+motor lag ``U(0.01, 0.04)`` s and measurement delay ``U(0, 0.04)`` s (:data:`VEHICLE_RANGES`),
+drawn after the plant parameters and seeds, so those are the values they always were. An
+``ideal`` campaign (the default, ``vehicle=None``) records them only: the force acts at once.
+A ``quadrotor`` campaign (``vehicle`` a quadrotor :class:`VehicleSpec`) flies each sample
+through that vehicle with the sample's bandwidth, motor lag and delay (:func:`sample_vehicle`):
+the C plant integrates the attitude loop and the motors, the sensor delays the velocity. Its
+plant step is ``dt / QUADROTOR_SUBSTEPS`` (5 ms at 10 ms: RK4 at ``h / motor_tau <= 0.5``, the
+load angles within 1e-3 deg of 1 ms steps, tests/test_vehicle.py), so the delay is flown
+rounded to 5 ms; the linearised check (rule 1) is then the exact sampled loop through the linear
+inner loop with that flown delay (:func:`pygen.design.margins.sampled_radius`).
 
 Samples are drawn from ``numpy.random.default_rng(seed)`` in the submitting
 process, each with its own scenario seed, and every outcome is stored at its
