@@ -98,6 +98,17 @@ def test_bad_specs_are_one_line_and_exit_2(cli, tmp_path, table, needle):
     assert not out.exists()
 
 
+def test_a_vehicle_outside_the_specs_ranges_is_a_config_for_every_command_but_tune(cli, tmp_path):
+    """[specs] ranges bound what pygen tune checks; a config that is never tuned may fly any vehicle."""
+    cfg = tmp_path / "slow-vehicle.toml"
+    cfg.write_text("[vehicle]\ndelay = 0.3\nmotor_tau = 0.0\n")
+    assert load_config(cfg).vehicle.delay == 0.3
+    out = tmp_path / "out"
+    cli("tune", "--config", cfg, "--budget", "1", "--out", out).assert_one_line_error(
+        "tune", "specs.motor_tau_range: [0.01, 0.04] does not hold the configured vehicle.motor_tau 0")
+    assert not out.exists()
+
+
 def test_payload_ranges_that_miss_the_nominal_payload_are_refused(cli, tmp_path):
     cfg = tmp_path / "heavy.toml"
     cfg.write_text("[plant]\nm_L = 1.5\n")

@@ -25,7 +25,7 @@ from pathlib import Path
 from pygen.analysis.cluster import connect_scheduler
 from pygen.analysis.tune.candidates import start_candidate
 from pygen.analysis.tune.report import format_tune, tune_json, tuned_toml
-from pygen.analysis.tune.search import MAX_BUDGET, check_payload_ranges, run_tune
+from pygen.analysis.tune.search import MAX_BUDGET, check_ranges, run_tune
 from pygen.cli.arguments import add_config, add_json, add_out, seed, whole
 from pygen.cli.progress import StageLog
 from pygen.core.config import MAX_CONFIG_BYTES, load_config, read_text_limited
@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
                           "the cluster of --scheduler has its own workers; give one of them")
     jobs = whole("--jobs", args.jobs, 1, _MAX_JOBS) if args.jobs is not None else min(os.cpu_count() or 1, _MAX_JOBS)
     cfg = load_config(args.config)
-    check_payload_ranges(cfg)
+    check_ranges(cfg)
     user_text = "" if args.config is None else read_text_limited(
         args.config, MAX_CONFIG_BYTES, "configuration file", f"{MAX_CONFIG_BYTES // 1024} kB")
     if args.scheduler is not None:

@@ -520,7 +520,7 @@ def _validate(cfg: DesignConfig) -> None:
     _validate_vehicle(cfg.vehicle)
     _validate_reference(cfg.reference, cfg.discretisation.dt)
     _validate_mavlink(cfg.mavlink)
-    _validate_specs(cfg.specs, cfg.vehicle)
+    _validate_specs(cfg.specs)
 
 
 #: ``[mavlink] baud`` bounds: the slowest telemetry rate autopilots offer, and the fastest the
@@ -545,19 +545,16 @@ def _validate_mavlink(m: MavlinkSpec) -> None:
 
 
 
-def _validate_specs(s: SpecsSpec, v: VehicleSpec) -> None:
-    """specs: ranges with low <= high that hold the configured vehicle; margins, decay and budgets
-    that a loop can have (a budget of 0 or a negative margin is no requirement)."""
-    ranges = {"attitude_bandwidth_range": ("attitude_bandwidth", (0.5, 500.0)),
-              "motor_tau_range": ("motor_tau", (0.0, 1.0)), "delay_range": ("delay", (0.0, 1.0))}
-    for key, (field_name, (lo_ok, hi_ok)) in ranges.items():
+def _validate_specs(s: SpecsSpec) -> None:
+    """specs: ranges with low <= high; margins, decay and budgets that a loop can have (a budget of
+    0 or a negative margin is no requirement). Whether the ranges hold the configured vehicle is
+    ``pygen tune``'s check (:func:`pygen.analysis.tune.search.check_ranges`): a config that is
+    never tuned may fly any vehicle."""
+    ranges = {"attitude_bandwidth_range": (0.5, 500.0), "motor_tau_range": (0.0, 1.0), "delay_range": (0.0, 1.0)}
+    for key, (lo_ok, hi_ok) in ranges.items():
         lo, hi = getattr(s, key)
         if not lo_ok <= lo <= hi <= hi_ok:
             raise ConfigError(f"specs.{key}: expected {lo_ok:g} <= low <= high <= {hi_ok:g}, got {shown([lo, hi])}")
-        nominal = getattr(v, field_name)
-        if not lo <= nominal <= hi:
-            raise ConfigError(f"specs.{key}: {shown([lo, hi])} does not hold the configured vehicle.{field_name} "
-                              f"{shown(nominal)}; the corners are checked around it")
     for key, top in (("min_extra_delay_xy", 10.0), ("min_extra_delay_z", 10.0), ("min_decay", 1e3)):
         if not 0.0 <= getattr(s, key) <= top:
             raise ConfigError(f"specs.{key}: must be in [0, {top:g}], got {shown(getattr(s, key))}")

@@ -32,7 +32,7 @@ from pygen.analysis.tune.requirements import CHEAP, REQUIREMENTS, smallest_margi
 from pygen.core.config import DesignConfig
 from pygen.core.errors import ConfigError
 
-__all__ = ["TuneResult", "check_payload_ranges", "round_sizes", "full_per_round", "rank", "run_tune", "REFINE_SCALES", "MAX_BUDGET"]
+__all__ = ["TuneResult", "check_ranges", "round_sizes", "full_per_round", "rank", "run_tune", "REFINE_SCALES", "MAX_BUDGET"]
 
 #: Standard deviation of each refinement round, in half-widths of the first round.
 REFINE_SCALES = (0.5, 0.3, 0.15)
@@ -103,10 +103,10 @@ def rank(e: Evaluation, cfg: DesignConfig) -> tuple:
     return stage, m if not e.reason or stage < 2 else min(m, -1e9), -e.candidate.index
 
 
-def check_payload_ranges(cfg: DesignConfig) -> None:
-    """Refuse (one ``ConfigError`` line) payload ranges that do not hold the nominal payload: the
-    corners tune checks and designs the shaper over are around it (``[reference]`` ranges; the
-    vehicle ranges of ``[specs]`` are checked with the config)."""
+def check_ranges(cfg: DesignConfig) -> None:
+    """Refuse (one ``ConfigError`` line) ranges that do not hold the nominal payload or the configured
+    vehicle: the corners tune checks and designs the shaper over are around them (``[reference]``
+    payload ranges, ``[specs]`` vehicle ranges)."""
     r, p = cfg.reference, cfg.plant
     for key, value in (("m_L_range", p.m_L), ("L_range", p.L), ("d_factor_range", 1.0)):
         lo, hi = getattr(r, key)
@@ -114,6 +114,12 @@ def check_payload_ranges(cfg: DesignConfig) -> None:
             what = "the nominal d (factor 1)" if key == "d_factor_range" else f"plant.{key[:-6]} {value:g}"
             raise ConfigError(f"reference.{key}: [{lo:g}, {hi:g}] does not hold {what}; pygen tune checks "
                               "the corners around the nominal payload")
+    for key in ("attitude_bandwidth", "motor_tau", "delay"):
+        lo, hi = getattr(cfg.specs, f"{key}_range")
+        nominal = getattr(cfg.vehicle, key)
+        if not lo <= nominal <= hi:
+            raise ConfigError(f"specs.{key}_range: [{lo:g}, {hi:g}] does not hold the configured vehicle.{key} "
+                              f"{nominal:g}; pygen tune checks the corners around it")
 
 
 def _cheap_task(cfg: DesignConfig, start: Candidate, candidate: Candidate) -> Evaluation:
@@ -165,7 +171,7 @@ def run_tune(cfg: DesignConfig, budget: int, seed: int, jobs: int = 1, scheduler
     """
     if not 1 <= budget <= MAX_BUDGET:
         raise ConfigError(f"--budget: must be in [1, {MAX_BUDGET}], got {budget}")
-    check_payload_ranges(cfg)
+    check_ranges(cfg)
     started = time.perf_counter()
     start, frozen = start_candidate(cfg), frozen_parameters(cfg)
     sizes, k = round_sizes(budget), full_per_round(budget)
