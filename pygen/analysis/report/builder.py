@@ -87,7 +87,7 @@ def build_report(
     vehicle_prose(page.doc, vehicle, vehicle_mc, seed)
     mujoco_mc = mc if mujoco_mc is None else mujoco_mc  # section 9
     log(f"MuJoCo, Monte Carlo {mujoco_mc} samples")
-    mj = mujoco_data(study, mujoco_mc, seed, jobs, progress, scheduler)
+    mj = mujoco_data(study, mujoco_mc, seed, jobs, progress, scheduler, pair=vehicle.designs)
     page.data["mujoco"] = mj.data
     mujoco_prose(page.doc, mj, mujoco_mc, seed, vehicle.monte_carlo)
     elapsed = time.perf_counter() - start

@@ -73,10 +73,13 @@ def _pulses(design: Design) -> dict[str, Any]:
 
 
 def mujoco_data(study: Study, mc: int, seed: int, jobs: int,
-                progress: Callable[[int, int], None] | None = None, scheduler: str | None = None) -> MujocoData:
-    """Pulses of the three designs in both engines and the MuJoCo Monte Carlo (see the module)."""
+                progress: Callable[[int, int], None] | None = None, scheduler: str | None = None,
+                pair: tuple[dict[str, Design], dict[str, str], str] | None = None) -> MujocoData:
+    """Pulses of the three designs in both engines and the MuJoCo Monte Carlo (see the module).
+    ``pair`` is section 8's :attr:`~pygen.analysis.report.vehicle.VehicleData.designs` (designed
+    here when not given)."""
     cfg = study.cfg
-    pair, labels, flown = vehicle_designs(study)
+    pair, labels, flown = vehicle_designs(study) if pair is None else pair
     designs = {**pair, "alt_form": study.designs["alt_form"]}
     labels = {**labels, "alt_form": "paper's design"}
     inner = designs[flown]

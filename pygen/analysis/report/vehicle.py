@@ -34,7 +34,7 @@ from pygen.analysis.report.document import Doc, fmt, triple
 from pygen.analysis.report.paper import AXES
 from pygen.analysis.pid import DELAY_FLOOR, PHASE_FLOOR_DEG, TUNED, pid_controller
 from pygen.analysis.report.study import Study, swing, variant
-from pygen.analysis.vehicle_corners import CornerCheck, check_corners
+from pygen.analysis.vehicle_corners import check_corners
 from pygen.analysis.robustness import (
     QUADROTOR_SUBSTEPS, STABILITY_RULE, TRACKING_RULE, VEHICLE_RANGES, McResult, percentiles, run_monte_carlo,
 )
@@ -90,10 +90,12 @@ def quadrotor(cfg: DesignConfig) -> VehicleSpec:
 
 @dataclass
 class VehicleData:
-    """Section 7: ``data`` for ``report.json`` and the quadrotor Monte Carlo's result."""
+    """Section 8: ``data`` for ``report.json``, the quadrotor Monte Carlo's result and the section's
+    designs as :func:`vehicle_designs` gave them (section 9 flies the same ones)."""
 
     data: dict[str, Any]
     monte_carlo: McResult
+    designs: tuple[dict[str, Design], dict[str, str], str]
 
 
 def _pulse_row(design: Design, vehicle: VehicleSpec) -> dict[str, Any]:
@@ -145,11 +147,7 @@ def vehicle_data(study: Study, mc: int, seed: int, jobs: int,
         "baselines": _baselines(inner, vehicle),
         "monte_carlo": _mc_entry(result),
     }
-    return VehicleData(data=data, monte_carlo=result)
-
-
-def _corner_entry(c: CornerCheck) -> dict[str, Any]:
-    return dataclasses.asdict(c)
+    return VehicleData(data=data, monte_carlo=result, designs=(designs, labels, flown))
 
 
 def _baselines(inner: Design, vehicle: VehicleSpec) -> dict[str, Any]:
@@ -157,8 +155,8 @@ def _baselines(inner: Design, vehicle: VehicleSpec) -> dict[str, Any]:
     cfg = dataclasses.replace(inner.config, vehicle=vehicle)
     dt = inner.discrete.dt
     gains = (TUNED["x"], TUNED["x"], TUNED["z"])
-    return {"hinf": _corner_entry(check_corners(cfg, inner.discrete.sys, dt)),
-            "pid": _corner_entry(check_corners(cfg, pid_controller(gains, dt), dt)),
+    return {"hinf": dataclasses.asdict(check_corners(cfg, inner.discrete.sys, dt)),
+            "pid": dataclasses.asdict(check_corners(cfg, pid_controller(gains, dt), dt)),
             "pid_gains": {a: dataclasses.asdict(TUNED[a]) for a in ("x", "z")},
             "delay_floor": dict(DELAY_FLOOR), "phase_floor_deg": PHASE_FLOOR_DEG}
 
